@@ -1,0 +1,118 @@
+"""NMEA 0183 framing shared by every ``$``-sentence codec (GPS, sounders, altimeters, USBL, Nortek).
+
+``$`` + body + ``*hh`` + CR LF, the checksum the XOR of the body bytes (strictly between ``$`` and
+``*``) as two hex digits. The parser is liberal in what it accepts (LF-only endings, sentences longer
+than the standard's 82 bytes, lowercase hex) and strict about checksums: a missing or malformed
+``*hh`` rejects the sentence unless the parser was built with ``require_checksum=False``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hil_bridge.codecs.base import PushParser, Step
+from hil_bridge.errors import DecodeError
+
+__all__ = ["RawSentence", "SentenceParser", "checksum", "frame", "split_sentence"]
+
+_HEX = b"0123456789ABCDEFabcdef"
+MAX_SENTENCE = 256  # far above any real sentence (93 bytes seen); bounds resynchronisation
+
+
+def checksum(body: bytes) -> int:
+    """XOR of ``body`` (the bytes between ``$`` and ``*``)."""
+    c = 0
+    for b in body:
+        c ^= b
+    return c
+
+
+def frame(body: str, *, start: str = "$", lowercase: bool = False, eol: str = "\r\n") -> bytes:
+    """``start + body + '*hh' + eol`` as ASCII bytes."""
+    raw = body.encode("ascii")
+    ck = format(checksum(raw), "02x" if lowercase else "02X")
+    return f"{start}{body}*{ck}{eol}".encode("ascii")
+
+
+@dataclass(frozen=True, slots=True)
+class RawSentence:
+    """A checksum-verified sentence: ``address`` is the first field (``GPGGA``, ``PRVAT``, ``SDDBT``)."""
+
+    start: str
+    address: str
+    fields: tuple[str, ...]
+    raw: bytes
+
+    @property
+    def talker(self) -> str:
+        """Two-letter talker for standard sentences (``GP``); ``P`` for proprietary ones."""
+        return "P" if self.address.startswith("P") else self.address[:2]
+
+    @property
+    def kind(self) -> str:
+        """Sentence type: ``GGA`` for ``GPGGA``; the whole address for proprietary ones (``PRVAT``)."""
+        return self.address if self.address.startswith("P") else self.address[2:]
+
+
+def split_sentence(line: bytes, *, require_checksum: bool = True, starts: bytes = b"$!") -> RawSentence:
+    """Verify and split one sentence (with or without its line ending). Raises :class:`DecodeError`."""
+    line = line.rstrip(b"\r\n")
+    if len(line) < 2 or line[0] not in starts:
+        raise DecodeError("no sentence start")
+    star = line.rfind(b"*")
+    if star < 0:
+        if require_checksum:
+            raise DecodeError("missing checksum")
+        body = line[1:]
+    else:
+        ck = line[star + 1 :]
+        if len(ck) != 2 or ck[0] not in _HEX or ck[1] not in _HEX:
+            raise DecodeError("malformed checksum")
+        body = line[1:star]
+        if int(ck, 16) != checksum(body):
+            raise DecodeError("checksum mismatch")
+    try:
+        text = body.decode("ascii")
+    except UnicodeDecodeError as exc:
+        raise DecodeError("non-ASCII byte in sentence") from exc
+    if not text.isprintable():
+        raise DecodeError("control character in sentence")
+    parts = text.split(",")
+    if not parts[0] or not parts[0].isalnum():
+        raise DecodeError("bad address field")
+    return RawSentence(chr(line[0]), parts[0], tuple(parts[1:]), bytes(line))
+
+
+class SentenceParser(PushParser[RawSentence]):
+    """Push parser for ``$``-framed sentences, ending at LF (CR LF or LF alone)."""
+
+    def __init__(self, *, require_checksum: bool = True, starts: bytes = b"$!") -> None:
+        super().__init__()
+        self.require_checksum = require_checksum
+        self.starts = starts
+
+    def _next(self, buf: bytearray, pos: int) -> Step[RawSentence]:
+        if buf[pos] not in self.starts:
+            # skip to the next candidate start
+            nxt = min((i for i in (buf.find(s, pos) for s in self.starts) if i >= 0), default=-1)
+            return Step(len(buf) - pos if nxt < 0 else nxt - pos)
+        end = buf.find(b"\n", pos)
+        # a new start before the line ends means the previous sentence was cut off
+        restart = min(
+            (i for i in (buf.find(s, pos + 1, end if end >= 0 else len(buf)) for s in self.starts) if i >= 0),
+            default=-1,
+        )
+        if restart >= 0:
+            return Step(restart - pos, error="truncated sentence")
+        if end < 0:
+            if len(buf) - pos > MAX_SENTENCE:
+                return Step(len(buf) - pos, error="overlong sentence")
+            return Step(0)
+        line = bytes(buf[pos : end + 1])
+        try:
+            return Step(end + 1 - pos, self._decode(line))
+        except DecodeError as exc:
+            return Step(end + 1 - pos, error=str(exc))
+
+    def _decode(self, line: bytes) -> RawSentence:
+        return split_sentence(line, require_checksum=self.require_checksum, starts=self.starts)
