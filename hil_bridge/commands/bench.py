@@ -16,6 +16,7 @@ AREAS: dict[str, str] = {
     "model": "hil_bridge.benchmarks.model",
     "sensors": "hil_bridge.benchmarks.sensors",
     "codecs": "hil_bridge.benchmarks.codecs",
+    "realtime": "hil_bridge.benchmarks.realtime",
     "loopback": "hil_bridge.benchmarks.loopback",
 }
 
