@@ -111,6 +111,12 @@ class GpsSample:
     rms_m: float = NAN
     sat_ids: tuple[int, ...] = ()
     """PRNs used in the fix, for GSA."""
+    sigma_major_m: float = NAN
+    """1-sigma semi-major axis of the horizontal error ellipse (GST); nan: derived from sigma_lat/lon."""
+    sigma_minor_m: float = NAN
+    """1-sigma semi-minor axis of the horizontal error ellipse (GST); nan: derived from sigma_lat/lon."""
+    sigma_orientation_deg: float = NAN
+    """Orientation of the semi-major axis, degrees from true north (GST); nan: derived."""
 
     @property
     def valid(self) -> bool:
