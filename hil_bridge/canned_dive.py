@@ -235,13 +235,13 @@ def sample_at(
     """The measured sample of sensor ``kind`` at truth row ``k`` (None when the sensor gives nothing).
 
     ``cfg`` is the profile's ``[sensor]`` table: ``noise_*`` standard deviations, ``max_range_m``,
-    ``min_range_m``, ``beam_angle_deg``, ``cells``, ``bias_*``, ``dropout``(probability per sample).
+    ``min_range_m``, ``beam_angle_deg``, ``cells``, ``bias_*``, ``dropout_prob`` (probability per sample).
     """
     spec = truth.spec
     tr = truth_row(truth, k)
     t_ns = round(tr["t_s"] * NS_PER_S)
     utc_ns = spec.start_utc_ns + t_ns
-    if rng.random() < _f(cfg, "dropout", 0.0):
+    if rng.random() < _f(cfg, "dropout_prob", 0.0):
         return None
     if kind == "gps":
         # an antenna under water sees no satellites: a fix only at the surface
@@ -258,7 +258,7 @@ def sample_at(
                          fix_quality=1, num_sats=12, hdop=0.8, pdop=1.4, vdop=1.1, sog_m_s=sog,
                          cog_deg=tr["cog_deg"], mag_var_deg=13.1, sigma_lat_m=sig, sigma_lon_m=sig,
                          sigma_alt_m=2 * sig, rms_m=sig, sat_ids=(2, 5, 7, 9, 13, 15, 18, 21, 24, 26, 29, 30))
-    if kind == "heading":
+    if kind == "compass":
         hdg = (tr["heading_deg"] + float(rng.normal(_f(cfg, "bias_deg", 0.0), _f(cfg, "noise_deg", 0.3)))) % 360.0
         var = _f(cfg, "variation_deg", 13.1)
         return HeadingSample(t_ns, hdg, (hdg - var) % 360.0, 0.0, var)

@@ -1,0 +1,221 @@
+"""Run one instrument profile through the canned dive: the messages it sends and the truth behind each.
+
+:func:`dive_messages` yields ``(Emitted, truth)`` pairs in time order; :func:`emit_dive` writes them
+(bytes to a file or stdout, CAN frames as candump lines or a python-can log, truth as CSV) for
+``hil-bridge emit``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from hil_bridge.canned_dive import DiveSpec, dive_truth, sample_at, truth_row
+from hil_bridge.errors import ConfigError
+from hil_bridge.instruments import Emitted, InstrumentProfile, InstrumentStream, load_instrument
+from sim_core.clock import NS_PER_S
+from sim_core.samples import (
+    AltimeterSample,
+    CtdSample,
+    DvlSample,
+    GpsSample,
+    HeadingSample,
+    ImuSample,
+    PressureSample,
+    UsblSample,
+)
+
+__all__ = ["KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid"]
+
+KIND_OF_SAMPLE: dict[type, str] = {
+    GpsSample: "gps",
+    HeadingSample: "compass",
+    ImuSample: "imu",
+    PressureSample: "pressure",
+    CtdSample: "ctd",
+    AltimeterSample: "altimeter",
+    DvlSample: "dvl",
+    UsblSample: "usbl",
+}
+"""Which sensor of the canned dive produces each sample class."""
+
+TRUTH_COLUMNS = (
+    "t_s", "message", "valid", "lat_deg", "lon_deg", "north_m", "east_m", "depth_m", "pressure_dbar",
+    "heading_deg", "pitch_deg", "roll_deg", "vel_north_m_s", "vel_east_m_s", "vel_down_m_s", "vel_fwd_m_s",
+    "vel_stbd_m_s", "vel_body_down_m_s", "sog_m_s", "cog_deg", "seabed_depth_m", "altitude_m", "range_m",
+    "usbl_range_m", "usbl_bearing_deg",
+)
+"""Columns of the truth CSV: one row per message; ``valid`` says whether the sample behind it was
+(a GPS fix, DVL bottom lock, an altimeter return); ``range_m`` is the true slant range along an
+altimeter's beam (empty for other instruments)."""
+
+
+def sample_valid(sample: Any) -> bool:
+    """Whether a sample carries a measurement (GPS fix, bottom lock, altimeter return, USBL fix)."""
+    if isinstance(sample, GpsSample):
+        return sample.fix_quality > 0
+    if isinstance(sample, DvlSample):
+        return sample.bottom_valid
+    if isinstance(sample, AltimeterSample | UsblSample):
+        return sample.valid
+    return True
+
+
+@dataclass
+class EmitReport:
+    messages: int = 0
+    bytes: int = 0
+    duration_s: float = 0.0
+
+
+def _sensor_cfg(profile: InstrumentProfile, kind: str) -> dict[str, Any]:
+    # the [sensor] table configures the profile's own sensor; the other sample kinds a codec may take
+    # (a heading in an NMEA GPS profile) use the canned dive's defaults
+    return dict(profile.sensor) if kind == profile.sensor_kind else {}
+
+
+def dive_messages(
+    profile: InstrumentProfile, *, duration_s: float | None = None, seed: int = 0, spec: DiveSpec | None = None
+) -> Iterator[tuple[Emitted, dict[str, float]]]:
+    """Every message ``profile`` sends during the canned dive, each with the truth at its time."""
+    spec = spec or DiveSpec()
+    truth = dive_truth(spec, duration_s)
+    stream = InstrumentStream(profile)
+    rng = np.random.default_rng(seed)
+    kinds = {st: KIND_OF_SAMPLE[st] for st in stream.sample_types if st in KIND_OF_SAMPLE}
+    missing = stream.sample_types - set(kinds)
+    if missing:
+        raise ConfigError(f"{profile.source}: no sensor of the canned dive makes {sorted(t.__name__ for t in missing)}")
+    cfgs = {st: _sensor_cfg(profile, kind) for st, kind in kinds.items()}
+    end_s = float(truth.t_s[-1])
+    n_epochs = math.floor(end_s * profile.rate_hz + 1e-9) + 1
+    for e in range(n_epochs):
+        t_s = e / profile.rate_hz
+        t_ns = round(t_s * NS_PER_S)
+        k = truth.index(t_s)
+        samples = {st: sample_at(kind, truth, k, rng, cfgs[st], ensemble=e + 1) for st, kind in kinds.items()}
+        samples = {st: s for st, s in samples.items() if s is not None}
+        tr: dict[str, float] = truth_row(truth, k)
+        if profile.polled:
+            request = profile.poll_commands[0]
+            reply = stream.answer(request, samples)
+            if reply is not None:
+                sample = next(iter(samples.values()), None)
+                yield Emitted(t_ns, request.decode("ascii").strip(), reply, sample), tr
+            continue
+        for em in stream.on_sample(t_ns, samples):
+            yield em, tr
+
+
+def _true_range(profile: InstrumentProfile, spec: DiveSpec, tr: dict[str, float]) -> float:
+    """The altimeter's true slant range: straight down from the true position (tilt ignored in truth)."""
+    if profile.sensor_kind != "altimeter":
+        return math.nan
+    return tr["altitude_m"]
+
+
+def _open_out(out: str) -> tuple[IO[bytes], bool]:
+    if out == "-":
+        return sys.stdout.buffer, False
+    try:
+        return open(out, "wb"), True
+    except OSError as exc:
+        raise ConfigError(f"--out: cannot write {out}: {exc.strerror}") from None
+
+
+def _can_messages(data: Any) -> list[Any]:
+    """The python-can messages behind one CAN 'message' (fast packets are several frames)."""
+    import can
+
+    if isinstance(data, can.Message):
+        return [data]
+    if isinstance(data, list | tuple) and all(isinstance(m, can.Message) for m in data):
+        return list(data)
+    raise ConfigError(f"CAN codec returned {type(data).__name__}, expected python-can messages")
+
+
+def emit_dive(
+    profile_name: str, *, out: str = "-", truth: str | None = None, duration_s: float | None = None, seed: int = 0
+) -> EmitReport:
+    """Write the dive's stream of one instrument (see :mod:`hil_bridge.commands.emit`)."""
+    profile = load_instrument(profile_name)
+    spec = DiveSpec()
+    report = EmitReport(duration_s=duration_s if duration_s is not None else spec.duration_s())
+    truth_f = None
+    writer = None
+    if truth is not None:
+        try:
+            truth_f = open(truth, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
+        except OSError as exc:
+            raise ConfigError(f"--truth: cannot write {truth}: {exc.strerror}") from None
+        writer = csv.writer(truth_f)
+        writer.writerow(TRUTH_COLUMNS)
+    can_logger = None
+    suffix = Path(out).suffix.lower()
+    use_can_logger = profile.is_can and out != "-" and suffix not in (".log", ".txt", "")
+    fh: IO[bytes] | None = None
+    close_fh = False
+    try:
+        if use_can_logger:
+            import can
+
+            can_logger = can.Logger(out)
+        else:
+            fh, close_fh = _open_out(out)
+        for em, tr in dive_messages(profile, duration_s=duration_s, seed=seed, spec=spec):
+            report.messages += 1
+            if profile.is_can:
+                for msg in _can_messages(em.data):
+                    msg.timestamp = em.t_ns / NS_PER_S
+                    msg.channel = "can0"
+                    report.bytes += len(msg.data)
+                    if can_logger is not None:
+                        can_logger.on_message_received(msg)
+                    else:
+                        assert fh is not None
+                        fh.write(_candump_line(msg).encode("ascii"))
+            else:
+                assert fh is not None
+                fh.write(em.data)
+                report.bytes += len(em.data)
+            if writer is not None:
+                row = dict(tr)
+                row["pressure_dbar"] = _pressure(tr)
+                row["range_m"] = _true_range(profile, spec, tr)
+                writer.writerow(
+                    [f"{em.t_ns / NS_PER_S:.3f}", em.message, int(sample_valid(em.sample))]
+                    + [_fmt(row.get(c, math.nan)) for c in TRUTH_COLUMNS[3:]]
+                )
+    finally:
+        if can_logger is not None:
+            can_logger.stop()
+        if fh is not None:
+            fh.flush()
+            if close_fh:
+                fh.close()
+        if truth_f is not None:
+            truth_f.close()
+    return report
+
+
+def _pressure(tr: dict[str, float]) -> float:
+    import gsw
+
+    return float(gsw.p_from_z(-tr["depth_m"], tr["lat_deg"]))
+
+
+def _fmt(v: float) -> str:
+    return "" if isinstance(v, float) and math.isnan(v) else f"{v:.9g}"
+
+
+def _candump_line(msg: Any) -> str:
+    """``(1.000000) can0 09F80102#0011223344556677`` as ``candump -L`` writes it."""
+    ident = f"{msg.arbitration_id:08X}" if msg.is_extended_id else f"{msg.arbitration_id:03X}"
+    return f"({msg.timestamp:.6f}) can0 {ident}#{bytes(msg.data).hex().upper()}\n"
