@@ -13,18 +13,47 @@ from dataclasses import dataclass
 from hil_bridge.codecs.base import PushParser, Step
 from hil_bridge.errors import DecodeError
 
-__all__ = ["RawSentence", "SentenceParser", "checksum", "frame", "split_sentence"]
+__all__ = [
+    "HEX_UPPER",
+    "RawSentence",
+    "SentenceParser",
+    "checksum",
+    "frame",
+    "next_line",
+    "split_sentence",
+]
 
 _HEX = b"0123456789ABCDEFabcdef"
 MAX_SENTENCE = 256  # far above any real sentence (93 bytes seen); bounds resynchronisation
 
+HEX_UPPER: tuple[bytes, ...] = tuple(b"%02X" % i for i in range(256))
+"""``HEX_UPPER[c]`` is the two-digit uppercase checksum field for checksum ``c`` (encoders use it)."""
+
+# Masks for folding a body (read as one little-endian integer) onto itself: XOR of the two halves has
+# the same byte-XOR as the whole. Seven big-int operations beat a Python loop over 70 bytes (~1.4 vs
+# 1.8 us measured with timeit); the loop stays for bodies longer than 128 bytes.
+_M512 = (1 << 512) - 1
+_M256 = (1 << 256) - 1
+_M128 = (1 << 128) - 1
+_M64 = (1 << 64) - 1
+
 
 def checksum(body: bytes) -> int:
     """XOR of ``body`` (the bytes between ``$`` and ``*``)."""
-    c = 0
-    for b in body:
-        c ^= b
-    return c
+    if len(body) > 128:
+        c = 0
+        for b in body:
+            c ^= b
+        return c
+    x = int.from_bytes(body, "little")
+    x = (x ^ (x >> 512)) & _M512
+    x = (x ^ (x >> 256)) & _M256
+    x = (x ^ (x >> 128)) & _M128
+    x = (x ^ (x >> 64)) & _M64
+    x ^= x >> 32
+    x ^= x >> 16
+    x ^= x >> 8
+    return x & 0xFF
 
 
 def frame(body: str, *, start: str = "$", lowercase: bool = False, eol: str = "\r\n") -> bytes:
@@ -83,6 +112,29 @@ def split_sentence(line: bytes, *, require_checksum: bool = True, starts: bytes 
     return RawSentence(chr(line[0]), parts[0], tuple(parts[1:]), bytes(line))
 
 
+def next_line(buf: bytearray, pos: int, starts: bytes) -> tuple[int, bytes | None, str | None]:
+    """The framing decision for ``buf[pos:]``, shared by every ``$``-sentence push parser.
+
+    Returns ``(consumed, line, error)``: ``consumed == 0`` means wait for more bytes; ``line`` is one
+    candidate sentence with its LF; ``error`` names a rejected candidate; neither is skipped garbage.
+    """
+    if buf[pos] not in starts:
+        # skip to the next candidate start
+        nxt = min((i for i in (buf.find(s, pos) for s in starts) if i >= 0), default=-1)
+        return (len(buf) - pos if nxt < 0 else nxt - pos), None, None
+    end = buf.find(b"\n", pos)
+    # a new start before the line ends means the previous sentence was cut off
+    stop = end if end >= 0 else len(buf)
+    restart = min((i for i in (buf.find(s, pos + 1, stop) for s in starts) if i >= 0), default=-1)
+    if restart >= 0:
+        return restart - pos, None, "truncated sentence"
+    if end < 0:
+        if len(buf) - pos > MAX_SENTENCE:
+            return len(buf) - pos, None, "overlong sentence"
+        return 0, None, None
+    return end + 1 - pos, bytes(buf[pos : end + 1]), None
+
+
 class SentenceParser(PushParser[RawSentence]):
     """Push parser for ``$``-framed sentences, ending at LF (CR LF or LF alone)."""
 
@@ -92,27 +144,13 @@ class SentenceParser(PushParser[RawSentence]):
         self.starts = starts
 
     def _next(self, buf: bytearray, pos: int) -> Step[RawSentence]:
-        if buf[pos] not in self.starts:
-            # skip to the next candidate start
-            nxt = min((i for i in (buf.find(s, pos) for s in self.starts) if i >= 0), default=-1)
-            return Step(len(buf) - pos if nxt < 0 else nxt - pos)
-        end = buf.find(b"\n", pos)
-        # a new start before the line ends means the previous sentence was cut off
-        restart = min(
-            (i for i in (buf.find(s, pos + 1, end if end >= 0 else len(buf)) for s in self.starts) if i >= 0),
-            default=-1,
-        )
-        if restart >= 0:
-            return Step(restart - pos, error="truncated sentence")
-        if end < 0:
-            if len(buf) - pos > MAX_SENTENCE:
-                return Step(len(buf) - pos, error="overlong sentence")
-            return Step(0)
-        line = bytes(buf[pos : end + 1])
+        consumed, line, error = next_line(buf, pos, self.starts)
+        if line is None:
+            return Step(consumed, error=error)
         try:
-            return Step(end + 1 - pos, self._decode(line))
+            return Step(consumed, self._decode(line))
         except DecodeError as exc:
-            return Step(end + 1 - pos, error=str(exc))
+            return Step(consumed, error=str(exc))
 
     def _decode(self, line: bytes) -> RawSentence:
         return split_sentence(line, require_checksum=self.require_checksum, starts=self.starts)
