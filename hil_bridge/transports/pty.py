@@ -1,0 +1,400 @@
+"""``pty://NAME``: a virtual serial port for flight software on the same machine.
+
+A raw pseudo-terminal; ``NAME`` becomes a stable symlink in the run directory (``run/ttyGPS`` ->
+``/dev/pts/7``) that the flight software opens like any serial port. Behaviour (facts in
+``shared/specs/interfaces.md``):
+
+* Output is paced at the baud rate the peer set on its end (read from ``termios.tcgetattr(master)``
+  at 10 bits a byte, 8N1) on an absolute schedule: byte ``k`` of a busy line is released at
+  ``origin + k * 10 s / baud`` on the pacing clock, so late pumps catch up and nothing drifts. The
+  pacing clock is wall time by default; the run loop passes the simulation clock estimate in
+  accelerated modes (so pacing scales with the speed) and turns pacing off at max speed
+  (:meth:`PtyTransport.set_pacing`).
+* Non-blocking: while no peer has the port open, or the peer leaves more than ``max_backlog`` bytes
+  unread, output is dropped and counted; a message that does not fit the pacing queue (the peer's
+  baud rate is too low for the stream) is dropped and counted too, and reported.
+* The bridge keeps its own slave descriptor open, so the peer can close and reopen the port (the
+  pty, and its raw settings, survive; reading the master never sees EIO). Opens and closes by the
+  peer are seen through inotify on the slave device; on either, bytes left unread in the port are
+  flushed, so a reopening peer reads only fresh data.
+* ``min_baud`` (or :meth:`PtyTransport.require_rate`) states what the stream needs; a peer that sets
+  a lower rate is reported once per rate in :attr:`warnings`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import errno
+import fcntl
+import os
+import re
+import struct
+import termios
+import time
+import tty
+from collections.abc import Callable
+from pathlib import Path
+from typing import ClassVar
+
+from hil_bridge.errors import ConfigError, TransportError
+from hil_bridge.transports.base import Option, ParsedUrl, Transport
+
+__all__ = ["BAUD_RATES", "PtyTransport", "baud_of", "make_raw_pty"]
+
+_BITS_PER_BYTE = 10  # 8N1: start bit, 8 data bits, stop bit
+_TEN_S_NS = _BITS_PER_BYTE * 1_000_000_000  # numerator of the per-byte time, kept integral
+
+BAUD_RATES: dict[int, int] = {
+    getattr(termios, name): int(name[1:]) for name in dir(termios) if re.fullmatch(r"B\d+", name)
+}
+"""termios speed constant -> bits per second."""
+
+_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+_IN_OPEN = 0x20
+_IN_CLOSE_WRITE = 0x08
+_IN_CLOSE_NOWRITE = 0x10
+_EVENT = struct.Struct("iIII")
+
+
+def baud_of(fd: int) -> int:
+    """The output baud rate set on a terminal (either end of a pty), in bits per second (0 = hang-up)."""
+    return BAUD_RATES.get(termios.tcgetattr(fd)[5], 0)
+
+
+def make_raw_pty() -> tuple[int, int]:
+    """``(master, slave)`` of a new pty, both ends raw (no echo, no line editing, no CR/LF mapping)."""
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    return master, slave
+
+
+class _OpenWatch:
+    """Counts opens and closes of a device node by other processes (inotify on the slave path)."""
+
+    def __init__(self, path: str) -> None:
+        self.fd = -1
+        name = ctypes.util.find_library("c")
+        try:
+            libc = ctypes.CDLL(name, use_errno=True)
+            fd = libc.inotify_init1(os.O_NONBLOCK | os.O_CLOEXEC)
+            if fd < 0:
+                return
+            if libc.inotify_add_watch(fd, path.encode(), _IN_OPEN | _IN_CLOSE_WRITE | _IN_CLOSE_NOWRITE) < 0:
+                os.close(fd)
+                return
+            self.fd = fd
+        except (OSError, AttributeError):
+            self.fd = -1
+
+    @property
+    def available(self) -> bool:
+        return self.fd >= 0
+
+    def deltas(self) -> list[int]:
+        """+1 for each open, -1 for each close since the last call, in order."""
+        if self.fd < 0:
+            return []
+        try:
+            data = os.read(self.fd, 4096)
+        except BlockingIOError:
+            return []
+        out: list[int] = []
+        off = 0
+        while off + _EVENT.size <= len(data):
+            _wd, mask, _cookie, ln = _EVENT.unpack_from(data, off)
+            off += _EVENT.size + ln
+            if mask & _IN_OPEN:
+                out.append(1)
+            if mask & (_IN_CLOSE_WRITE | _IN_CLOSE_NOWRITE):
+                out.append(-1)
+        return out
+
+    def close(self) -> None:
+        if self.fd >= 0:
+            os.close(self.fd)
+            self.fd = -1
+
+
+def _inq(fd: int) -> int:
+    """Bytes waiting unread in a terminal's input queue."""
+    buf = fcntl.ioctl(fd, termios.FIONREAD, b"\0\0\0\0")
+    return int(struct.unpack("i", buf)[0])
+
+
+class PtyTransport(Transport[bytes]):
+    """A paced, non-blocking virtual serial port (see the module docstring)."""
+
+    scheme = "pty"
+    OPTIONS: ClassVar[dict[str, Option]] = {
+        "min_baud": Option(int, 0, "lowest peer baud rate the stream needs; a lower one is reported"),
+        "max_backlog": Option(int, 4096, "bytes the peer may leave unread before output is dropped"),
+        "max_pending": Option(int, 4096, "bytes queued for pacing before messages are dropped"),
+    }
+
+    def __init__(
+        self,
+        name: str,
+        run_dir: Path,
+        *,
+        min_baud: int = 0,
+        max_backlog: int = 4096,
+        max_pending: int = 4096,
+        url: str | None = None,
+    ) -> None:
+        if not _NAME.fullmatch(name):
+            raise ConfigError(f"pty://{name}: the name must be letters, digits, '_', '.' or '-'")
+        super().__init__(url or f"pty://{name}")
+        self.name = name
+        self.link = Path(run_dir) / name
+        self.min_baud = min_baud
+        self.max_backlog = max_backlog
+        self.max_pending = max_pending
+        self._master = self._slave = -1
+        self._watch: _OpenWatch | None = None
+        self._tty = ""
+        self._clock: Callable[[], int] | None = time.monotonic_ns
+        self._pending = bytearray()
+        self._baud = 0
+        self._origin_ns = 0  # release time of _pending[0]'s schedule origin
+        self._sent = 0  # bytes released since _origin_ns
+        self._line_free_ns = 0  # when the last released byte has left the (virtual) UART
+        self._peers = 0
+        self._warned_bauds: set[int] = set()
+        self.peer_opens = 0
+        self.peer_closes = 0
+        self.flushed_bytes = 0
+        self.written_bytes = 0  # bytes actually released into the port (paced or not)
+
+    @classmethod
+    def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> PtyTransport:
+        o = parsed.options
+        return cls(
+            parsed.location,
+            run_dir,
+            min_baud=int(o["min_baud"]),  # type: ignore[call-overload]
+            max_backlog=int(o["max_backlog"]),  # type: ignore[call-overload]
+            max_pending=int(o["max_pending"]),  # type: ignore[call-overload]
+            url=parsed.url,
+        )
+
+    # ------------------------------------------------------------------ public extras
+    @property
+    def address(self) -> str:
+        return str(self.link)
+
+    @property
+    def device(self) -> str:
+        """The pty slave device the symlink points to (``/dev/pts/N``)."""
+        return self._tty
+
+    @property
+    def peer_open(self) -> bool:
+        """Whether some other process has the port open (always true if inotify is unavailable)."""
+        return self._peers > 0 or self._watch is None or not self._watch.available
+
+    @property
+    def peer_baud(self) -> int:
+        """The baud rate the peer set (bits/s), as last read."""
+        return self._baud
+
+    @property
+    def paced(self) -> bool:
+        return self._clock is not None
+
+    @property
+    def pending_bytes(self) -> int:
+        return len(self._pending)
+
+    def set_pacing(self, clock: Callable[[], int] | None) -> None:
+        """Pace output on ``clock`` (ns; wall time, or the simulation-time estimate), or not at all (``None``)."""
+        self._clock = clock
+        self._line_free_ns = 0  # times on the old clock mean nothing on the new one
+        self._restart_schedule()
+        if clock is None:
+            self._write_unpaced()
+
+    def require_rate(self, bytes_per_s: float) -> None:
+        """The stream carries ``bytes_per_s`` on average: report a peer whose baud rate cannot carry it."""
+        self.min_baud = max(self.min_baud, int(-(-bytes_per_s * _BITS_PER_BYTE // 1)))
+        self._check_baud()
+
+    def next_due_ns(self) -> int | None:
+        if not self._pending or self._clock is None or self._baud <= 0:
+            return None
+        return self._release_ns(self._sent)
+
+    def fileno(self) -> int | None:
+        return self._master if self._master >= 0 else None
+
+    def status(self) -> dict[str, object]:
+        return {
+            **super().status(),
+            "device": self._tty,
+            "peer_open": self.peer_open,
+            "peer_baud": self._baud,
+            "paced": self.paced,
+            "peer_opens": self.peer_opens,
+            "peer_closes": self.peer_closes,
+            "flushed_bytes": self.flushed_bytes,
+            "written_bytes": self.written_bytes,
+            "pending_bytes": len(self._pending),
+        }
+
+    # ------------------------------------------------------------------ raw hooks
+    def _open(self) -> None:
+        self.link.parent.mkdir(parents=True, exist_ok=True)
+        if self.link.is_symlink():
+            self.link.unlink()  # a stale link from an earlier run
+        elif self.link.exists():
+            raise TransportError(f"{self.url}: {self.link} exists and is not a symlink")
+        master, slave = make_raw_pty()
+        os.set_blocking(master, False)
+        self._master, self._slave = master, slave
+        self._tty = os.ttyname(slave)
+        self._watch = _OpenWatch(self._tty)
+        if not self._watch.available:
+            self.warn("cannot watch the port for opens and closes (no inotify): output is never dropped for it")
+        os.symlink(self._tty, self.link)
+        self._baud = baud_of(master)
+        self._restart_schedule()
+
+    def _close(self) -> None:
+        if self._watch is not None:
+            self._watch.close()
+        with contextlib.suppress(OSError):
+            if self.link.is_symlink() and os.readlink(self.link) == self._tty:
+                self.link.unlink()
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._master = self._slave = -1
+        self._pending.clear()
+
+    def _send(self, item: bytes) -> str | None:
+        self._poll_peer()
+        if not self.peer_open:
+            return "peer closed"
+        self._poll_baud()
+        if self._baud <= 0:
+            return "peer hung up (baud 0)"
+        if _inq(self._slave) + len(self._pending) + len(item) > self.max_backlog:
+            return "peer not reading"
+        if self._clock is None:
+            if self._pending:
+                self._pending += item
+            else:
+                self._pending[:] = item
+            self._write_unpaced()
+            return None
+        if len(self._pending) + len(item) > self.max_pending:
+            self.warn(f"peer baud rate {self._baud} too low for the stream: output dropped")
+            return "baud too low"
+        now = self._clock()
+        if not self._pending:
+            # an idle line restarts its schedule; a busy one keeps its absolute schedule
+            self._origin_ns = max(now, self._line_free_ns)
+            self._sent = 0
+        self._pending += item
+        self._write_paced(now)
+        return None
+
+    def _recv(self) -> bytes | None:
+        try:
+            data = os.read(self._master, 65536)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except OSError as exc:
+            if exc.errno == errno.EIO:  # no slave open: cannot happen while we hold ours
+                return None
+            raise TransportError(f"{self.url}: read failed: {exc}") from exc
+        return data or None
+
+    def _pump(self) -> None:
+        self._poll_peer()
+        self._poll_baud()
+        if not self._pending:
+            return
+        if self._clock is None:
+            self._write_unpaced()
+        else:
+            self._write_paced(self._clock())
+
+    # ------------------------------------------------------------------ internals
+    def _release_ns(self, k: int) -> int:
+        return self._origin_ns + (k * _TEN_S_NS) // self._baud
+
+    def _restart_schedule(self) -> None:
+        now = self._clock() if self._clock is not None else 0
+        self._origin_ns = max(now, self._line_free_ns) if self._clock is not None else 0
+        self._line_free_ns = self._origin_ns
+        self._sent = 0
+
+    def _write(self, data: bytes | bytearray) -> int:
+        try:
+            n = os.write(self._master, data)
+        except (BlockingIOError, InterruptedError):
+            return 0
+        self.written_bytes += n
+        return n
+
+    def _write_unpaced(self) -> None:
+        if self._pending:
+            n = self._write(self._pending)
+            del self._pending[:n]
+
+    def _write_paced(self, now: int) -> None:
+        if self._baud <= 0 or now < self._origin_ns:
+            return
+        due = (now - self._origin_ns) * self._baud // _TEN_S_NS + 1 - self._sent
+        if due <= 0:
+            return
+        n = self._write(self._pending[:due])
+        del self._pending[:n]
+        self._sent += n
+        if not self._pending:
+            self._line_free_ns = self._release_ns(self._sent)
+
+    def _poll_peer(self) -> None:
+        if self._watch is None:
+            return
+        for d in self._watch.deltas():
+            was_open = self._peers > 0
+            self._peers = max(0, self._peers + d)
+            if d > 0:
+                self.peer_opens += 1
+            else:
+                self.peer_closes += 1
+            if was_open != (self._peers > 0):
+                self._flush_stale()
+
+    def _flush_stale(self) -> None:
+        """The peer opened or closed the port: whatever it has not read is stale now."""
+        stale = _inq(self._slave) + len(self._pending)
+        termios.tcflush(self._slave, termios.TCIFLUSH)
+        self._pending.clear()
+        self.flushed_bytes += stale
+        self._restart_schedule()
+
+    def _poll_baud(self) -> None:
+        baud = baud_of(self._master)
+        if baud != self._baud:
+            if self._pending and self._clock is not None and self._baud > 0:
+                # keep what was already released, restart the schedule at the new rate
+                self._line_free_ns = self._release_ns(self._sent)
+            self._baud = baud
+            self._restart_schedule()
+            self._check_baud()
+
+    def _check_baud(self) -> None:
+        if self.min_baud and 0 < self._baud < self.min_baud and self._baud not in self._warned_bauds:
+            self._warned_bauds.add(self._baud)
+            self.warn(f"peer set {self._baud} baud; the stream needs at least {self.min_baud}")
+
+    @property
+    def baud_too_low(self) -> bool:
+        """Whether the peer's baud rate is below what the stream needs (``min_baud``)."""
+        return bool(self.min_baud) and 0 < self._baud < self.min_baud

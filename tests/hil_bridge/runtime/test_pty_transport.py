@@ -1,0 +1,179 @@
+"""pty:// with a real peer process opening the symlink: pacing, drops, close/reopen, stale bytes, baud checks.
+
+No timing is asserted: pacing runs on a fake clock the test advances, and what is checked is how
+many bytes the transport released and the peer received for a given clock reading.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from hil_bridge.transports import open_transport
+from hil_bridge.transports.pty import PtyTransport
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 1_000_000_000
+
+    def __call__(self) -> int:
+        return self.t
+
+
+def pump_until(t: PtyTransport, cond: Callable[[], bool], what: str) -> None:
+    """Pump until ``cond`` holds: the peer's open/close reaches us through inotify asynchronously."""
+    end = time.monotonic() + 10
+    while not cond():
+        assert time.monotonic() < end, f"gave up waiting for {what}"
+        t.pump()
+        time.sleep(0.005)
+
+
+def opened(tmp_path: Path, url: str = "pty://ttyGPS") -> PtyTransport:
+    t = open_transport(url, run_dir=tmp_path)
+    assert isinstance(t, PtyTransport)
+    return t
+
+
+def test_symlink_points_at_the_pty_and_goes_away(tmp_path: Path) -> None:
+    t = opened(tmp_path)
+    link = tmp_path / "ttyGPS"
+    assert link.is_symlink() and str(link.resolve()) == t.device
+    assert t.address == str(link)
+    t.close()
+    assert not link.exists()
+
+
+def test_paced_at_the_peer_baud_in_bytes(tmp_path: Path, peer_factory: Any) -> None:
+    t = opened(tmp_path)
+    clock = FakeClock()
+    t.set_pacing(clock)
+    peer = peer_factory(t.link)
+    peer.cmd("open 9600")
+    pump_until(t, lambda: t.peer_open and t.peer_baud == 9600, "the peer to open at 9600 baud")
+    msg = bytes(range(256)) * 4  # 1024 bytes
+    assert t.send(msg)
+    # at the send instant one byte is due (byte 0 starts at once)
+    assert t.written_bytes == 1
+    clock.t += 100_000_000  # 0.1 s at 9600 baud, 10 bits a byte: 96 more bytes are due, no more
+    t.pump()
+    assert t.written_bytes == 97
+    assert t.pending_bytes == len(msg) - 97
+    # the next byte is due exactly at byte 97's slot on the absolute schedule
+    assert t.next_due_ns() == 1_000_000_000 + 97 * 10 * 1_000_000_000 // 9600
+    assert peer.read(97) == msg[:97]
+    assert peer.cmd("quiet")["waiting"] == 0, "the peer received bytes faster than its baud rate allows"
+    # a late pump catches up on the absolute schedule instead of drifting: at 1.0 s, 961 bytes in all
+    clock.t = 1_000_000_000 + 1_000_000_000
+    t.pump()
+    assert t.written_bytes == 961
+    assert peer.read(961 - 97) == msg[97:961]
+    t.close()
+
+
+def test_baud_change_reschedules_and_low_baud_is_reported(tmp_path: Path, peer_factory: Any) -> None:
+    t = opened(tmp_path, "pty://ttyDVL?min_baud=19200")
+    clock = FakeClock()
+    t.set_pacing(clock)
+    peer = peer_factory(t.link)
+    peer.cmd("open 9600")
+    pump_until(t, lambda: t.peer_baud == 9600, "the peer's baud rate")
+    assert t.baud_too_low
+    assert any("9600" in w and "19200" in w for w in t.warnings), t.warnings
+    peer.cmd("close")
+    peer.cmd("open 115200")
+    pump_until(t, lambda: t.peer_baud == 115200 and t.peer_open, "the new baud rate")
+    assert not t.baud_too_low
+    assert t.send(b"x" * 200)
+    clock.t += 10_000_000  # 10 ms at 115200: 115.2 byte times -> bytes 0..115 released
+    t.pump()
+    assert t.written_bytes == 116
+    t.close()
+
+
+def test_messages_too_big_for_the_baud_are_dropped_and_counted(tmp_path: Path, peer_factory: Any) -> None:
+    t = opened(tmp_path, "pty://ttyX?max_pending=500")
+    clock = FakeClock()
+    t.set_pacing(clock)
+    peer = peer_factory(t.link)
+    peer.cmd("open 1200")
+    pump_until(t, lambda: t.peer_open and t.peer_baud == 1200, "the peer")
+    sent = sum(t.send(b"y" * 100) for _ in range(10))
+    # the queue holds 500 bytes: 5 messages fit, the other 5 are dropped whole (1 byte released at once
+    # does not make room for a sixth 100-byte message)
+    assert sent == 5
+    assert t.stats.dropped_messages == 5 and t.stats.drop_reasons["baud too low"] == 5
+    assert any("too low" in w for w in t.warnings)
+    t.close()
+
+
+def test_dropped_while_closed_flushed_on_reopen_and_resumes(tmp_path: Path, peer_factory: Any) -> None:
+    t = opened(tmp_path)
+    t.set_pacing(None)  # max speed: no pacing, the stream is limited only by the reader
+    # nobody has the port open yet: dropped and counted
+    assert not t.peer_open
+    assert not t.send(b"$EARLY*00\r\n")
+    assert t.stats.drop_reasons["peer closed"] == 1
+    peer = peer_factory(t.link)
+    peer.cmd("rawopen 9600")  # plain open(): no input flush by a library
+    pump_until(t, lambda: t.peer_open, "the peer to open")
+    assert t.send(b"ONE\n")
+    assert peer.read(4) == b"ONE\n"
+    # bytes the peer never reads, then it closes
+    assert t.send(b"STALE-STALE\n")
+    peer.cmd("close")
+    pump_until(t, lambda: not t.peer_open, "the peer to close")
+    assert t.flushed_bytes == len(b"STALE-STALE\n")
+    assert not t.send(b"WHILE-CLOSED\n")
+    assert t.stats.drop_reasons["peer closed"] == 2
+    peer.cmd("rawopen 9600")
+    pump_until(t, lambda: t.peer_open, "the peer to reopen")
+    assert t.send(b"FRESH\n")
+    # the first bytes the reopened peer sees are the fresh ones: no stale, no dropped-while-closed bytes
+    assert peer.read(6) == b"FRESH\n"
+    assert peer.cmd("quiet")["waiting"] == 0
+    assert t.peer_opens == 2 and t.peer_closes == 1
+    t.close()
+
+
+def test_peer_not_reading_drops_whole_messages(tmp_path: Path, peer_factory: Any) -> None:
+    t = opened(tmp_path, "pty://ttyY?max_backlog=1000")
+    t.set_pacing(None)
+    peer = peer_factory(t.link)
+    peer.cmd("open 9600")
+    pump_until(t, lambda: t.peer_open, "the peer")
+    accepted = sum(t.send(b"z" * 100) for _ in range(30))
+    # 1000 bytes may wait unread: exactly 10 messages, the remaining 20 dropped as whole messages
+    assert accepted == 10
+    assert t.stats.drop_reasons["peer not reading"] == 20
+    assert t.stats.dropped_bytes == 2000
+    assert peer.read(1000) == b"z" * 1000
+    t.pump()
+    assert t.send(b"again\n"), "a peer that reads again gets the stream back"
+    assert peer.read(6) == b"again\n"
+    t.close()
+
+
+def test_bytes_from_the_peer_are_received(tmp_path: Path, peer_factory: Any) -> None:
+    t = opened(tmp_path)
+    peer = peer_factory(t.link)
+    peer.cmd("open 9600")
+    peer.cmd("write " + b"$HBACT,1*00\r\n".hex())
+    got = b""
+    end = time.monotonic() + 10
+    while len(got) < 13 and time.monotonic() < end:
+        got += t.recv() or b""
+        time.sleep(0.002)
+    assert got == b"$HBACT,1*00\r\n"
+    assert t.stats.bytes_in == 13
+    t.close()
+
+
+def test_stale_symlink_is_replaced(tmp_path: Path) -> None:
+    (tmp_path / "ttyOLD").symlink_to("/dev/pts/does-not-exist")
+    t = opened(tmp_path, "pty://ttyOLD")
+    assert str((tmp_path / "ttyOLD").resolve()) == t.device
+    t.close()
