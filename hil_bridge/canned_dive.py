@@ -34,7 +34,7 @@ from sim_core.samples import (
     UsblSample,
 )
 
-__all__ = ["DiveSpec", "DiveTruth", "dive_truth", "sample_at", "truth_row"]
+__all__ = ["DiveSpec", "DiveTruth", "dive_truth", "sample_at", "slant_range", "truth_row"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -61,6 +61,7 @@ class DiveSpec:
     """Where the USBL vessel holds station, relative to the dive's start."""
     vessel_draft_m: float = 2.0
     dt_s: float = 0.05
+    declination_deg: float = 13.1
 
     @property
     def seabed(self) -> PlaneSeabed:
@@ -92,6 +93,20 @@ class DiveTruth:
     def index(self, t_s: float) -> int:
         """The grid row nearest ``t_s`` (clamped to the dive)."""
         return int(min(max(round(t_s / self.spec.dt_s), 0), len(self.t_s) - 1))
+
+    def block_view(self) -> Any:
+        """The whole dive as one :class:`sim_core.sensors.base.BlockView`, for the sensor models."""
+        from sim_core.environment.geodesy import LocalFrame
+        from sim_core.sensors.base import BlockView
+
+        n = len(self.t_s)
+        eta = np.column_stack([self.ned_m, self.rpy_rad])
+        nu = np.column_stack([self.vel_body_m_s, np.zeros((n, 3))])
+        t_ns = np.round(self.t_s * NS_PER_S).astype(np.int64)
+        frame = LocalFrame(self.spec.origin_lat_deg, self.spec.origin_lon_deg)
+        return BlockView("glider", t_ns, eta, nu, np.zeros((n, 6)), self.current_ned_m_s, frame,
+                         utc0_ns=self.spec.start_utc_ns, seabed=self.spec.seabed,
+                         declination_deg=self.spec.declination_deg)
 
 
 def _rotation(roll: float, pitch: float, yaw: float) -> FloatArray:
@@ -276,7 +291,7 @@ def sample_at(
         return CtdSample(t_ns, _conductivity(temp, p), temp + float(rng.normal(0.0, 0.002)), p, 33.5,
                          1495.0 + 0.016 * tr["depth_m"])
     if kind == "altimeter":
-        r = _slant_range(spec, truth, k, np.array([0.0, 0.0, 1.0]), _f(cfg, "max_range_m", 50.0))
+        r = slant_range(truth, k, np.array([0.0, 0.0, 1.0]), _f(cfg, "max_range_m", 50.0))
         if math.isnan(r) or r < _f(cfg, "min_range_m", 0.3):
             return AltimeterSample(t_ns, math.nan, False, transducer_depth_m=tr["depth_m"], pressure_dbar=p_true)
         r += float(rng.normal(0.0, _f(cfg, "noise_m", 0.02)))
@@ -307,17 +322,18 @@ def _conductivity(temp_c: float, p_dbar: float) -> float:
     return float(gsw.C_from_SP(33.5, temp_c, p_dbar)) / 10.0  # mS/cm to S/m
 
 
-def _slant_range(spec: DiveSpec, truth: DiveTruth, k: int, dir_body: FloatArray, max_range: float) -> float:
+def slant_range(truth: DiveTruth, k: int, dir_body: FloatArray, max_range: float) -> float:
+    """Distance from the vehicle at row ``k`` along a body-frame unit direction to the seabed (nan: none)."""
     roll, pitch, yaw = truth.rpy_rad[k]
     d = _rotation(roll, pitch, yaw) @ dir_body
-    return float(spec.seabed.raycast(truth.ned_m[k], d, max_range))
+    return float(truth.spec.seabed.raycast(truth.ned_m[k], d, max_range))
 
 
 def _dvl(spec: DiveSpec, truth: DiveTruth, k: int, rng: np.random.Generator, cfg: Mapping[str, Any], *,
          tr: Mapping[str, float], t_ns: int, utc_ns: int, ensemble: int, p_true: float, temp: float) -> DvlSample:
     angle = _f(cfg, "beam_angle_deg", 30.0)
     max_range = _f(cfg, "max_range_m", 80.0)
-    ranges = tuple(_slant_range(spec, truth, k, b, max_range) for b in _beam_dirs_body(angle))
+    ranges = tuple(slant_range(truth, k, b, max_range) for b in _beam_dirs_body(angle))
     sig = _f(cfg, "noise_m_s", 0.003)
     ncells = int(cfg.get("cells", 20))
     u, v, w = (tr["vel_fwd_m_s"], tr["vel_stbd_m_s"], tr["vel_body_down_m_s"])

@@ -17,9 +17,9 @@ from typing import IO, Any
 
 import numpy as np
 
-from hil_bridge.canned_dive import DiveSpec, dive_truth, sample_at, truth_row
+from hil_bridge.canned_dive import DiveSpec, DiveTruth, dive_truth, sample_at, slant_range, truth_row
 from hil_bridge.errors import ConfigError
-from hil_bridge.instruments import Emitted, InstrumentProfile, InstrumentStream, load_instrument
+from hil_bridge.instruments import Emitted, InstrumentProfile, InstrumentStream, load_instrument, sensor_config_class
 from sim_core.clock import NS_PER_S
 from sim_core.samples import (
     AltimeterSample,
@@ -32,7 +32,9 @@ from sim_core.samples import (
     UsblSample,
 )
 
-__all__ = ["KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid"]
+__all__ = [
+    "KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid", "sensor_samples",
+]
 
 KIND_OF_SAMPLE: dict[type, str] = {
     GpsSample: "gps",
@@ -81,12 +83,34 @@ def _sensor_cfg(profile: InstrumentProfile, kind: str) -> dict[str, Any]:
     return dict(profile.sensor) if kind == profile.sensor_kind else {}
 
 
+def sensor_samples(kind: str, config: Any, truth: DiveTruth, rng: np.random.Generator) -> dict[int, Any] | None:
+    """Every sample the sensor model ``kind`` of :mod:`sim_core.sensors` makes over the dive, by ``t_ns``.
+
+    None when :mod:`sim_core` has no model of that kind (the canned dive's own measurements stand in).
+    """
+    import importlib
+
+    from hil_bridge.instruments import SENSOR_CONFIGS
+
+    modname, clsname = SENSOR_CONFIGS[kind]
+    try:
+        mod = importlib.import_module(modname)
+    except ImportError:
+        return None
+    sensor_cls = getattr(mod, clsname.replace("Config", "Sensor"), None)
+    if sensor_cls is None or config is None:
+        return None
+    sensor = sensor_cls(kind, config, rng)
+    sensor.start(0)
+    batch = sensor.sample_block(truth.block_view())
+    return {int(s.t_ns): s for s in batch}
+
+
 def dive_messages(
-    profile: InstrumentProfile, *, duration_s: float | None = None, seed: int = 0, spec: DiveSpec | None = None
+    profile: InstrumentProfile, *, duration_s: float | None = None, seed: int = 0, truth: DiveTruth | None = None
 ) -> Iterator[tuple[Emitted, dict[str, float]]]:
     """Every message ``profile`` sends during the canned dive, each with the truth at its time."""
-    spec = spec or DiveSpec()
-    truth = dive_truth(spec, duration_s)
+    truth = truth if truth is not None else dive_truth(DiveSpec(), duration_s)
     stream = InstrumentStream(profile)
     rng = np.random.default_rng(seed)
     kinds = {st: KIND_OF_SAMPLE[st] for st in stream.sample_types if st in KIND_OF_SAMPLE}
@@ -94,14 +118,29 @@ def dive_messages(
     if missing:
         raise ConfigError(f"{profile.source}: no sensor of the canned dive makes {sorted(t.__name__ for t in missing)}")
     cfgs = {st: _sensor_cfg(profile, kind) for st, kind in kinds.items()}
+    # the sensor models of sim_core where they exist: the profile's own sensor with its validated
+    # [sensor] config, any other sample kind a codec takes with that model's defaults at the same rate
+    real: dict[type, dict[int, Any]] = {}
+    for st, kind in kinds.items():
+        cfg_cls = sensor_config_class(kind)
+        if kind == profile.sensor_kind:
+            config = profile.sensor_config
+        else:
+            config = cfg_cls.from_dict({"rate_hz": profile.rate_hz}, profile.source) if cfg_cls else None
+        got = sensor_samples(kind, config, truth, rng) if config is not None else None
+        if got is not None:
+            real[st] = got
     end_s = float(truth.t_s[-1])
     n_epochs = math.floor(end_s * profile.rate_hz + 1e-9) + 1
     for e in range(n_epochs):
         t_s = e / profile.rate_hz
         t_ns = round(t_s * NS_PER_S)
         k = truth.index(t_s)
-        samples = {st: sample_at(kind, truth, k, rng, cfgs[st], ensemble=e + 1) for st, kind in kinds.items()}
-        samples = {st: s for st, s in samples.items() if s is not None}
+        samples: dict[type, Any] = {}
+        for st, kind in kinds.items():
+            s = real[st].get(t_ns) if st in real else sample_at(kind, truth, k, rng, cfgs[st], ensemble=e + 1)
+            if s is not None:
+                samples[st] = s
         tr: dict[str, float] = truth_row(truth, k)
         if profile.polled:
             request = profile.poll_commands[0]
@@ -114,11 +153,12 @@ def dive_messages(
             yield em, tr
 
 
-def _true_range(profile: InstrumentProfile, spec: DiveSpec, tr: dict[str, float]) -> float:
-    """The altimeter's true slant range: straight down from the true position (tilt ignored in truth)."""
+def _true_range(profile: InstrumentProfile, truth: DiveTruth, k: int) -> float:
+    """The altimeter's true slant range along its (tilted) beam from the true position."""
     if profile.sensor_kind != "altimeter":
         return math.nan
-    return tr["altitude_m"]
+    tilt = math.radians(float(getattr(profile.sensor_config, "tilt_deg", 0.0) or 0.0))
+    return slant_range(truth, k, np.array([math.sin(tilt), 0.0, math.cos(tilt)]), 1000.0)
 
 
 def _open_out(out: str) -> tuple[IO[bytes], bool]:
@@ -169,7 +209,8 @@ def emit_dive(
             can_logger = can.Logger(out)
         else:
             fh, close_fh = _open_out(out)
-        for em, tr in dive_messages(profile, duration_s=duration_s, seed=seed, spec=spec):
+        truth_obj = dive_truth(spec, duration_s)
+        for em, tr in dive_messages(profile, seed=seed, truth=truth_obj):
             report.messages += 1
             if profile.is_can:
                 for msg in _can_messages(em.data):
@@ -188,7 +229,7 @@ def emit_dive(
             if writer is not None:
                 row = dict(tr)
                 row["pressure_dbar"] = _pressure(tr)
-                row["range_m"] = _true_range(profile, spec, tr)
+                row["range_m"] = _true_range(profile, truth_obj, truth_obj.index(tr["t_s"]))
                 writer.writerow(
                     [f"{em.t_ns / NS_PER_S:.3f}", em.message, int(sample_valid(em.sample))]
                     + [_fmt(row.get(c, math.nan)) for c in TRUTH_COLUMNS[3:]]

@@ -49,6 +49,8 @@ from hil_bridge.paths import PROFILES_DIR, resolve_profile
 
 __all__ = [
     "BAUD_RATES",
+    "SENSOR_CONFIGS",
+    "SENSOR_KINDS",
     "CanLink",
     "Emitted",
     "InstrumentProfile",
@@ -58,6 +60,8 @@ __all__ = [
     "NetworkLink",
     "SerialLink",
     "load_instrument",
+    "profile_from_dict",
+    "sensor_config_class",
     "shipped_instrument_paths",
 ]
 
@@ -201,30 +205,54 @@ def _pos(v: object, fld: str, err: _Errors, *, upper: float = 1e6) -> float | No
     return float(v)  # type: ignore[arg-type]
 
 
-def _sensor_config(kind: str, table: Mapping[str, Any], source: str, err: _Errors) -> Any:
-    """Validate ``[sensor]`` against the sensor model's config dataclass, when :mod:`sim_core` has one.
+SENSOR_CONFIGS: Mapping[str, tuple[str, str]] = {
+    "gps": ("sim_core.sensors.gps", "GpsConfig"),
+    "compass": ("sim_core.sensors.inertial", "CompassConfig"),
+    "imu": ("sim_core.sensors.inertial", "ImuConfig"),
+    "pressure": ("sim_core.sensors.pressure", "PressureConfig"),
+    "ctd": ("sim_core.sensors.ctd", "CtdConfig"),
+    "altimeter": ("sim_core.sensors.altimeter", "AltimeterConfig"),
+    "dvl": ("sim_core.sensors.dvl", "DvlConfig"),
+    "usbl": ("sim_core.sensors.usbl", "UsblConfig"),
+}
+"""Sensor kind to the sensor model's config dataclass (module, class) in :mod:`sim_core.sensors`."""
 
-    The sensor package (H3) defines ``config_from_dict(kind, d, source)``; until it exists (or for a kind
-    it does not model) the table is checked only for plain values.
-    """
+
+def sensor_config_class(kind: str) -> Any:
+    """The config dataclass of the sensor model ``kind``, or None when :mod:`sim_core` has none (yet)."""
+    import importlib
+
+    modname, clsname = SENSOR_CONFIGS[kind]
     try:
-        from sim_core import sensors  # type: ignore[attr-defined,unused-ignore]
+        mod = importlib.import_module(modname)
     except ImportError:
-        sensors = None
-    from_dict = getattr(sensors, "config_from_dict", None) if sensors is not None else None
+        return None
+    return getattr(mod, clsname, None)
+
+
+def _sensor_config(kind: str, table: Mapping[str, Any], rate_hz: float | None, err: _Errors) -> Any:
+    """Validate ``[sensor]`` against the sensor model's config dataclass (``from_dict``), when it exists.
+
+    The instrument's ``rate_hz`` is the sensor's sample rate, so it is given once, at the top of the
+    profile, and passed to the config here. Without a config class the table is checked for plain values.
+    """
     body = {k: v for k, v in table.items() if k != "kind"}
+    if "rate_hz" in body:
+        err.add("sensor.rate_hz", "no rate here: the profile's top-level rate_hz is the sensor's rate", body["rate_hz"])
+        body.pop("rate_hz")
     for k, v in body.items():
-        ok = _is_num(v) or isinstance(v, str | bool) or (
-            isinstance(v, list) and all(_is_num(x) for x in v)
-        )
+        ok = _is_num(v) or isinstance(v, str | bool) or (isinstance(v, list) and all(_is_num(x) for x in v))
         if not ok:
             err.add(f"sensor.{k}", "a number, string, boolean or list of numbers", v)
-    if from_dict is None:
+    cls = sensor_config_class(kind)
+    if cls is None:
         return None
     from sim_core.errors import SimCoreError
 
+    if rate_hz is not None:
+        body["rate_hz"] = rate_hz
     try:
-        return from_dict(kind, body, source)
+        return cls.from_dict(body, err.source)
     except (SimCoreError, ConfigError, ValueError, TypeError) as exc:
         for line in str(exc).splitlines():
             err.add_line(line)
@@ -297,7 +325,7 @@ def profile_from_dict(data: Mapping[str, Any], source: str, registry: CodecRegis
         if kind not in SENSOR_KINDS:
             err.add("sensor.kind", "one of " + ", ".join(SENSOR_KINDS), kind if kind is not None else "missing")
         else:
-            sensor_cfg = _sensor_config(kind, sensor, source, err)
+            sensor_cfg = _sensor_config(kind, sensor, rate_hz, err)
 
     if err.lines:
         raise InstrumentProfileError(err.lines)
