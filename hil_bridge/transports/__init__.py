@@ -55,7 +55,9 @@ class TransportRegistry:
 
     def parse(self, url: str) -> tuple[type[Transport[Any]], ParsedUrl]:
         """The class for ``url`` and the URL with its options checked. Raises :class:`ConfigError`."""
-        scheme = url.split("://", 1)[0] if "://" in url else ""
+        if "://" not in url:
+            raise ConfigError(f"{url!r}: not a transport URL (expected scheme://..., e.g. pty://GPS)")
+        scheme = url.split("://", 1)[0]
         cls = self._classes.get(scheme)
         if cls is None:
             raise ConfigError(
