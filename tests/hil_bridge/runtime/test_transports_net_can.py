@@ -29,6 +29,14 @@ def until(cond: Callable[[], bool], what: str, pump: Callable[[], object] | None
         time.sleep(0.002)
 
 
+def pumping(*ts: Transport[Any]) -> Callable[[], None]:
+    def step() -> None:
+        for t in ts:
+            t.pump()
+
+    return step
+
+
 def recv_one(t: Transport[Any], *others: Transport[Any]) -> Any:
     got: list[Any] = []
 
@@ -105,8 +113,7 @@ def test_tcp_client_reconnects_and_server_broadcasts(tmp_path: Path) -> None:
     _, port = server.local_address()
     client = open_transport(f"tcp://127.0.0.1:{port}?retry_s=0.01", run_dir=tmp_path)
     assert isinstance(client, TcpTransport)
-    until(lambda: client.connected == 1 and server.connected == 1, "the connection",
-          lambda: (client.pump(), server.pump()))
+    until(lambda: client.connected == 1 and server.connected == 1, "the connection", pumping(client, server))
     assert server.send(b"$GPGGA...\r\n")
     assert recv_one(client, server) == b"$GPGGA...\r\n"
     assert client.send(b"cmd\n")
@@ -127,7 +134,7 @@ def test_tcp_client_before_the_server_exists_drops_then_connects(tmp_path: Path)
     assert isinstance(client, TcpTransport)
     assert not client.send(b"early")
     server = open_transport(f"tcp://127.0.0.1:{port}?listen", run_dir=tmp_path)
-    until(lambda: client.connected == 1, "the retry to connect", lambda: (client.pump(), server.pump()))
+    until(lambda: client.connected == 1, "the retry to connect", pumping(client, server))
     assert client.send(b"late")
     assert recv_one(server, client) == b"late"
     client.close()
