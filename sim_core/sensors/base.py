@@ -1,0 +1,197 @@
+"""What every sensor model shares: the block of vehicle states it samples, scheduling and noise.
+
+The world advances each vehicle one block at a time into a :class:`~sim_core.vehicles.base.Trajectory`
+and hands every sensor a :class:`BlockView` of it. Row 0 of the view is the state at the START of
+the block (the last row of the previous block, or the initial state), rows 1..n the steps of the
+block, so a sample instant anywhere in ``[t_start, t_end]`` has a row at or before it. Sensors hold
+the state of that row (zero-order hold on the step grid: instants on the grid, the default, see
+the exact state).
+
+A sensor computes all its due instants in one go with numpy and returns a
+:class:`~sim_core.sensors.batch.SampleBatch`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Generic, Protocol, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+
+from sim_core.fields import Seabed, SeabedGrid
+from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.config import SensorConfig
+
+__all__ = [
+    "GRAVITY_M_S2",
+    "BlockView",
+    "Geodesy",
+    "Rows",
+    "Sensor",
+    "Times",
+    "WaterProfile",
+    "noisy",
+    "rotation_body_to_ned",
+    "wrap_deg",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+Times = npt.NDArray[np.int64]
+"""Sample instants, integer ns."""
+Rows = npt.NDArray[np.intp]
+"""Row indices into a :class:`BlockView`."""
+C = TypeVar("C", bound=SensorConfig)
+T = TypeVar("T")
+
+GRAVITY_M_S2 = 9.80665
+"""Standard gravity, used for the accelerometer's gravity term (a per-latitude value is not worth it here)."""
+
+
+class Geodesy(Protocol):
+    """Local NED metres to WGS84 (implemented by ``sim_core.environment.geodesy.LocalFrame``)."""
+
+    def to_geodetic(self, north_m: Any, east_m: Any, down_m: Any) -> tuple[Any, Any, Any]:
+        """(lat deg, lon deg, ellipsoidal height m), vectorised."""
+        ...
+
+
+class WaterProfile(Protocol):
+    """Temperature and salinity against depth (``sim_core.environment.seawater.WaterColumn``)."""
+
+    def at(self, depth_m: Any) -> tuple[Any, Any]:
+        """(temperature deg C, practical salinity) at the depths, arrays."""
+        ...
+
+
+@dataclass
+class BlockView:
+    """One vehicle's states over one block, as the sensors see them (arrays share the Trajectory's memory).
+
+    ``t_ns`` int64[n+1]; ``eta``, ``nu``, ``nu_dot`` [n+1, 6]; ``current_ned`` [n+1, 3]. Row 0 is the
+    state at the start of the block. ``seabed_grid`` is the local grid fetched for the block (for
+    seabeds without a batched ray-cast); ``actuators`` [n+1, 5] and ``contact`` as in the Trajectory.
+    ``water`` (optional) gives temperature and salinity for the CTD. ``others`` are the other
+    vehicles' views over the same block (for the USBL on the vessel).
+    """
+
+    vehicle: str
+    t_ns: IntArray
+    eta: FloatArray
+    nu: FloatArray
+    nu_dot: FloatArray
+    current_ned: FloatArray
+    frame: Geodesy
+    utc0_ns: int = 0
+    seabed: Seabed | None = None
+    seabed_grid: SeabedGrid | None = None
+    actuators: FloatArray | None = None
+    contact: npt.NDArray[np.bool_] | None = None
+    declination_deg: float = 0.0
+    water: WaterProfile | None = None
+    others: Mapping[str, BlockView] = field(default_factory=dict)
+
+    @property
+    def t_start_ns(self) -> int:
+        return int(self.t_ns[0])
+
+    @property
+    def t_end_ns(self) -> int:
+        return int(self.t_ns[-1])
+
+    def rows_at(self, t_ns: IntArray) -> npt.NDArray[np.intp]:
+        """Row holding the state at each instant (the last row at or before it)."""
+        rows = np.searchsorted(self.t_ns, t_ns, side="right") - 1
+        return np.clip(rows, 0, self.t_ns.shape[0] - 1)
+
+    def geodetic(self, north_m: FloatArray, east_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(lat, lon) degrees of local NED points at the surface."""
+        lat, lon, _ = self.frame.to_geodetic(north_m, east_m, np.zeros_like(north_m))
+        return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
+
+
+def rotation_body_to_ned(att: FloatArray) -> FloatArray:
+    """R_nb for each row of ``att`` [m, 3] (roll, pitch, yaw rad), zyx Euler (Fossen eq. 2.18): [m, 3, 3]."""
+    phi, th, psi = att[:, 0], att[:, 1], att[:, 2]
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(th), np.sin(th)
+    cp, sp = np.cos(psi), np.sin(psi)
+    r = np.empty((att.shape[0], 3, 3))
+    r[:, 0, 0] = cp * ct
+    r[:, 0, 1] = -sp * cf + cp * st * sf
+    r[:, 0, 2] = sp * sf + cp * cf * st
+    r[:, 1, 0] = sp * ct
+    r[:, 1, 1] = cp * cf + sf * st * sp
+    r[:, 1, 2] = -cp * sf + st * sp * cf
+    r[:, 2, 0] = -st
+    r[:, 2, 1] = ct * sf
+    r[:, 2, 2] = ct * cf
+    return r
+
+
+def wrap_deg(a: FloatArray) -> FloatArray:
+    """Angles in degrees wrapped to [0, 360)."""
+    return np.mod(a, 360.0)
+
+
+def noisy(
+    values: FloatArray, std: float, bias: float, resolution: float, rng: np.random.Generator
+) -> FloatArray:
+    """``values`` + bias + white Gaussian noise of ``std``, rounded to ``resolution`` (0 = none)."""
+    out = values + bias if bias else values.astype(float, copy=True)
+    if std > 0:
+        out = out + std * rng.standard_normal(values.shape)
+    if resolution > 0:
+        out = np.round(out / resolution) * resolution
+    return out
+
+
+class Sensor(ABC, Generic[C, T]):
+    """A sensor on one vehicle: a config, a seeded Generator and a schedule of sample instants.
+
+    Subclasses implement :meth:`measure` over arrays; :meth:`sample_block` does the scheduling,
+    dropouts and latency once for all of them.
+    """
+
+    kind: ClassVar[str]
+    n_columns: ClassVar[int]
+
+    def __init__(self, name: str, config: C, rng: np.random.Generator) -> None:
+        self.name = name
+        self.config = config
+        self.rng = rng
+        self._next_ns: int | None = None
+
+    def start(self, t0_ns: int) -> None:
+        """Schedule the first sample at ``t0_ns + phase``."""
+        self._next_ns = t0_ns + round(self.config.phase_s * 1e9)
+
+    def due(self, t_end_ns: int) -> IntArray:
+        """Sample instants up to and including ``t_end_ns`` not yet taken (and mark them taken)."""
+        if self._next_ns is None:
+            raise RuntimeError(f"sensor {self.name!r} used before start()")
+        period = self.config.period_ns
+        if self._next_ns > t_end_ns:
+            return np.zeros(0, dtype=np.int64)
+        n = (t_end_ns - self._next_ns) // period + 1
+        t = self._next_ns + period * np.arange(n, dtype=np.int64)
+        self._next_ns += n * period
+        return t
+
+    @abstractmethod
+    def measure(self, view: BlockView, t_ns: IntArray, rows: npt.NDArray[np.intp]) -> SampleBatch[T]:
+        """Samples at the instants ``t_ns`` (states at ``rows`` of ``view``), sorted by delivery time."""
+
+    def sample_block(self, view: BlockView) -> SampleBatch[T]:
+        """Every sample due in ``view``'s block, after dropouts."""
+        t = self.due(view.t_end_ns)
+        if self.config.dropout_prob > 0 and t.shape[0]:
+            t = t[self.rng.random(t.shape[0]) >= self.config.dropout_prob]
+        return self.measure(view, t, view.rows_at(t))
+
+    def deliver(self, t_ns: IntArray) -> IntArray:
+        """Delivery instants: measurement plus the configured latency."""
+        return t_ns + round(self.config.latency_s * 1e9)

@@ -1,0 +1,132 @@
+"""Dead reckoning as a glider's flight computer does it, reported beside the truth.
+
+At each update (every ``1 / rate_hz`` s) the depth rate over the last interval and the pitch give
+the horizontal speed through an ASSUMED angle of attack: the flight path angle (positive up) is
+``gamma = pitch - attack * sign(depth rate)`` (in ``sim_core``'s convention the path is steeper
+than the pitch by the attack angle, diving and climbing alike), and
+
+    U = |depth rate| / tan(|gamma|),
+
+taken as 0 when ``|gamma|`` is under ``min_glide_deg`` or the pitch disagrees with the depth rate
+(a glider at the surface or stalled). Heading (true, with an optional compass bias) splits U into
+north and east; positions integrate from the last GPS fix, which resets them. The current is what
+it cannot see, so its error grows with the current.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_core.sensors.base import BlockView
+from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.config import SensorConfig, check_positive
+from sim_core.sensors.gps import GpsFixes
+
+__all__ = ["DeadReckoner", "DeadReckoningConfig", "DeadReckoningSample"]
+
+
+@dataclass(frozen=True, slots=True)
+class DeadReckoningSample:
+    """The flight computer's dead-reckoned position beside the true one (local NED m and WGS84)."""
+
+    t_ns: int
+    lat_deg: float
+    lon_deg: float
+    north_m: float
+    east_m: float
+    true_lat_deg: float
+    true_lon_deg: float
+    true_north_m: float
+    true_east_m: float
+    speed_m_s: float
+    """Estimated horizontal speed through the water."""
+
+    @property
+    def error_m(self) -> float:
+        """Horizontal distance between the dead-reckoned and the true position."""
+        return float(np.hypot(self.north_m - self.true_north_m, self.east_m - self.true_east_m))
+
+
+@dataclass(frozen=True, slots=True)
+class DeadReckoningConfig(SensorConfig):
+    """The dead-reckoning update rate and the flight model's assumptions."""
+
+    rate_hz: float = 1.0
+    attack_angle_deg: float = 3.0
+    min_glide_deg: float = 5.0
+    max_speed_m_s: float = 2.0
+    heading_bias_deg: float = 0.0
+
+    def validate(self, source: str = "<sensor>") -> None:
+        SensorConfig.validate(self, source)
+        check_positive(source, "sensor.attack_angle_deg", self.attack_angle_deg, allow_zero=True)
+        check_positive(source, "sensor.min_glide_deg", self.min_glide_deg, allow_zero=True)
+        check_positive(source, "sensor.max_speed_m_s", self.max_speed_m_s)
+
+
+class DeadReckoner:
+    """Dead reckoning on one glider, fed each block's states and GPS fixes."""
+
+    def __init__(self, name: str, config: DeadReckoningConfig) -> None:
+        self.name = name
+        self.config = config
+        self._next_ns: int | None = None
+        self._pos = np.zeros(2)
+        self._prev_t_ns: int | None = None
+        self._prev_depth = 0.0
+
+    def start(self, t0_ns: int, north_m: float, east_m: float, depth_m: float) -> None:
+        """Begin at a known position (the launch point) at ``t0_ns``."""
+        self._next_ns = t0_ns + round(self.config.phase_s * 1e9)
+        self._pos = np.array([north_m, east_m], dtype=float)
+        self._prev_t_ns = t0_ns
+        self._prev_depth = depth_m
+
+    def update(self, view: BlockView, fixes: GpsFixes) -> SampleBatch[DeadReckoningSample]:
+        """Dead-reckoned positions at the update instants of this block."""
+        c = self.config
+        if self._next_ns is None or self._prev_t_ns is None:
+            raise RuntimeError("DeadReckoner used before start()")
+        period = c.period_ns
+        end = view.t_end_ns
+        if self._next_ns > end:
+            return SampleBatch.empty(view.vehicle, self.name, DeadReckoningSample, 10)
+        n = (end - self._next_ns) // period + 1
+        t = self._next_ns + period * np.arange(n, dtype=np.int64)
+        self._next_ns += int(n) * period
+        rows = view.rows_at(t)
+        eta = view.eta[rows]
+        depth = eta[:, 2]
+        t_prev = np.concatenate([[self._prev_t_ns], t[:-1]])
+        d_prev = np.concatenate([[self._prev_depth], depth[:-1]])
+        dt = np.maximum((t - t_prev) * 1e-9, 1e-9)
+        zdot = (depth - d_prev) / dt
+        pitch = eta[:, 4]
+        gamma = pitch - np.radians(c.attack_angle_deg) * np.sign(zdot)
+        consistent = np.sign(gamma) == -np.sign(zdot)  # path up while rising, down while sinking
+        steep = np.abs(gamma) >= np.radians(c.min_glide_deg)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            speed = np.where(consistent & steep, np.abs(zdot) / np.tan(np.abs(gamma)), 0.0)
+        speed = np.minimum(speed, c.max_speed_m_s)
+        psi = eta[:, 5] + np.radians(c.heading_bias_deg)
+        inc = np.stack([speed * np.cos(psi), speed * np.sin(psi)], axis=1) * dt[:, None]
+        cum = np.cumsum(inc, axis=0)
+        pos = self._pos + cum
+        if fixes.t_ns.shape[0]:
+            # each update takes the last fix at or before it, plus the increments since that fix
+            j = np.searchsorted(fixes.t_ns, t, side="right") - 1
+            has = j >= 0
+            jj = np.maximum(j, 0)
+            k = np.searchsorted(t, fixes.t_ns[jj], side="right") - 1  # last update at or before the fix
+            base_cum = np.where(k[:, None] >= 0, cum[np.maximum(k, 0)], 0.0)
+            fix_pos = np.stack([fixes.north_m[jj], fixes.east_m[jj]], axis=1)
+            pos = np.where(has[:, None], fix_pos + cum - base_cum, pos)
+        self._pos = pos[-1].copy()
+        self._prev_t_ns = int(t[-1])
+        self._prev_depth = float(depth[-1])
+        lat, lon = view.geodetic(pos[:, 0], pos[:, 1])
+        tlat, tlon = view.geodetic(eta[:, 0], eta[:, 1])
+        cols = [t, lat, lon, pos[:, 0], pos[:, 1], tlat, tlon, eta[:, 0], eta[:, 1], speed]
+        return SampleBatch(view.vehicle, self.name, t, t, cols, DeadReckoningSample)

@@ -1,0 +1,242 @@
+"""4-beam Janus DVL: beam ranges by ray-cast, bottom track over ground, water track through the water.
+
+Geometry (Teledyne RDI convention, down-looking). Instrument frame: X from beam 1 towards beam 2,
+Y from beam 4 towards beam 3, Z up (towards the transducer face, away from the bottom). Beam i
+points out of the face at ``beam_angle_deg`` from -Z:
+
+    b1 = (-sin a, 0, -cos a), b2 = (sin a, 0, -cos a), b3 = (0, sin a, -cos a), b4 = (0, -sin a, -cos a).
+
+Beam velocity (positive towards the face) is ``-V . b_i`` and the instrument velocity comes back
+through RDI's transform (X = (b1 - b2) / (2 sin a), Y = (b4 - b3) / (2 sin a), Z = sum / (4 cos a),
+error = (b1 + b2 - b3 - b4) / (2 sqrt(2) sin a)), so noise added per beam shows up in the error
+velocity as on a real instrument. V is the VEHICLE's velocity (over the bottom for bottom track,
+through the water for water track), as :class:`~sim_core.samples.DvlSample` documents.
+
+Mounting: ``forward_beam`` (which beam points to the bow), ``alignment_deg`` (a further rotation
+about Z, clockwise seen from above), ``mount_pitch_deg`` (the head's pitch in the body, positive
+nose-up as ``sim_core``'s pitch: a head that should look straight down at a dive pitch of -26 deg
+is mounted at +26). Ship frame: starboard, forward,
+up; earth frame: east, north, up (from the vehicle's true attitude).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+import numpy.typing as npt
+
+from sim_core.errors import ProfileError
+from sim_core.samples import DvlSample
+from sim_core.sensors.base import BlockView, Rows, Sensor, Times, rotation_body_to_ned
+from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.config import SensorConfig, check_positive
+from sim_core.sensors.raycast import raycast_many
+
+__all__ = ["BODY_FROM_SHIP", "DvlConfig", "DvlSensor", "beam_to_instrument", "beams_instrument"]
+
+FloatArray = npt.NDArray[np.float64]
+
+BODY_FROM_SHIP = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+"""Ship (starboard, forward, up) to body (forward, starboard, down); its own inverse. Also NED <-> ENU."""
+
+WATER_TRACK_MODES = ("fallback", "always", "off")
+
+
+def beams_instrument(beam_angle_deg: float) -> FloatArray:
+    """Unit beam directions [4, 3] in the instrument frame (pointing out of the face)."""
+    a = np.radians(beam_angle_deg)
+    s, c = np.sin(a), np.cos(a)
+    return np.array([[-s, 0.0, -c], [s, 0.0, -c], [0.0, s, -c], [0.0, -s, -c]])
+
+
+def beam_to_instrument(beam_angle_deg: float) -> FloatArray:
+    """RDI's 4x4 beam-to-instrument matrix: (X, Y, Z, error) = M @ (b1, b2, b3, b4)."""
+    a = np.radians(beam_angle_deg)
+    ia = 1.0 / (2.0 * np.sin(a))
+    ib = 1.0 / (4.0 * np.cos(a))
+    d = ia / np.sqrt(2.0)
+    return np.array([[ia, -ia, 0.0, 0.0], [0.0, 0.0, -ia, ia], [ib, ib, ib, ib], [d, d, -d, -d]])
+
+
+@dataclass(frozen=True, slots=True)
+class DvlConfig(SensorConfig):
+    """A down-looking 4-beam Janus DVL. Velocity noise is per beam (1 sigma, m/s)."""
+
+    rate_hz: float = 2.0
+    beam_angle_deg: float = 30.0
+    forward_beam: int = 3
+    alignment_deg: float = 0.0
+    mount_pitch_deg: float = 0.0
+    min_range_m: float = 0.5
+    max_range_m: float = 80.0
+    range_std_m: float = 0.02
+    range_resolution_m: float = 0.01
+    velocity_std_m_s: float = 0.003
+    velocity_bias_m_s: float = 0.0
+    velocity_resolution_m_s: float = 0.001
+    water_track: str = "fallback"
+    water_velocity_std_m_s: float = 0.01
+    offset_body_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    salinity_psu: float = 35.0
+    temperature_c: float = 10.0
+    sound_speed_m_s: float = 1500.0
+
+    def validate(self, source: str = "<sensor>") -> None:
+        SensorConfig.validate(self, source)
+        if not 5.0 <= self.beam_angle_deg <= 45.0:
+            raise ProfileError(source, "sensor.beam_angle_deg", "an angle in [5, 45] degrees", self.beam_angle_deg)
+        if self.forward_beam not in (1, 2, 3, 4):
+            raise ProfileError(source, "sensor.forward_beam", "1, 2, 3 or 4", self.forward_beam)
+        if self.water_track not in WATER_TRACK_MODES:
+            raise ProfileError(source, "sensor.water_track", "one of " + ", ".join(WATER_TRACK_MODES), self.water_track)
+        check_positive(source, "sensor.max_range_m", self.max_range_m)
+        for k in ("min_range_m", "range_std_m", "velocity_std_m_s", "water_velocity_std_m_s"):
+            check_positive(source, f"sensor.{k}", getattr(self, k), allow_zero=True)
+
+    def ship_from_instrument(self) -> FloatArray:
+        """Rotation from the instrument frame to the ship frame (about Z)."""
+        h = beams_instrument(self.beam_angle_deg)[self.forward_beam - 1, :2]
+        # rotate the forward beam's horizontal direction onto ship forward (+y), then the alignment
+        # (clockwise seen from above = negative about the up axis)
+        g = np.pi / 2 - np.arctan2(h[1], h[0]) - np.radians(self.alignment_deg)
+        c, s = np.cos(g), np.sin(g)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+    def body_from_instrument(self) -> FloatArray:
+        """Rotation from the instrument frame to the vehicle body frame (mounting included)."""
+        p = np.radians(self.mount_pitch_deg)
+        # Fossen's R_y(p): the instrument's attitude in the body, so a vehicle at pitch theta holds
+        # the head at pitch theta + p
+        ry = np.array([[np.cos(p), 0.0, np.sin(p)], [0.0, 1.0, 0.0], [-np.sin(p), 0.0, np.cos(p)]])
+        return ry @ BODY_FROM_SHIP @ self.ship_from_instrument()
+
+
+def _dvl(  # noqa: PLR0917 (a SampleBatch factory takes one row's columns positionally)
+    t: int, utc: int, ens: int, bv: bool, r1: float, r2: float, r3: float, r4: float,
+    bb1: float, bb2: float, bb3: float, bb4: float,
+    bi1: float, bi2: float, bi3: float, bi4: float,
+    bs1: float, bs2: float, bs3: float, bs4: float,
+    be1: float, be2: float, be3: float, be4: float,
+    wv: bool,
+    wi1: float, wi2: float, wi3: float, wi4: float,
+    ws1: float, ws2: float, ws3: float, ws4: float,
+    we1: float, we2: float, we3: float, we4: float,
+    hdg: float, pitch: float, roll: float, depth: float, temp: float, sal: float, ss: float, alt: float,
+    tsb: float, de: float, dn: float, du: float,
+) -> DvlSample:
+    return DvlSample(
+        t, utc, ens, bv, (r1, r2, r3, r4), (bb1, bb2, bb3, bb4), (bi1, bi2, bi3, bi4), (bs1, bs2, bs3, bs4),
+        (be1, be2, be3, be4), wv, (wi1, wi2, wi3, wi4), (ws1, ws2, ws3, ws4), (we1, we2, we3, we4),
+        heading_deg=hdg, pitch_deg=pitch, roll_deg=roll, depth_m=depth, temperature_c=temp, salinity_psu=sal,
+        sound_speed_m_s=ss, altitude_m=alt, time_since_bottom_s=tsb, distance_made_good_earth_m=(de, dn, du),
+    )
+
+
+class DvlSensor(Sensor[DvlConfig, DvlSample]):
+    """Ensembles with beam ranges, bottom and water track in all four frames, altitude and distance made good."""
+
+    kind: ClassVar[str] = "dvl"
+
+    def __init__(self, name: str, config: DvlConfig, rng: np.random.Generator) -> None:
+        super().__init__(name, config, rng)
+        self._b_inst = beams_instrument(config.beam_angle_deg)
+        self._b2i = beam_to_instrument(config.beam_angle_deg)
+        self._body_inst = config.body_from_instrument()
+        self._ship_inst = config.ship_from_instrument()
+        self._ensemble = 0
+        self._last_bottom_ns: int | None = None
+        self._last_t_ns: int | None = None
+        self._dmg_enu = np.zeros(3)
+
+    def beam_directions_ned(self, att: FloatArray) -> FloatArray:
+        """Unit beam directions [m, 4, 3] in NED for attitudes [m, 3]."""
+        r = rotation_body_to_ned(att) @ self._body_inst  # NED from instrument, [m, 3, 3]
+        return np.einsum("mij,bj->mbi", r, self._b_inst)
+
+    def _frames(
+        self, v_inst: FloatArray, r_ni: FloatArray, std: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Beam, instrument, ship and earth 4-vectors [m, 4] from the true instrument-frame velocity."""
+        m = v_inst.shape[0]
+        c = self.config
+        beam = -(v_inst @ self._b_inst.T)
+        if std > 0:
+            beam = beam + std * self.rng.standard_normal((m, 4))
+        beam = beam + c.velocity_bias_m_s
+        if c.velocity_resolution_m_s > 0:
+            beam = np.round(beam / c.velocity_resolution_m_s) * c.velocity_resolution_m_s
+        inst = beam @ self._b2i.T
+        ship = np.empty_like(inst)
+        ship[:, :3] = inst[:, :3] @ self._ship_inst.T
+        ship[:, 3] = inst[:, 3]
+        earth = np.empty_like(inst)
+        earth[:, :3] = np.einsum("ij,mjk,mk->mi", BODY_FROM_SHIP, r_ni, inst[:, :3])
+        earth[:, 3] = inst[:, 3]
+        return beam, inst, ship, earth
+
+    def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[DvlSample]:
+        c, g = self.config, self.rng
+        m = t_ns.shape[0]
+        if m == 0:
+            return SampleBatch.empty(view.vehicle, self.name, _dvl, 48)
+        eta, nu = view.eta[rows], view.nu[rows]
+        r_nb = rotation_body_to_ned(eta[:, 3:6])
+        r_ni = r_nb @ self._body_inst
+        lever = np.asarray(c.offset_body_m)
+        origin = eta[:, 0:3] + r_nb @ lever
+        dirs = np.einsum("mij,bj->mbi", r_ni, self._b_inst)
+        ranges = raycast_many(
+            view.seabed, np.repeat(origin, 4, axis=0), dirs.reshape(-1, 3), c.max_range_m, view.seabed_grid
+        ).reshape(m, 4)
+        if c.range_std_m > 0:
+            ranges = ranges + c.range_std_m * g.standard_normal((m, 4))
+        if c.range_resolution_m > 0:
+            ranges = np.round(ranges / c.range_resolution_m) * c.range_resolution_m
+        in_range = np.isfinite(ranges) & (ranges >= c.min_range_m) & (ranges <= c.max_range_m)
+        bottom: npt.NDArray[np.bool_] = np.all(in_range, axis=1)
+        ranges = np.where(in_range, ranges, np.nan)
+        with np.errstate(invalid="ignore"):
+            alt = np.where(bottom, np.nanmean(np.where(in_range, ranges * dirs[:, :, 2], np.nan), axis=1), np.nan)
+
+        # velocity of the transducer over ground, in the instrument frame
+        v_body = nu[:, 0:3] + np.cross(nu[:, 3:6], lever)
+        v_inst = v_body @ self._body_inst  # rows: body_inst^T @ v
+        nan4 = np.full((m, 4), np.nan)
+        bb, bi, bs, be = self._frames(v_inst, r_ni, c.velocity_std_m_s)
+        bb, bi, bs, be = (np.where(bottom[:, None], x, nan4) for x in (bb, bi, bs, be))
+
+        water: npt.NDArray[np.bool_] = np.full(m, c.water_track != "off")
+        if c.water_track == "fallback":
+            water = np.logical_not(bottom)
+        water = water & (eta[:, 2] > 0.5)  # a transducer in air tracks nothing
+        cur_body = np.einsum("mji,mj->mi", r_nb, view.current_ned[rows])
+        _, wi, ws, we = self._frames((v_body - cur_body) @ self._body_inst, r_ni, c.water_velocity_std_m_s)
+        wi, ws, we = (np.where(water[:, None], x, nan4) for x in (wi, ws, we))
+
+        # distance made good: bottom-track earth velocity integrated over the ensemble intervals
+        prev = self._last_t_ns if self._last_t_ns is not None else int(t_ns[0])
+        dt = np.diff(np.concatenate([[prev], t_ns])) * 1e-9
+        step = np.where(bottom[:, None], be[:, :3], 0.0) * dt[:, None]
+        dmg = self._dmg_enu + np.cumsum(step, axis=0)
+        self._dmg_enu = dmg[-1].copy()
+        self._last_t_ns = int(t_ns[-1])
+        # time since the last good bottom track
+        last = np.where(bottom, t_ns, np.iinfo(np.int64).min)
+        last = np.maximum.accumulate(last)
+        if self._last_bottom_ns is not None:
+            last = np.maximum(last, self._last_bottom_ns)
+        tsb = np.where(last > np.iinfo(np.int64).min, (t_ns - last) * 1e-9, np.nan)
+        if bottom.any():
+            self._last_bottom_ns = int(t_ns[bottom][-1])
+        ens = self._ensemble + 1 + np.arange(m)
+        self._ensemble += m
+
+        ones = np.ones(m)
+        cols = [
+            t_ns, t_ns + view.utc0_ns, ens, bottom, *ranges.T, *bb.T, *bi.T, *bs.T, *be.T, water, *wi.T, *ws.T, *we.T,
+            np.mod(np.degrees(eta[:, 5]), 360.0), np.degrees(eta[:, 4]), np.degrees(eta[:, 3]), eta[:, 2],
+            c.temperature_c * ones, c.salinity_psu * ones, c.sound_speed_m_s * ones, alt, tsb, *dmg.T,
+        ]
+        return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _dvl)
