@@ -145,7 +145,7 @@ class Options:
 
     def __post_init__(self) -> None:
         _check_values({f.name: getattr(self, f.name) for f in fields(self)}, "nmea0183")
-        object.__setattr__(self, "_plan", {name: _compile(layout, self) for name, layout in LAYOUTS.items()})
+        object.__setattr__(self, "_plan", {name: _compile(name, layout, self) for name, layout in LAYOUTS.items()})
 
 
 _CHOICES: dict[str, tuple[Any, ...]] = {
@@ -334,13 +334,16 @@ LAYOUTS: dict[str, tuple[Field, ...]] = {
 """Every sentence's wire fields in order, after the address (shared by encoder and decoder)."""
 
 # kind -> (values it takes from the encoder, wire fields it spans)
-_ARITY = {"time": (4, 1), "lat": (4, 2), "lon": (4, 2), "date": (3, 1), "ew": (2, 2), "lit": (0, 1), "prn12": (1, 12)}
+_ARITY = {"time": (2, 1), "lat": (3, 2), "lon": (3, 2), "date": (1, 1), "ew": (2, 2), "lit": (0, 1), "prn12": (1, 12)}
 
 
 class _Compiled(NamedTuple):
     """A layout compiled for one Options: the whole-body format and what the sparse path needs."""
 
-    fmt: str  # "%"-format of the body after the address, every field present
+    fmt: str  # "%"-format of the whole body, address included, every field present
+    address: str  # "GPGGA,": the sparse path's prefix
+    hexes: tuple[bytes, ...]  # checksum digits, upper- or lowercase
+    sparse: dict[tuple[bool, ...], str]  # memo: which values are None -> the format with those fields empty
     nvals: int  # values the format takes (the encoder's tuple is cut to this: trailing version fields)
     parts: tuple[tuple[str, int, int], ...]  # per field: (format, values taken, wire fields)
     time_unit_ns: int  # UTC quantum (10**(9 - time_decimals))
@@ -364,10 +367,10 @@ def _spec(f: Field, o: Options) -> str:
     p = getattr(o, f.prec) if f.prec and k != "lit" else 0
     if k == "time":
         d = o.time_decimals
-        return "%02d%02d%02d" + (f".%0{d}d" if d else "%.0s")
+        return "%06d" + (f".%0{d}d" if d else "%.0s")  # hhmmss as one integer: fewer conversions
     if k in ("lat", "lon"):
-        w = 2 if k == "lat" else 3
-        return f"%0{w}d%02d" + (f".%0{p}d" if p else "%.0s") + ",%s"
+        w = 4 if k == "lat" else 5  # (d)ddmm as one integer
+        return f"%0{w}d" + (f".%0{p}d" if p else "%.0s") + ",%s"
     if k == "f":
         return f"%.{p}f"
     if k == "fw":
@@ -377,7 +380,7 @@ def _spec(f: Field, o: Options) -> str:
         w = o.speed_course_width if f.prec == "magvar_decimals" else 0
         return (f"%0{w}.{p}f" if w else f"%.{p}f") + ",%s"
     if k == "date":
-        return "%02d%02d%02d"
+        return "%06d"
     if k == "sats":
         return "%02d" if o.sats_zero_pad else "%d"
     if k in ("i2", "i4"):
@@ -391,7 +394,9 @@ def _spec(f: Field, o: Options) -> str:
     raise AssertionError(k)
 
 
-def _compile(layout: tuple[Field, ...], o: Options) -> _Compiled:
+def _compile(name: str, layout: tuple[Field, ...], o: Options) -> _Compiled:
+    # "%" in a talker would break the format; talkers are checked to be letters before this runs
+    address = f"{o.talker}{name},"
     parts = []
     nvals = 0
     for f in layout:
@@ -403,7 +408,10 @@ def _compile(layout: tuple[Field, ...], o: Options) -> _Compiled:
         parts.append((_spec(f, o), nv, nw))
         nvals += nv
     return _Compiled(
-        fmt=",".join(p[0] for p in parts),
+        fmt=address + ",".join(p[0] for p in parts),
+        address=address,
+        hexes=tuple(h.lower() for h in HEX_UPPER) if o.lowercase_checksum else HEX_UPPER,
+        sparse={},
         nvals=nvals,
         parts=tuple(parts),
         time_unit_ns=10 ** (9 - o.time_decimals),
@@ -417,8 +425,8 @@ def _compile(layout: tuple[Field, ...], o: Options) -> _Compiled:
 _EPOCH_ORDINAL = _dt.date(1970, 1, 1).toordinal()
 
 
-def _utc(utc_ns: int, c: _Compiled) -> tuple[int, int, int, int, int]:
-    """(days since 1970, h, m, s, fraction) rounded to the time quantum, carrying into the date."""
+def _utc(utc_ns: int, c: _Compiled) -> tuple[int, int, int]:
+    """(days since 1970, hhmmss as an integer, fraction) rounded to the time quantum, carrying into the date."""
     unit = c.time_unit_ns
     q = (utc_ns + (unit >> 1)) // unit
     per_s = c.time_per_s
@@ -426,26 +434,26 @@ def _utc(utc_ns: int, c: _Compiled) -> tuple[int, int, int, int, int]:
     h, r = divmod(sod, 3600 * per_s)
     m, r = divmod(r, 60 * per_s)
     s, frac = divmod(r, per_s)
-    return days, h, m, s, frac
+    return days, h * 10000 + m * 100 + s, frac
 
 
-def _angle(deg: float, c: _Compiled) -> tuple[int, int, int, str] | None:
-    """Unsigned degrees as (whole degrees, whole minutes, minute fraction) exactly rounded; None if nan."""
-    if _isnan(deg):
-        return None
-    scale = c.latlon_scale
-    total = round(abs(deg) * 60.0 * scale)  # integer arithmetic from here: 59.99995' carries into degrees
-    d, r = divmod(total, 60 * scale)
-    mi, fr = divmod(r, scale)
-    return d, mi, fr, ("-" if deg < 0 and total else "")
+_NO_POS = (None,) * 6
 
 
 def _latlon(lat: float, lon: float, c: _Compiled) -> tuple[Any, ...]:
-    a = _angle(lat, c)
-    b = _angle(lon, c)
-    la = (None, None, None, None) if a is None else (a[0], a[1], a[2], "S" if a[3] else "N")
-    lo = (None, None, None, None) if b is None else (b[0], b[1], b[2], "W" if b[3] else "E")
-    return la + lo
+    """(lat ddmm, fraction, N/S, lon dddmm, fraction, E/W), minutes rounded exactly; no -0."""
+    if _isnan(lat) or _isnan(lon):
+        return _NO_POS
+    scale = c.latlon_scale
+    per_deg = 60 * scale
+    # integer arithmetic after one rounding: 59.99995' carries into the degrees
+    a = round(abs(lat) * per_deg)
+    b = round(abs(lon) * per_deg)
+    ad, ar = divmod(a, per_deg)
+    bd, br = divmod(b, per_deg)
+    am, af = divmod(ar, scale)
+    bm, bf = divmod(br, scale)
+    return (ad * 100 + am, af, "S" if lat < 0 and a else "N", bd * 100 + bm, bf, "W" if lon < 0 and b else "E")
 
 
 def _f(x: float) -> float | None:
@@ -472,23 +480,30 @@ def _signed(x: float, decimals: int) -> float | None:
     return None if _isnan(x) else round(x, decimals) + 0.0
 
 
+def _sparse_format(c: _Compiled, empty: tuple[bool, ...]) -> str:
+    """The body format with every field whose values are None left empty (a group is all None or none)."""
+    out = []
+    i = 0
+    for spec, nv, nw in c.parts:
+        out.append("," * (nw - 1) if nv and empty[i] else spec)
+        i += nv
+    return c.address + ",".join(out)
+
+
 def _emit(name: str, vals: tuple[Any, ...], o: Options) -> bytes:
     c = o._plan[name]
-    vals = vals[: c.nvals]
+    if len(vals) > c.nvals:
+        vals = vals[: c.nvals]
     if None in vals:
-        out = []
-        i = 0
-        for spec, nv, nw in c.parts:
-            group = vals[i : i + nv]
-            i += nv
-            out.append("," * (nw - 1) if nv and group[0] is None else spec % group)
-        body = ",".join(out)
+        # empty fields: the format with those fields blank, built once per pattern of empties
+        key = tuple([v is None for v in vals])
+        fmt = c.sparse.get(key)
+        if fmt is None:
+            fmt = c.sparse[key] = _sparse_format(c, key)
+        bb = (fmt % tuple([v for v in vals if v is not None])).encode()
     else:
-        body = c.fmt % vals
-    bb = b"%s%s,%s" % (o.talker.encode(), name.encode(), body.encode())
-    ck = checksum(bb)
-    tail = HEX_UPPER[ck] if not o.lowercase_checksum else HEX_UPPER[ck].lower()
-    line = b"$" + bb + b"*" + tail + b"\r\n"
+        bb = (c.fmt % vals).encode()
+    line = b"$%s*%s\r\n" % (bb, c.hexes[checksum(bb)])
     if len(line) > o.max_length:
         raise ConfigError(
             f"nmea0183: options.max_length: {name} sentence is {len(line)} bytes, over {o.max_length} "
@@ -500,16 +515,16 @@ def _emit(name: str, vals: tuple[Any, ...], o: Options) -> bytes:
 def encode_gga(s: GpsSample, o: Options) -> bytes:
     """GGA fix data from a :class:`GpsSample` (no fix: empty position, quality 0)."""
     c = o._plan["GGA"]
-    _, h, m, sec, fr = _utc(s.utc_ns, c)
+    _, hms, fr = _utc(s.utc_ns, c)
     fix = s.fix_quality > 0
     ad = o.alt_decimals
     if fix:
         pos = _latlon(s.lat_deg, s.lon_deg, c)
         alt, sep = _signed(s.alt_msl_m, ad), _signed(s.geoid_sep_m, ad)
     else:
-        pos = (None,) * 8
+        pos = _NO_POS
         alt = sep = None
-    return _emit("GGA", (h, m, sec, fr, *pos, s.fix_quality, s.num_sats, _f(s.hdop), alt, sep), o)
+    return _emit("GGA", (hms, fr, *pos, s.fix_quality, s.num_sats, _f(s.hdop), alt, sep), o)
 
 
 def _mode(s: GpsSample) -> str:
@@ -519,7 +534,7 @@ def _mode(s: GpsSample) -> str:
 def encode_rmc(s: GpsSample, o: Options) -> bytes:
     """RMC: time, status (A only with a fix), position, speed, course, date, variation, mode, nav status."""
     c = o._plan["RMC"]
-    days, h, m, sec, fr = _utc(s.utc_ns, c)
+    days, hms, fr = _utc(s.utc_ns, c)
     d = _dt.date.fromordinal(_EPOCH_ORDINAL + days)
     fix = s.fix_quality > 0
     if fix:
@@ -527,7 +542,7 @@ def encode_rmc(s: GpsSample, o: Options) -> bytes:
         sog = _signed(s.sog_m_s / KNOT_M_S, o.speed_decimals)
         cog = _wrap(s.cog_deg, o.course_decimals)
     else:
-        pos = (None,) * 8
+        pos = _NO_POS
         sog = cog = None
     mode = _mode(s)
     # RMC status is A only when the mode is A or D (autonomous or differential) [GPSD]
@@ -537,7 +552,7 @@ def encode_rmc(s: GpsSample, o: Options) -> bytes:
     else:
         nav = "S"
     mv = _ew(s.mag_var_deg, o.magvar_decimals)
-    vals = (h, m, sec, fr, status, *pos, sog, cog, d.day, d.month, d.year % 100, *mv, mode, nav)
+    vals = (hms, fr, status, *pos, sog, cog, d.day * 10000 + d.month * 100 + d.year % 100, *mv, mode, nav)
     return _emit("RMC", vals, o)
 
 
@@ -558,10 +573,10 @@ def encode_vtg(s: GpsSample, o: Options) -> bytes:
 def encode_zda(s: GpsSample, o: Options) -> bytes:
     """ZDA: UTC time, day, month, four-digit year and the local zone (an option; empty if switched off)."""
     c = o._plan["ZDA"]
-    days, h, m, sec, fr = _utc(s.utc_ns, c)
+    days, hms, fr = _utc(s.utc_ns, c)
     d = _dt.date.fromordinal(_EPOCH_ORDINAL + days)
     zh, zm = (o.zda_zone_hours, o.zda_zone_minutes) if o.zda_zone else (None, None)
-    return _emit("ZDA", (h, m, sec, fr, d.day, d.month, d.year, zh, zm), o)
+    return _emit("ZDA", (hms, fr, d.day, d.month, d.year, zh, zm), o)
 
 
 def encode_gsa(s: GpsSample, o: Options) -> bytes:
@@ -576,7 +591,7 @@ def encode_gsa(s: GpsSample, o: Options) -> bytes:
 def encode_gst(s: GpsSample, o: Options) -> bytes:
     """GST pseudorange error statistics; the error ellipse, when not given, from sigma lat/lon."""
     c = o._plan["GST"]
-    _, h, m, sec, fr = _utc(s.utc_ns, c)
+    _, hms, fr = _utc(s.utc_ns, c)
     major, minor, orient = s.sigma_major_m, s.sigma_minor_m, s.sigma_orientation_deg
     if _isnan(major) and not (_isnan(s.sigma_lat_m) or _isnan(s.sigma_lon_m)):
         # axis-aligned ellipse: the larger sigma is the semi-major axis, north (0) or east (90)
@@ -584,7 +599,7 @@ def encode_gst(s: GpsSample, o: Options) -> bytes:
         major, minor = (s.sigma_lat_m, s.sigma_lon_m) if north else (s.sigma_lon_m, s.sigma_lat_m)
         orient = 0.0 if north else 90.0
     gd = o.gst_decimals
-    vals = (h, m, sec, fr, _f(s.rms_m), _f(major), _f(minor), _wrap(orient, gd))
+    vals = (hms, fr, _f(s.rms_m), _f(major), _f(minor), _wrap(orient, gd))
     vals2 = (*vals, _f(s.sigma_lat_m), _f(s.sigma_lon_m), _f(s.sigma_alt_m))
     return _emit("GST", vals2, o)
 
@@ -592,12 +607,12 @@ def encode_gst(s: GpsSample, o: Options) -> bytes:
 def encode_gll(s: GpsSample, o: Options) -> bytes:
     """GLL: position, UTC, status and mode (empty position and status V without a fix)."""
     c = o._plan["GLL"]
-    _, h, m, sec, fr = _utc(s.utc_ns, c)
+    _, hms, fr = _utc(s.utc_ns, c)
     fix = s.fix_quality > 0
-    pos = _latlon(s.lat_deg, s.lon_deg, c) if fix else (None,) * 8
+    pos = _latlon(s.lat_deg, s.lon_deg, c) if fix else _NO_POS
     mode = _mode(s)
     status = "A" if fix and mode in ("A", "D") else "V"
-    return _emit("GLL", (*pos, h, m, sec, fr, status, mode), o)
+    return _emit("GLL", (*pos, hms, fr, status, mode), o)
 
 
 def encode_hdt(s: HeadingSample, o: Options) -> bytes:
