@@ -108,6 +108,16 @@ class DiveTruth:
                          utc0_ns=self.spec.start_utc_ns, seabed=self.spec.seabed,
                          declination_deg=self.spec.declination_deg)
 
+    def vessel_view(self) -> Any:
+        """The USBL vessel holding station at ``spec.vessel_ne_m`` (heading north), seeing the glider."""
+        glider = self.block_view()
+        n = len(self.t_s)
+        eta = np.zeros((n, 6))
+        eta[:, 0], eta[:, 1] = self.spec.vessel_ne_m
+        return type(glider)("vessel", glider.t_ns, eta, np.zeros((n, 6)), np.zeros((n, 6)), self.current_ned_m_s,
+                            glider.frame, utc0_ns=glider.utc0_ns, seabed=glider.seabed,
+                            declination_deg=glider.declination_deg, others={"glider": glider})
+
 
 def _rotation(roll: float, pitch: float, yaw: float) -> FloatArray:
     """Body to NED rotation (zyx Euler, Fossen 2.18)."""

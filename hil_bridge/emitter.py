@@ -100,9 +100,15 @@ def sensor_samples(kind: str, config: Any, truth: DiveTruth, rng: np.random.Gene
     sensor_cls = getattr(mod, clsname.replace("Config", "Sensor"), None)
     if sensor_cls is None or config is None:
         return None
-    sensor = sensor_cls(kind, config, rng)
+    if kind == "usbl":
+        # the transceiver is on the vessel; the glider carries transponder 1
+        sensor = sensor_cls(kind, config, rng, targets={"glider": 1})
+        view = truth.vessel_view()
+    else:
+        sensor = sensor_cls(kind, config, rng)
+        view = truth.block_view()
     sensor.start(0)
-    batch = sensor.sample_block(truth.block_view())
+    batch = sensor.sample_block(view)
     return {int(s.t_ns): s for s in batch}
 
 
