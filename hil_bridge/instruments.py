@@ -451,7 +451,7 @@ def _poll(v: object, polled: bool, codec: Codec | None, err: _Errors) -> tuple[b
         err.add("poll.commands", "a non-empty list of request strings", cmds)
         return ()
     if codec is not None and codec.answer is None:
-        err.add("poll", f"no poll table: protocol {codec.name} has no polled form", "poll")
+        err.add("poll", f"a protocol that answers polls ({codec.name} does not)")
     out: list[bytes] = []
     for c in cmds:
         try:
