@@ -153,7 +153,7 @@ def dive_messages(
             reply = stream.answer(request, samples)
             if reply is not None:
                 sample = next(iter(samples.values()), None)
-                yield Emitted(t_ns, request.decode("ascii").strip(), reply, sample), tr
+                yield Emitted(t_ns, profile.messages[0].name, reply, sample), tr
             continue
         for em in stream.on_sample(t_ns, samples):
             yield em, tr

@@ -454,10 +454,17 @@ def _poll(v: object, polled: bool, codec: Codec | None, err: _Errors) -> tuple[b
         err.add("poll", f"a protocol that answers polls ({codec.name} does not)")
     out: list[bytes] = []
     for c in cmds:
+        if c.startswith("hex:"):
+            # binary requests (Keller bus frames) as hex bytes: "hex:01 49 01 50 D6"
+            try:
+                out.append(bytes.fromhex(c[4:]))
+            except ValueError:
+                err.add("poll.commands", "hex bytes after 'hex:' like 'hex:01 49 01 50 D6'", c)
+            continue
         try:
             out.append(c.encode("ascii"))
         except UnicodeEncodeError:
-            err.add("poll.commands", "ASCII request strings (use \\r for a carriage return)", c)
+            err.add("poll.commands", "ASCII request strings (\\r\\n for CR LF) or 'hex:..' bytes", c)
     return tuple(out)
 
 
