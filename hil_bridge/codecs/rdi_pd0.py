@@ -59,6 +59,8 @@ __all__ = [
     "make_parser",
     "options_from_dict",
     "options_from_dict_for",
+    "to_physical",
+    "to_wire",
     "utc_fields",
 ]
 
@@ -236,10 +238,10 @@ class _Layout:
         i = 0
         for f in self.fields:
             if f.n == 1:
-                out[f.name] = _to_phys(f, vals[i])
+                out[f.name] = to_physical(f, vals[i])
                 i += 1
             else:
-                out[f.name] = tuple(_to_phys(f, v) for v in vals[i : i + f.n])
+                out[f.name] = tuple(to_physical(f, v) for v in vals[i : i + f.n])
                 i += f.n
         return out
 
@@ -248,13 +250,14 @@ class _Layout:
         for f in self.fields:
             v = getattr(obj, f.name)
             if f.n == 1:
-                vals.append(_to_wire(f, v))
+                vals.append(to_wire(f, v))
             else:
-                vals.extend(_to_wire(f, x) for x in v)
+                vals.extend(to_wire(f, x) for x in v)
         return struct.pack("<H", block_id) + self.struct.pack(*vals)
 
 
-def _to_phys(f: Field, raw: Any) -> Any:
+def to_physical(f: Field, raw: Any) -> Any:
+    """Wire integer to the physical value of row ``f`` (nan for its bad marker)."""
     if f.bad is not None and raw == f.bad:
         return math.nan
     if f.scale is None:
@@ -262,17 +265,19 @@ def _to_phys(f: Field, raw: Any) -> Any:
     return raw * f.scale
 
 
-def _to_wire(f: Field, v: Any) -> Any:
+def to_wire(f: Field, v: Any) -> Any:
+    """Physical value to the clipped wire integer of row ``f`` (nan to its bad marker, else 0)."""
     if f.code.endswith("s"):
         return bytes(v)
-    if f.scale is None:
-        x = int(v)
-    elif math.isnan(v):
-        x = f.bad if f.bad is not None else 0
-        return x
-    else:
-        x = round(v / f.scale)
     lo, hi = _LIMITS[f.code]
+    if isinstance(v, float):
+        if math.isnan(v):
+            return f.bad if f.bad is not None else 0
+        if math.isinf(v):
+            return hi if v > 0 else lo
+        x = round(v if f.scale is None else v / f.scale)
+    else:
+        x = int(v) if f.scale is None else round(v / f.scale)
     return min(max(x, lo), hi)
 
 
