@@ -197,8 +197,7 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         in_range = np.isfinite(ranges) & (ranges >= c.min_range_m) & (ranges <= c.max_range_m)
         bottom: npt.NDArray[np.bool_] = np.all(in_range, axis=1)
         ranges = np.where(in_range, ranges, np.nan)
-        with np.errstate(invalid="ignore"):
-            alt = np.where(bottom, np.nanmean(np.where(in_range, ranges * dirs[:, :, 2], np.nan), axis=1), np.nan)
+        alt = np.where(bottom, np.mean(ranges * dirs[:, :, 2], axis=1), np.nan)  # bottom: all 4 beams valid
 
         # velocity of the transducer over ground, in the instrument frame
         v_body = nu[:, 0:3] + np.cross(nu[:, 3:6], lever)
