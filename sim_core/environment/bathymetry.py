@@ -15,7 +15,8 @@ The surface
 Depth is exact at grid nodes and bilinear inside each cell (the same interpolation as
 :class:`sim_core.fields.SeabedGrid`, so the integrator's contact check and the sensors see the same
 seabed). ``nan`` nodes mean "no data"; a cell with any nan node, or a point off the grid, has no
-seabed (deep water): ``depth`` returns nan and rays pass through.
+seabed (deep water): ``depth`` returns nan and rays pass through; a ray that comes out of such a
+cell already below its neighbour's surface meets the edge of the data as a vertical wall.
 
 Ray-casts are exact against that surface: the ray is walked cell by cell (Amanatides-Woo
 traversal) and, inside each cell, the bilinear surface along the ray is a quadratic in the range, so
@@ -499,8 +500,13 @@ def _raycast_kernel(  # noqa: PLR0917 (numba kernels take plain positional array
                     A = e * di * dj
                     B = b * di + c * dj + e * (u0 * dj + v0 * di) - dd
                     C = z00 + b * u0 + c * v0 + e * u0 * v0 - od
-                    if first and A * t_in * t_in + B * t_in + C < 0.0:
-                        break  # origin under the seabed
+                    if A * t_in * t_in + B * t_in + C < 0.0:
+                        if first:
+                            break  # origin under the seabed: no reading (as PlaneSeabed)
+                        # entered from a no-data cell (or off the DEM) already below this cell's
+                        # surface: the beam meets the DEM's edge, a vertical wall, where it enters
+                        result = t_in
+                        break
                     t = _first_root(A, B, C, t_in, t_out)
                     if t >= 0.0:
                         result = t

@@ -295,11 +295,15 @@ class GaussMarkov:
         self._next += 1
 
     def knots(self, k0: int, k1: int) -> FloatArray:
-        """Values at knots ``k0 .. k1-1`` (for statistics in tests), ``[k1-k0, 3]``."""
-        out = np.empty((k1 - k0, 3))
-        for k in range(k0, k1):
-            out[k - k0] = self._knot(k)
-        return out
+        """Values at knots ``k0 .. k1-1`` (``[k1-k0, 3]``), a chunk at a time (for statistics, plots)."""
+        parts = []
+        k = k0
+        while k < k1:
+            c, r = divmod(k, self.CHUNK)
+            take = min(self.CHUNK - r, k1 - k)
+            parts.append(np.array(self._chunk_for(c)[r : r + take]))
+            k += take
+        return np.concatenate(parts) if parts else np.empty((0, 3))
 
     def _chunk_for(self, c: int) -> list[list[float]]:
         if c < self._next - 2:
