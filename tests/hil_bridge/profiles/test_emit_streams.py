@@ -1,0 +1,332 @@
+"""``hil-bridge emit`` as a real process: the streams decode cleanly and agree with their truth CSV.
+
+Each profile is emitted once per session (the whole canned dive, about 27 simulated minutes) into a
+temporary folder. Every stream is read back by the project's own parser, and the NMEA and PD0 ones
+also by an independent parser (pynmea2; adcpreader). Decoded values are compared with the truth
+CSV within 6 standard deviations of the sensor noise named in the profile's own ``[sensor]`` table,
+plus the wire's quantisation and the sensor's resolution: with a few thousand samples per stream a
+6-sigma excursion of Gaussian noise has a probability of about 1e-5 over the whole suite, so a
+failure means a real disagreement (wrong sign, frame, unit, scale or time), not bad luck.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from hil_bridge.canned_dive import DiveSpec, _beam_dirs_body, dive_truth, slant_range
+from hil_bridge.codecs.registry import default_registry
+from hil_bridge.instruments import InstrumentProfile, SerialLink, load_instrument, shipped_instrument_paths
+
+REPO = Path(__file__).resolve().parents[3]
+SIX = 6.0
+M_PER_DEG_LAT = 111_132.0
+
+
+@dataclass
+class Emitted:
+    profile: InstrumentProfile
+    data: bytes
+    truth: list[dict[str, str]]
+
+
+_CACHE: dict[str, Emitted] = {}
+
+
+def emit(name: str, tmp_path_factory: pytest.TempPathFactory, *extra: str) -> Emitted:
+    """Run ``hil-bridge emit NAME`` as a subprocess (once per name and arguments)."""
+    key = " ".join((name, *extra))
+    if key not in _CACHE:
+        d = tmp_path_factory.mktemp(name)
+        out, truth = d / "stream.bin", d / "truth.csv"
+        proc = subprocess.run(
+            [sys.executable, "-m", "hil_bridge.cli", "emit", name, "--out", str(out), "--truth", str(truth),
+             "--seed", "7", *extra],
+            cwd=REPO, capture_output=True, text=True, timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr
+        with truth.open(newline="") as f:
+            rows = list(csv.DictReader(f))
+        _CACHE[key] = Emitted(load_instrument(name), out.read_bytes(), rows)
+    return _CACHE[key]
+
+
+def parse_all(em: Emitted) -> list[Any]:
+    """The stream through the project's own parser, fed in uneven chunks; zero errors required."""
+    codec = em.profile.codec()
+    parser = codec.make_parser(em.profile.options)
+    msgs: list[Any] = []
+    data = em.data
+    i = 0
+    step = 1
+    while i < len(data):
+        msgs += parser.feed(data[i : i + step])
+        i += step
+        step = step % 997 + 13  # chunk sizes that split messages everywhere
+    assert parser.stats.error_count == 0, parser.stats
+    assert parser.stats.bytes_dropped == 0, parser.stats
+    return msgs
+
+
+def f(row: dict[str, str], key: str) -> float:
+    return float(row[key]) if row[key] != "" else math.nan
+
+
+def angle_diff(a: float, b: float) -> float:
+    return (a - b + 180.0) % 360.0 - 180.0
+
+
+# ---------------------------------------------------------------- every shipped profile
+
+
+@pytest.mark.parametrize("name", [p.stem for p in shipped_instrument_paths()])
+def test_every_profile_emits_a_stream_its_parser_reads_without_error(
+    name: str, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    em = emit(name, tmp_path_factory)
+    if em.profile.is_can:
+        pytest.skip("CAN profiles are checked frame by frame in test_can_profile_*")
+    msgs = parse_all(em)
+    assert len(msgs) == len(em.truth) > 0, "one truth row per message"
+    t = [float(r["t_s"]) for r in em.truth]
+    assert t == sorted(t), "messages in time order"
+    assert t[-1] >= DiveSpec().duration_s() - 1.0 / em.profile.rate_hz - 1e-6, "the whole dive by default"
+    if isinstance(em.profile.link, SerialLink):
+        # the instrument's real baud rate must carry its stream (8N1: 10 bits a byte), with 10 % spare
+        rate = len(em.data) / max(t[-1], 1.0)
+        assert rate < 0.9 * em.profile.link.bytes_per_s, f"{rate:.0f} B/s does not fit {em.profile.link}"
+
+
+def test_duration_limits_the_stream(tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit("garmin-gps16x", tmp_path_factory, "--duration", "60s")
+    t = [float(r["t_s"]) for r in em.truth]
+    assert t[0] == 0.0 and t[-1] == 60.0
+    assert len(parse_all(em)) == len(em.truth)
+
+
+# ---------------------------------------------------------------- GPS
+
+
+@pytest.mark.parametrize("name", ["ublox-m8n", "garmin-gps16x"])
+def test_gps_stream_agrees_with_pynmea2_and_truth_and_fixes_only_at_surface(
+    name: str, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    import pynmea2
+
+    em = emit(name, tmp_path_factory)
+    ours = parse_all(em)
+    lines = em.data.split(b"\r\n")
+    assert lines[-1] == b"" and len(lines) - 1 == len(em.truth)
+    cfg = em.profile.sensor_config
+    decimals = em.profile.options.latlon_decimals
+    q_m = 0.5 * 10.0**-decimals / 60.0 * M_PER_DEG_LAT  # half the last digit of the minutes
+    tol_m = SIX * cfg.horizontal_std_m + q_m
+    spec = DiveSpec()
+    fix_t: list[float] = []
+    for line, msg, row in zip(lines, ours, em.truth, strict=False):
+        ref = pynmea2.parse(line.decode("ascii"), check=True)  # raises on any error
+        assert ref.sentence_type == row["message"]
+        if row["message"] != "GGA":
+            continue
+        t_s = f(row, "t_s")
+        # the UTC printed is the dive start plus the simulation time
+        utc_s = (spec.start_utc_ns // 1_000_000_000 + round(t_s)) % 86400
+        assert msg.utc_s == pytest.approx(utc_s, abs=0.01)
+        has_fix = bool(msg.fix_quality)
+        assert has_fix == (int(ref.gps_qual or 0) > 0)
+        assert has_fix == (row["valid"] == "1")
+        if not has_fix:
+            assert math.isnan(msg.lat_deg) and ref.lat == "" and ref.lon == "", "no fix: empty position fields"
+            continue
+        fix_t.append(t_s)
+        assert f(row, "depth_m") <= cfg.max_depth_m, "a fix only with the antenna out of the water"
+        for lat, lon in ((msg.lat_deg, msg.lon_deg), (ref.latitude, ref.longitude)):
+            dn = (lat - f(row, "lat_deg")) * M_PER_DEG_LAT
+            de = (lon - f(row, "lon_deg")) * M_PER_DEG_LAT * math.cos(math.radians(lat))
+            assert abs(dn) < tol_m and abs(de) < tol_m, (t_s, dn, de)
+        assert msg.lat_deg == pytest.approx(ref.latitude, abs=1e-9)
+        assert msg.lon_deg == pytest.approx(ref.longitude, abs=1e-9)
+    # the dive starts and ends at the surface: fixes in the first and in the last surface minutes
+    # (after the receiver's acquisition time), none between
+    assert fix_t, "no fixes at all"
+    assert fix_t[0] <= cfg.acquisition_s + 2.0
+    assert fix_t[-1] >= spec.duration_s() - 2.0
+    gap = [b - a for a, b in itertools.pairwise(fix_t)]
+    assert max(gap) > spec.duration_s() - 2 * spec.surface_s - 1.0, "no fix while submerged"
+
+
+def test_compass_hdt_hdg_agree_with_truth_and_pynmea2(tmp_path_factory: pytest.TempPathFactory) -> None:
+    import pynmea2
+
+    em = emit("airmar-h2183", tmp_path_factory)
+    ours = parse_all(em)
+    cfg = em.profile.sensor_config
+    tol = SIX * cfg.heading_std_deg + cfg.resolution_deg + 0.05  # 0.05: one decimal on the wire
+    lines = em.data.split(b"\r\n")[:-1]
+    n_hdt = 0
+    for line, msg, row in zip(lines, ours, em.truth, strict=True):
+        ref = pynmea2.parse(line.decode("ascii"), check=True)
+        if row["message"] == "HDT":
+            n_hdt += 1
+            assert abs(angle_diff(msg.heading_true_deg, f(row, "heading_deg"))) < tol
+            assert float(ref.heading) == pytest.approx(msg.heading_true_deg, abs=1e-9)
+        else:
+            true = msg.heading_mag_deg + msg.deviation_deg + msg.variation_deg
+            assert abs(angle_diff(true, f(row, "heading_deg"))) < tol + 0.1
+            assert float(ref.heading) == pytest.approx(msg.heading_mag_deg, abs=1e-9)
+    assert n_hdt == len(em.truth) // 2
+
+
+# ---------------------------------------------------------------- DVL (PD0)
+
+
+@pytest.mark.parametrize("name", ["rdi-explorer-pd0", "rdi-pathfinder-pd0"])
+def test_pd0_stream_agrees_with_adcpreader_and_truth_with_bottom_lock(
+    name: str, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    em = emit(name, tmp_path_factory)
+    ours = parse_all(em)
+    cfg = em.profile.sensor_config
+    # earth-frame noise of a Janus solution: at most sqrt(2) / (2 sin 30deg) = 1.41 times the per-beam noise
+    tol_v = SIX * 1.5 * cfg.velocity_std_m_s + cfg.velocity_resolution_m_s + 0.0005
+    tol_r = SIX * cfg.range_std_m + cfg.range_resolution_m + 0.005
+    truth = dive_truth()
+    beams = _beam_dirs_body(cfg.beam_angle_deg)
+    locked = 0
+    for ens, row in zip(ours, em.truth, strict=True):
+        bt = ens.bottom_track
+        vl = ens.variable
+        assert abs(angle_diff(vl.heading_deg, f(row, "heading_deg"))) <= 0.0051
+        assert vl.pitch_deg == pytest.approx(f(row, "pitch_deg"), abs=0.0051)
+        assert vl.roll_deg == pytest.approx(f(row, "roll_deg"), abs=0.0051)
+        assert vl.depth_m == pytest.approx(f(row, "depth_m"), abs=0.051)  # decimetres on the wire
+        if row["valid"] != "1":
+            assert all(math.isnan(v) for v in bt.velocity_m_s)
+            continue
+        locked += 1
+        # PD0 bottom track is the bottom moving past the instrument: minus the vehicle's velocity
+        east, north, up, _err = bt.velocity_m_s
+        assert -east == pytest.approx(f(row, "vel_east_m_s"), abs=tol_v)
+        assert -north == pytest.approx(f(row, "vel_north_m_s"), abs=tol_v)
+        assert -up == pytest.approx(-f(row, "vel_down_m_s"), abs=tol_v)
+        k = truth.index(f(row, "t_s"))
+        for r, b in zip(bt.range_m, beams, strict=True):
+            assert r == pytest.approx(slant_range(truth, k, b, 500.0), abs=tol_r)
+        assert len(ens.velocity_m_s) == em.profile.options.cells
+    assert locked / len(ours) > 0.7, "the DVL holds bottom lock for most of the dive"
+
+    # adcpreader, independently, reads the same file to the same values
+    from adcpreader.rdi_reader import PD0
+
+    path = tmp_path_factory.mktemp("adcp") / "x.pd0"
+    path.write_bytes(em.data)
+    theirs = list(PD0().ensemble_generator_per_file(str(path)))
+    assert len(theirs) == len(ours)
+    for mine, ref in zip(ours[::25], theirs[::25], strict=True):
+        vl, bt = ref["variable_leader"], ref["bottom_track"]
+        assert vl["Ensnum"] == mine.ensemble
+        assert vl["Heading"] == pytest.approx(mine.variable.heading_deg, abs=1e-6)
+        assert vl["Pitch"] == pytest.approx(mine.variable.pitch_deg, abs=1e-6)
+        assert vl["Roll"] == pytest.approx(mine.variable.roll_deg, abs=1e-6)
+        for i in range(4):
+            v = mine.bottom_track.velocity_m_s[i]
+            ref_v = bt[f"BTVel{i + 1}"]
+            assert (math.isnan(v) and ref_v == pytest.approx(-32.768)) or ref_v == pytest.approx(v, abs=1e-9)
+            r = mine.bottom_track.range_m[i]
+            assert (math.isnan(r) and bt[f"Range{i + 1}"] == 0) or bt[f"Range{i + 1}"] == pytest.approx(r, abs=1e-9)
+
+
+# ---------------------------------------------------------------- altimeters
+
+
+@pytest.mark.parametrize(("name", "wire_q"), [("tritech-pa500", 0.0005), ("valeport-va500", 0.0005),
+                                             ("benthos-psa916", 0.005)])
+def test_altimeter_ranges_agree_with_truth(name: str, wire_q: float, tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit(name, tmp_path_factory)
+    ours = parse_all(em)
+    cfg = em.profile.sensor_config
+    tol = SIX * cfg.range_std_m + cfg.resolution_m + wire_q
+    valid = 0
+    for msg, row in zip(ours, em.truth, strict=True):
+        true = f(row, "range_m")
+        in_range = cfg.min_range_m + tol < true < cfg.max_range_m - tol
+        if msg.valid:
+            valid += 1
+            assert msg.range_m == pytest.approx(true, abs=tol)
+        elif in_range:
+            pytest.fail(f"no echo at a true range of {true} m")
+    assert valid / len(ours) > 0.5
+
+
+def test_polled_altimeter_stream_is_its_replies(tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit("tritech-pa500-polled", tmp_path_factory)
+    ours = parse_all(em)
+    # polled once a second with "Z": one reply per poll, nothing else
+    assert len(ours) == math.floor(DiveSpec().duration_s()) + 1
+    assert all(m.address == "" and m.kind == "RANGE" for m in ours)
+
+
+# ---------------------------------------------------------------- pressure and CTD
+
+
+def _pressure_tol(em: Emitted, wire_q: float) -> float:
+    cfg = em.profile.sensor_config
+    return SIX * cfg.std_dbar + cfg.resolution_dbar + wire_q
+
+
+@pytest.mark.parametrize(("name", "wire_q"), [("paroscientific-digiquartz", 0.0001 * 0.6895),
+                                             ("keller-s30", 1e-5), ("valeport-miniips", 0.005)])
+def test_pressure_streams_agree_with_truth(name: str, wire_q: float, tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit(name, tmp_path_factory)
+    ours = parse_all(em)
+    tol = _pressure_tol(em, wire_q)
+    atm = em.profile.sensor_config.atmosphere_dbar
+    for msg, row in zip(ours, em.truth, strict=True):
+        if name == "keller-s30":
+            assert msg.is_reply and msg.channel in (None, 1)
+            p = msg.value * 10.0 - atm  # bar absolute on the wire
+        elif name == "paroscientific-digiquartz":
+            p = msg.absolute_dbar - atm
+        else:
+            p = msg.pressure_dbar
+        assert p == pytest.approx(f(row, "pressure_dbar"), abs=tol)
+
+
+def test_polled_pressure_answers_only_its_poll() -> None:
+    from hil_bridge.instruments import InstrumentStream
+    from sim_core.samples import PressureSample
+
+    sample: dict[type, Any] = {PressureSample: PressureSample(0, 20.0, 19.8)}
+    for name in ("paroscientific-digiquartz", "keller-s30"):
+        prof = load_instrument(name)
+        stream = InstrumentStream(prof)
+        reply = stream.answer(prof.poll_commands[0], sample)
+        assert reply is not None
+        decoded = prof.codec().decode(reply, prof.options)
+        assert decoded.raw == reply
+        assert stream.answer(b"garbage\r\n", sample) is None
+
+
+def test_ctd_stream_agrees_with_truth(tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit("seabird-sbe37", tmp_path_factory)
+    ours = parse_all(em)
+    cfg = em.profile.sensor_config
+    tol_p = SIX * cfg.pressure_std_dbar + 0.0005
+    for msg, row in zip(ours, em.truth, strict=True):
+        assert msg.pressure_dbar == pytest.approx(f(row, "pressure_dbar"), abs=tol_p)
+        assert msg.temperature_c == pytest.approx(cfg.temperature_c, abs=SIX * cfg.temperature_std_c + 0.00005)
+        assert msg.salinity_psu == pytest.approx(cfg.salinity_psu, abs=0.05)
+
+
+def test_registry_has_a_codec_for_every_shipped_profile() -> None:
+    reg = default_registry()
+    for p in shipped_instrument_paths():
+        assert load_instrument(p).protocol in reg
