@@ -34,7 +34,7 @@ from sim_core.samples import (
     UsblSample,
 )
 
-__all__ = ["DiveSpec", "DiveTruth", "dive_truth", "sample_at", "slant_range", "truth_row"]
+__all__ = ["DiveSpec", "DiveTruth", "dive_truth", "example_samples", "sample_at", "slant_range", "truth_row"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -408,3 +408,21 @@ def _usbl(spec: DiveSpec, rng: np.random.Generator, cfg: Mapping[str, Any], tr: 
         vessel_lat_deg=vlat, vessel_lon_deg=vlon, vessel_heading_deg=0.0,
         propagation_time_s=r / 1500.0, rssi_db=-60.0,
     )
+
+
+def example_samples(seed: int = 0) -> dict[type, Any]:
+    """One representative sample of every kind, for benchmarks and fuzz corpora.
+
+    The GPS sample is a surface fix; the others come from mid-dive, with the DVL in bottom lock and
+    20 water-profile cells.
+    """
+    spec = DiveSpec(dt_s=0.5)
+    truth = dive_truth(spec)
+    rng = np.random.default_rng(seed)
+    mid = truth.index(spec.surface_s + 300.0)
+    surface = truth.index(spec.surface_s / 2)
+    out: dict[type, Any] = {}
+    for kind in ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl"):
+        s = sample_at(kind, truth, surface if kind == "gps" else mid, rng, {}, ensemble=42)
+        out[type(s)] = s
+    return out
