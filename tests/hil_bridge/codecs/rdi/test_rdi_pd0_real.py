@@ -149,7 +149,7 @@ def _ensembles_with_particles(pd0: Path, yml: Path) -> list[tuple[Pd0Ensemble, l
 
 @pytest.mark.parametrize(("pd0", "yml", "ez_layout"), FILES)
 def test_real_file_matches_reference(real_data: Path, pd0: str, yml: str, ez_layout: str) -> None:
-    stem = pd0.split(".")[0]
+    stem = pd0.split(".", maxsplit=1)[0]
     compared: set[str] = set()
     for ens, particles in _ensembles_with_particles(real_data / "pd0" / pd0, real_data / "pd0" / yml):
         ours = ooi_view(ens, ez_layout)
