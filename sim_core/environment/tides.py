@@ -191,6 +191,23 @@ def read_predictions(source: str | Path, *, text: str | None = None) -> list[Tid
     return events
 
 
+def _monotone_cubic(x: FloatArray, y: FloatArray, slope0: float, slope1: float) -> Callable[[FloatArray], FloatArray]:
+    """PCHIP (Fritsch-Carlson monotone cubic) through the points, with the end slopes given.
+
+    The end slopes are clipped into ``[0, 3 * secant]`` (signed), the Fritsch-Carlson bound that keeps
+    the end intervals monotone.
+    """
+    from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
+
+    dydx = np.asarray(PchipInterpolator(x, y).derivative()(x), dtype=float)
+    for k, want, other in ((0, slope0, 1), (-1, slope1, -2)):
+        sec = (y[k] - y[other]) / (x[k] - x[other])
+        lo, hi = sorted((0.0, 3.0 * sec))
+        dydx[k] = min(max(want, lo), hi)
+    spline = CubicHermiteSpline(x, y, dydx, extrapolate=False)
+    return lambda q: np.asarray(spline(q), dtype=float)
+
+
 def _unit_ne(direction_deg: float) -> tuple[float, float]:
     a = math.radians(direction_deg)
     return math.cos(a), math.sin(a)
@@ -211,8 +228,6 @@ class PredictionsTide:
         self, events: Sequence[TidalEvent], start_utc: datetime, flood_dir_deg: float,
         ebb_dir_deg: float | None = None, *, step_s: float = 60.0, chunk_s: float = 86400.0,
     ) -> None:
-        from scipy.interpolate import PchipInterpolator
-
         if start_utc.tzinfo is None:
             raise ValueError("PredictionsTide: start_utc must be timezone-aware (UTC)")
         if len(events) < 2:
@@ -240,11 +255,13 @@ class PredictionsTide:
         amp_t = np.array([tk for tk, e in zip(t, self.events, strict=True) if e.kind != "slack"])
         amp_v = np.array([e.speed_m_s for e in self.events if e.kind != "slack"])
         self._t = t
-        self._phase = PchipInterpolator(t, phase, extrapolate=False)
         self._rate = float((phase[-1] - phase[0]) / (t[-1] - t[0]))
+        # beyond the file the phase runs on at the mean rate and the amplitude holds: give the cubic
+        # those end slopes so the current keeps a continuous slope through the first and last events
+        self._phase = _monotone_cubic(t, phase, self._rate, self._rate)
         self._phase_ends = (float(phase[0]), float(phase[-1]))
         self._amp_t = amp_t
-        self._amp = PchipInterpolator(amp_t, amp_v, extrapolate=False) if amp_t.size > 1 else None
+        self._amp = _monotone_cubic(amp_t, amp_v, 0.0, 0.0) if amp_t.size > 1 else None
         self._amp_ends = (float(amp_v[0]), float(amp_v[-1]))
         self._series = _SampledSeries(self._exact_s, step_s, chunk_s)
 
