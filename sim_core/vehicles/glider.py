@@ -1,0 +1,294 @@
+"""The hybrid glider behind the :class:`~sim_core.vehicles.base.Vehicle` interface: 6-DOF and kinematic.
+
+Public API (stable; the rest of the project builds on it)::
+
+    from sim_core.vehicles import build_vehicle, load_vehicle_profile, ActuatorSetpoints, Trajectory
+
+    veh = build_vehicle("slocum-hybrid", mode="6dof", initial=InitialState(depth_m=50.0))
+    veh.set_environment(CurrentProfile.uniform(0.1, 0.0), seabed_grid_or_None)
+    veh.set_setpoints(ActuatorSetpoints(pump_cc=-200.0, battery_m=0.01))   # rate-limited actuators
+    out = Trajectory(600)
+    veh.advance(600, out)            # 60 s; rows: t_ns, eta, nu (over ground), nu_dot, current, actuators
+    veh.impose(battery_m=0.0, pump_cc=-157.6, thrust_n=1.0)  # direct mode: values as given, no rates
+
+* :class:`Glider6DOF`: the full 6-DOF model (equations in :mod:`sim_core.vehicles._kernels`), RK4 at
+  a fixed step (default :data:`DEFAULT_DT_S`).
+* :class:`KinematicGlider`: the flight model (steady glide from the pumped volume, pitch from the
+  battery, speed from the thruster power), coefficients from the profile's ``[kinematic]`` section.
+
+Both evaluate the :class:`~sim_core.fields.CurrentProfile` in depth and the
+:class:`~sim_core.fields.SeabedGrid` (bilinear) themselves, inside the compiled loop: the glider never
+passes through the bottom; touching it is recorded in ``Trajectory.contact`` and counted in
+:attr:`contact_events`. The numba kernels are imported on the first build, not at import time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from sim_core.clock import s_to_ns
+from sim_core.errors import SimCoreError
+from sim_core.fields import CurrentProfile, SeabedGrid
+from sim_core.vehicles.base import ACTUATOR_FIELDS, ActuatorSetpoints, Trajectory, Vehicle
+from sim_core.vehicles.params import ModelOptions, actuator_limits, pack
+from sim_core.vehicles.profile import VehicleProfile, load_vehicle_profile
+
+__all__ = [
+    "DEFAULT_DT_S",
+    "Glider6DOF",
+    "GliderBase",
+    "InitialState",
+    "KinematicGlider",
+    "Mode",
+    "build_vehicle",
+]
+
+DEFAULT_DT_S = 0.2
+"""Default step (s): 5 Hz. RK4 is stable up to about 0.7 s here (the fastest mode, roll with the wings'
+roll inertia in, is about -4 /s). At 0.2 s the position error after an hour of dives, climbs and turns
+is about 0.1 mm against DOP853 at 1e-11 (6 um at 0.1 s): the step is set by the real-time factor and
+the sensors' rate, not by accuracy. Pass ``dt_s=0.1`` for 10 Hz rows."""
+
+Mode = Literal["6dof", "kinematic"]
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Where a run starts: position (NED m), attitude (rad), body velocity over ground, actuators."""
+
+    north_m: float = 0.0
+    east_m: float = 0.0
+    depth_m: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    heading_rad: float = 0.0
+    nu: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    pump_cc: float = 0.0
+    battery_m: float = 0.0
+    rudder_rad: float = 0.0
+
+
+def _kernels() -> ModuleType:
+    from sim_core.vehicles import _kernels as k  # numba: imported on first use only
+
+    return k
+
+
+class GliderBase(Vehicle):
+    """State, actuators and environment shared by both glider models; subclasses pick the kernel."""
+
+    mode: Mode
+
+    def __init__(
+        self,
+        profile: VehicleProfile,
+        dt_s: float = DEFAULT_DT_S,
+        initial: InitialState | None = None,
+        options: ModelOptions | None = None,
+    ) -> None:
+        if not (dt_s > 0.0 and math.isfinite(dt_s)):
+            raise SimCoreError(f"dt_s must be a positive number of seconds, got {dt_s!r}")
+        self.profile = profile
+        self.name = profile.name
+        self.options = options or ModelOptions()
+        self.dt_ns = s_to_ns(dt_s)
+        self._dt = self.dt_ns / 1e9
+        self._P = pack(profile, self.options)
+        self._lim = actuator_limits(profile)
+        ini = initial or InitialState()
+        self._x = np.array(
+            [ini.north_m, ini.east_m, ini.depth_m, ini.roll_rad, ini.pitch_rad, ini.heading_rad, *ini.nu],
+            dtype=np.float64,
+        )
+        self._act = np.array([ini.pump_cc, ini.battery_m, ini.rudder_rad, 0.0, 0.0, 0.0])
+        self._sp = np.array([ini.pump_cc, ini.battery_m, ini.rudder_rad, 0.0])
+        self._direct = False
+        self._st = np.zeros(4)
+        self._t_ns = 0
+        self.set_environment(CurrentProfile.still(), None)
+        self._k = _kernels()
+
+    # ---- state
+    @property
+    def t_ns(self) -> int:
+        return self._t_ns
+
+    @property
+    def eta(self) -> FloatArray:
+        return self._x[:6].copy()
+
+    @property
+    def nu(self) -> FloatArray:
+        return self._x[6:].copy()
+
+    @property
+    def actuators(self) -> FloatArray:
+        return self._act[: len(ACTUATOR_FIELDS)].copy()
+
+    @property
+    def contact_events(self) -> int:
+        """How many times the hull has come into contact with the seabed so far."""
+        return int(self._st[1])
+
+    @property
+    def dt_s(self) -> float:
+        """The fixed step in seconds (exactly ``dt_ns`` / 1e9)."""
+        return self._dt
+
+    @property
+    def params(self) -> FloatArray:
+        """The packed parameter vector (see :mod:`sim_core.vehicles._layout`), a copy."""
+        return self._P.copy()
+
+    # ---- inputs
+    def set_setpoints(self, setpoints: ActuatorSetpoints) -> None:
+        """Setpoints for the rate-limited actuators (leaves direct mode)."""
+        self._direct = False
+        self._sp[:] = (setpoints.pump_cc, setpoints.battery_m, setpoints.rudder_rad, setpoints.thruster)
+
+    def impose(
+        self, *, pump_cc: float = 0.0, battery_m: float = 0.0, rudder_rad: float = 0.0, thrust_n: float = 0.0
+    ) -> None:
+        """Direct mode, as in the published verification: the values hold from the next step exactly,
+        no range or rate limits, and the thruster gives ``thrust_n`` newtons along body x whatever the
+        speed. :meth:`set_setpoints` returns to the rate-limited actuators."""
+        self._direct = True
+        self._sp[:] = (pump_cc, battery_m, rudder_rad, thrust_n)
+
+    def set_environment(self, current: CurrentProfile, seabed: SeabedGrid | None = None) -> None:
+        c = current
+        self._cur = (c.depth_m, c.north_m_s, c.east_m_s, c.down_m_s, c.offset_ned_m_s)
+        if seabed is None:
+            self._sb_geo = np.zeros(5)
+            self._sb_z = np.full((2, 2), np.nan)
+        else:
+            self._sb_geo = np.array([seabed.north0_m, seabed.east0_m, seabed.dn_m, seabed.de_m, 1.0])
+            self._sb_z = seabed.depth_m
+
+    def set_state(self, eta: npt.ArrayLike, nu: npt.ArrayLike) -> None:
+        """Overwrite position/attitude and body velocity (m, rad, m/s, rad/s), e.g. to restart a run."""
+        self._x[:6] = np.asarray(eta, dtype=np.float64)
+        self._x[6:] = np.asarray(nu, dtype=np.float64)
+
+    # ---- stepping
+    def _run(self) -> object:
+        raise NotImplementedError
+
+    def advance(self, n_steps: int, out: Trajectory | None = None) -> None:
+        if n_steps < 0:
+            raise SimCoreError(f"n_steps must be >= 0, got {n_steps}")
+        if n_steps == 0:
+            return
+        if out is not None:
+            i0 = out.length
+            if i0 + n_steps > out.capacity:
+                raise SimCoreError(f"trajectory full: {n_steps} steps from row {i0} exceed its capacity {out.capacity}")
+            sl = slice(i0, i0 + n_steps)
+            rec = (
+                out.t_ns[sl],
+                out.eta[sl],
+                out.nu[sl],
+                out.nu_dot[sl],
+                out.current_ned[sl],
+                out.actuators[sl],
+                out.contact[sl],
+            )
+        else:
+            rec = (self._k_dummy_t, *self._dummy)
+        run = self._run()
+        cd, cn, ce, cv, off = self._cur
+        self._t_ns = int(
+            run(  # type: ignore[operator]
+                n_steps,
+                self._x,
+                self._act,
+                self._sp,
+                self._lim,
+                self._direct,
+                self._P,
+                cd,
+                cn,
+                ce,
+                cv,
+                off,
+                self._sb_geo,
+                self._sb_z,
+                self._dt,
+                self._t_ns,
+                self.dt_ns,
+                self._st,
+                out is not None,
+                *rec,
+            )
+        )
+        if out is not None:
+            out.length += n_steps
+
+    _k_dummy_t = np.zeros(1, dtype=np.int64)
+    _dummy = (
+        np.zeros((1, 6)),
+        np.zeros((1, 6)),
+        np.zeros((1, 6)),
+        np.zeros((1, 3)),
+        np.zeros((1, 5)),
+        np.zeros(1, dtype=np.bool_),
+    )
+
+
+class Glider6DOF(GliderBase):
+    """The full 6-DOF hybrid glider (see :func:`sim_core.vehicles._kernels.run_6dof`)."""
+
+    mode: Mode = "6dof"
+
+    def _run(self) -> object:
+        return self._k.run_6dof
+
+    def derivative_at(
+        self,
+        x: npt.ArrayLike,
+        *,
+        pump_cc: float = 0.0,
+        battery_m: float = 0.0,
+        rudder_rad: float = 0.0,
+        thrust_n: float = 0.0,
+    ) -> FloatArray:
+        """dx/dt of the state x = [eta, nu] (12) for directly imposed actuators, in this vehicle's
+        environment: the same compiled function the integrator steps, for an external reference
+        integrator (the benchmark's and the tests' DOP853), so that comparisons measure the integrator."""
+        act = np.array([pump_cc, battery_m, rudder_rad, 0.0, 0.0, thrust_n])
+        cd, cn, ce, cv, off = self._cur
+        xx = np.ascontiguousarray(x, dtype=np.float64)
+        return np.asarray(self._k.rhs_6dof(xx, self._P, act, True, cd, cn, ce, cv, off))
+
+
+class KinematicGlider(GliderBase):
+    """The flight-model glider (see :func:`sim_core.vehicles._kernels.run_kinematic`)."""
+
+    mode: Mode = "kinematic"
+
+    def _run(self) -> object:
+        return self._k.run_kinematic
+
+
+def build_vehicle(
+    profile: VehicleProfile | str | Path,
+    mode: Mode = "6dof",
+    dt_s: float = DEFAULT_DT_S,
+    initial: InitialState | None = None,
+    options: ModelOptions | None = None,
+) -> GliderBase:
+    """A glider from a profile (object, name in ``device_profiles/vehicles/`` or path) in either mode."""
+    prof = load_vehicle_profile(profile)
+    if mode == "6dof":
+        return Glider6DOF(prof, dt_s, initial, options)
+    if mode == "kinematic":
+        return KinematicGlider(prof, dt_s, initial, options)
+    raise SimCoreError(f"mode must be '6dof' or 'kinematic', got {mode!r}")
