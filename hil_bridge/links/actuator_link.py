@@ -69,6 +69,7 @@ class ActuatorLink(ABC):
         self.transport.pump()
         if fd is not None:
             select.select([fd], [], [], timeout_s)
+        self.transport.pump()
         self.service(t_sim_ns)
 
     def _accepted(self, cmd: ActuatorCommand, t_sim_ns: int) -> Verdict:
@@ -91,6 +92,7 @@ class LineActuatorLink(ActuatorLink):
         self._errors_seen: Counter[str] = Counter()
 
     def send_tick(self, t_sim_ns: int) -> bool:
+        self.transport.pump()  # notice a peer that has just opened the port
         return self.transport.send(encode(TimeTick(t_sim_ns // NS_PER_MS, MODE_LETTERS[self.mode])))
 
     def service(self, t_sim_ns: int) -> list[Verdict]:
@@ -125,6 +127,7 @@ class CanActuatorLink(ActuatorLink):
         self.codec = CanActuatorCodec(self.profile.can)
 
     def send_tick(self, t_sim_ns: int) -> bool:
+        self.transport.pump()
         frame = self.codec.encode_tick(t_sim_ns // NS_PER_MS, MODE_LETTERS[self.mode])
         return self.transport.send(frame)
 

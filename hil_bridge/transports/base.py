@@ -29,7 +29,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import ClassVar, Generic, TypeVar
+from typing import ClassVar, Generic, Self, TypeVar
 from urllib.parse import parse_qsl, urlsplit
 
 from hil_bridge.errors import ConfigError, TransportError
@@ -160,7 +160,7 @@ class Transport(ABC, Generic[T]):
         """Where a peer finds this transport (a path or host:port), for the run's port list."""
         return self.url
 
-    def open(self) -> Transport[T]:
+    def open(self) -> Self:
         """Open the link (idempotent); returns ``self``. Raises :class:`TransportError`."""
         if not self._is_open:
             try:
@@ -231,7 +231,7 @@ class Transport(ABC, Generic[T]):
         """A JSON-ready report: address, statistics, warnings (subclasses add their own keys)."""
         return {"url": self.url, "address": self.address, **self.stats.as_dict(), "warnings": list(self.warnings)}
 
-    def __enter__(self) -> Transport[T]:
+    def __enter__(self) -> Self:
         return self.open()
 
     def __exit__(

@@ -16,7 +16,8 @@ A raw pseudo-terminal; ``NAME`` becomes a stable symlink in the run directory (`
 * The bridge keeps its own slave descriptor open, so the peer can close and reopen the port (the
   pty, and its raw settings, survive; reading the master never sees EIO). Opens and closes by the
   peer are seen through inotify on the slave device; on either, bytes left unread in the port are
-  flushed, so a reopening peer reads only fresh data.
+  flushed, so a reopening peer reads only fresh data. Opens, closes and baud changes are noticed
+  in :meth:`~hil_bridge.transports.base.Transport.pump` (call it every block), not per message.
 * ``min_baud`` (or :meth:`PtyTransport.require_rate`) states what the stream needs; a peer that sets
   a lower rate is reported once per rate in :attr:`warnings`.
 """
@@ -275,10 +276,9 @@ class PtyTransport(Transport[bytes]):
         self._pending.clear()
 
     def _send(self, item: bytes) -> str | None:
-        self._poll_peer()
+        # peer opens/closes and baud changes are noticed in pump(), once per block, not per message
         if not self.peer_open:
             return "peer closed"
-        self._poll_baud()
         if self._baud <= 0:
             return "peer hung up (baud 0)"
         if _inq(self._slave) + len(self._pending) + len(item) > self.max_backlog:

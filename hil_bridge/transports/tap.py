@@ -19,7 +19,7 @@ import time
 from collections.abc import Callable, Iterator
 from enum import IntEnum
 from pathlib import Path
-from typing import BinaryIO, Generic, NamedTuple, TypeVar
+from typing import BinaryIO, Generic, NamedTuple, Self, TypeVar
 
 from hil_bridge.errors import DecodeError
 from hil_bridge.transports.base import ParsedUrl, Transport, TransportStats
@@ -87,7 +87,7 @@ class Tap(Transport[T], Generic[T]):
         self._file.write(_REC.pack(self._clock(), time.time_ns(), direction, len(payload)) + payload)
         self.records += 1
 
-    def open(self) -> Tap[T]:
+    def open(self) -> Self:
         self.inner.open()
         if self._file is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
