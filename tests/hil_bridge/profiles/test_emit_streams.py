@@ -36,6 +36,7 @@ class Emitted:
     profile: InstrumentProfile
     data: bytes
     truth: list[dict[str, str]]
+    path: Path
 
 
 _CACHE: dict[str, Emitted] = {}
@@ -46,7 +47,9 @@ def emit(name: str, tmp_path_factory: pytest.TempPathFactory, *extra: str) -> Em
     key = " ".join((name, *extra))
     if key not in _CACHE:
         d = tmp_path_factory.mktemp(name)
-        out, truth = d / "stream.bin", d / "truth.csv"
+        suffix = ".asc" if "--asc" in extra else ".log" if load_instrument(name).is_can else ".bin"
+        extra = tuple(e for e in extra if e != "--asc")
+        out, truth = d / f"stream{suffix}", d / "truth.csv"
         proc = subprocess.run(
             [sys.executable, "-m", "hil_bridge.cli", "emit", name, "--out", str(out), "--truth", str(truth),
              "--seed", "7", *extra],
@@ -55,7 +58,7 @@ def emit(name: str, tmp_path_factory: pytest.TempPathFactory, *extra: str) -> Em
         assert proc.returncode == 0, proc.stderr
         with truth.open(newline="") as f:
             rows = list(csv.DictReader(f))
-        _CACHE[key] = Emitted(load_instrument(name), out.read_bytes(), rows)
+        _CACHE[key] = Emitted(load_instrument(name), out.read_bytes(), rows, out)
     return _CACHE[key]
 
 
@@ -330,3 +333,69 @@ def test_registry_has_a_codec_for_every_shipped_profile() -> None:
     reg = default_registry()
     for p in shipped_instrument_paths():
         assert load_instrument(p).protocol in reg
+
+
+# ---------------------------------------------------------------- NMEA 2000
+
+
+def can_frames(em: Emitted) -> list[Any]:
+    """The CAN log read back by python-can's own reader (candump -L lines, or .asc)."""
+    import can
+
+    return list(can.LogReader(str(em.path)))
+
+
+@pytest.mark.parametrize("name", ["garmin-gps19x-n2k", "airmar-h2183-n2k", "airmar-dst810-n2k"])
+def test_can_profile_frames_decode_by_ours_and_nmea2000_and_agree_with_truth(
+    name: str, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    from nmea2000.decoder import NMEA2000Decoder
+
+    em = emit(name, tmp_path_factory)
+    frames = can_frames(em)
+    assert frames and all(f.is_extended_id and f.dlc == 8 for f in frames)
+    codec = em.profile.codec()
+    parser: Any = codec.make_parser(em.profile.options)  # fed python-can frames, not bytes
+    ours = parser.feed(frames)
+    assert parser.stats.error_count == 0 and len(ours) == len(em.truth)
+    dec = NMEA2000Decoder()
+    theirs = [m for m in (dec.decode(f) for f in frames) if m is not None]
+    assert len(theirs) == len(ours), "the nmea2000 package completes every message we sent"
+    assert [m.PGN for m in theirs] == [m.pgn for m in ours]
+    cfg = em.profile.sensor_config
+    fixes = 0
+    for msg, ref, row in zip(ours, theirs, em.truth, strict=True):
+        assert str(msg.pgn) == row["message"]
+        v = msg.values
+        ref_v = {fl.id: fl.raw_value for fl in ref.fields}
+        if msg.pgn == 129025 and v["latitude"] is not None:
+            fixes += 1
+            assert f(row, "depth_m") <= cfg.max_depth_m
+            tol_deg = (SIX * cfg.horizontal_std_m + 0.01) / M_PER_DEG_LAT  # 1e-7 deg on the wire: 1 cm
+            assert v["latitude"] == pytest.approx(f(row, "lat_deg"), abs=tol_deg)
+            assert v["longitude"] == pytest.approx(f(row, "lon_deg"), abs=tol_deg / math.cos(math.radians(37.0)))
+            assert ref_v["latitude"] == pytest.approx(v["latitude"], abs=1e-9)
+        elif msg.pgn == 127250:
+            tol = SIX * cfg.heading_std_deg + cfg.resolution_deg + math.degrees(0.5e-4)
+            assert abs(angle_diff(v["heading"], f(row, "heading_deg"))) < tol
+            assert math.degrees(ref_v["heading"]) == pytest.approx(v["heading"], abs=0.01)
+        elif msg.pgn == 128267 and v["depth"] is not None:
+            tol = SIX * cfg.range_std_m + cfg.resolution_m + 0.005
+            assert v["depth"] == pytest.approx(f(row, "range_m"), abs=tol)
+            assert ref_v["depth"] == pytest.approx(v["depth"], abs=1e-9)
+    if name == "garmin-gps19x-n2k":
+        assert fixes > 0
+        # own rates: 129025 at 10 Hz, 129026 at 4 Hz, 129029 at 1 Hz
+        counts = {pgn: sum(1 for m in ours if m.pgn == pgn) for pgn in (129025, 129026, 129029)}
+        dur = DiveSpec().duration_s()
+        assert counts[129025] == pytest.approx(10 * dur, abs=2)
+        assert counts[129026] == pytest.approx(4 * dur, abs=2)
+        assert counts[129029] == pytest.approx(dur, abs=2)
+
+
+def test_can_profile_writes_python_can_formats_by_suffix(tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit("airmar-h2183-n2k", tmp_path_factory, "--duration", "20s", "--asc")
+    assert em.path.suffix == ".asc" and em.data.startswith(b"date ")
+    frames = can_frames(em)
+    assert len(frames) == len(em.truth) == 201
+    assert all(fr.arbitration_id & 0x3FFFF00 == 127250 << 8 for fr in frames)
