@@ -15,11 +15,11 @@ import types
 import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Self
+from typing import Any, Self, TypeVar
 
 from sim_core.errors import ProfileError
 
-__all__ = ["SensorConfig", "check_positive", "check_probability"]
+__all__ = ["SensorConfig", "check_positive", "check_probability", "strict_from_dict"]
 
 
 def _type_name(tp: Any) -> str:
@@ -70,6 +70,28 @@ def _convert(source: str, key: str, tp: Any, value: Any) -> Any:
     raise ProfileError(source, key, f"a {_type_name(tp)}", value)
 
 
+D = TypeVar("D")
+
+
+def strict_from_dict(cls: type[D], d: Mapping[str, Any], source: str, table: str) -> D:
+    """A dataclass ``cls`` from a profile table: unknown keys and wrong types raise a one-line ProfileError.
+
+    Field names in errors are ``<table>.<key>``; the result's ``validate(source)`` runs if it has one.
+    """
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    kwargs: dict[str, Any] = {}
+    for key, value in d.items():
+        if key not in known:
+            raise ProfileError(source, f"{table}.{key}", f"one of {', '.join(sorted(known))}", key)
+        kwargs[key] = _convert(source, f"{table}.{key}", hints[key], value)
+    cfg = cls(**kwargs)
+    validate = getattr(cfg, "validate", None)
+    if validate is not None:
+        validate(source)
+    return cfg
+
+
 def check_positive(source: str, key: str, value: float, allow_zero: bool = False) -> None:
     """Raise a ProfileError unless ``value`` > 0 (or >= 0)."""
     if value < 0 or (value == 0 and not allow_zero):
@@ -100,16 +122,7 @@ class SensorConfig:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], source: str = "<sensor>") -> Self:
         """Build from a profile's ``[sensor]`` table, rejecting unknown keys and wrong types."""
-        hints = typing.get_type_hints(cls)
-        known = {f.name for f in dataclasses.fields(cls)}
-        kwargs: dict[str, Any] = {}
-        for key, value in d.items():
-            if key not in known:
-                raise ProfileError(source, f"sensor.{key}", f"one of {', '.join(sorted(known))}", key)
-            kwargs[key] = _convert(source, f"sensor.{key}", hints[key], value)
-        cfg = cls(**kwargs)
-        cfg.validate(source)
-        return cfg
+        return strict_from_dict(cls, d, source, "sensor")
 
     def validate(self, source: str = "<sensor>") -> None:
         """Range checks; subclasses extend. Raises ProfileError."""
