@@ -756,14 +756,17 @@ def steady_glide(P, theta, net_n, thrust_shaft_w, st):  # type: ignore[no-untype
         ug = math.sqrt(2.0 * net_n * math.sin(gam) / (rho * S * cdt))
     if thrust_shaft_w <= 0.0:
         return ug, alpha
-    cdt = cd0 + cd1 * alpha * alpha
-    vt3 = 2.0 * thrust_shaft_w / (rho * S * cdt)
-    u = max(ug, vt3 ** (1.0 / 3.0))
-    for _ in range(30):
-        gu = u * u * u - ug * ug * u - vt3
-        u -= gu / (3.0 * u * u - ug * ug)
-    if ug > 0.0:
-        alpha *= (ug / u) ** 2
+    # the drag coefficient depends on alpha, which shrinks as thrust speeds the glider up: iterate
+    alpha_g = alpha
+    u = ug
+    for _ in range(6):
+        cdt = cd0 + cd1 * alpha * alpha
+        vt3 = 2.0 * thrust_shaft_w / (rho * S * cdt)
+        u = max(ug, vt3 ** (1.0 / 3.0))
+        for _ in range(30):
+            gu = u * u * u - ug * ug * u - vt3
+            u -= gu / (3.0 * u * u - ug * ug)
+        alpha = alpha_g * (ug / u) ** 2 if ug > 0.0 else 0.0
     return u, alpha
 
 
