@@ -27,9 +27,8 @@ __all__ = ["CODEC_MODULES", "Codec", "CodecRegistry", "default_registry"]
 CODEC_MODULES: tuple[str, ...] = (
     "hil_bridge.codecs.nmea0183",
     "hil_bridge.codecs.rdi_pd0",
-    "hil_bridge.codecs.rdi_pd4",
-    "hil_bridge.codecs.rdi_pd5",
-    "hil_bridge.codecs.rdi_pd6",
+    "hil_bridge.codecs.rdi_pd45",
+    "hil_bridge.codecs.rdi_ascii",
     "hil_bridge.codecs.dvl_waterlinked",
     "hil_bridge.codecs.dvl_nortek",
     "hil_bridge.codecs.altimeters",

@@ -399,3 +399,27 @@ def test_can_profile_writes_python_can_formats_by_suffix(tmp_path_factory: pytes
     frames = can_frames(em)
     assert len(frames) == len(em.truth) == 201
     assert all(fr.arbitration_id & 0x3FFFF00 == 127250 << 8 for fr in frames)
+
+
+def test_pd6_stream_agrees_with_truth(tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit("rdi-explorer-pd6", tmp_path_factory)
+    ours = parse_all(em)
+    cfg = em.profile.sensor_config
+    tol_v = SIX * 1.5 * cfg.velocity_std_m_s + cfg.velocity_resolution_m_s + 0.0005  # mm/s integers on the wire
+    kinds = [m.kind for m in ours]
+    assert kinds[:7] == ["SA", "TS", "RA", "BI", "BS", "BE", "BD"], "a PD6 burst in the instrument's order"
+    for msg, row in zip(ours, em.truth, strict=True):
+        assert msg.kind == row["message"]
+        v = msg.values
+        if msg.kind == "SA":
+            assert abs(angle_diff(v["heading_deg"], f(row, "heading_deg"))) <= 0.0051
+            assert v["pitch_deg"] == pytest.approx(f(row, "pitch_deg"), abs=0.0051)
+            assert v["roll_deg"] == pytest.approx(f(row, "roll_deg"), abs=0.0051)
+        elif msg.kind == "BE" and msg.valid:
+            # PD6 reports the vehicle's motion over the bottom (no sign flip, unlike PD0)
+            assert v["east_mm_s"] / 1000 == pytest.approx(f(row, "vel_east_m_s"), abs=tol_v)
+            assert v["north_mm_s"] / 1000 == pytest.approx(f(row, "vel_north_m_s"), abs=tol_v)
+            assert v["up_mm_s"] / 1000 == pytest.approx(-f(row, "vel_down_m_s"), abs=tol_v)
+        elif msg.kind == "BS" and msg.valid:
+            assert v["longitudinal_mm_s"] / 1000 == pytest.approx(f(row, "vel_fwd_m_s"), abs=tol_v)
+            assert v["transverse_mm_s"] / 1000 == pytest.approx(f(row, "vel_stbd_m_s"), abs=tol_v)
