@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -33,7 +34,8 @@ class YoYo:
         self.surface_s = surface_s
 
     def __call__(self, world: World) -> None:
-        for name, st in self.state.items():
+        for name, prev in self.state.items():
+            st = prev
             v = world.vehicles[name]
             z = float(v.eta[2])
             if st == "dive" and z >= self.bottom_m:
@@ -161,4 +163,4 @@ def test_samples_merge_in_delivery_order(day: tuple[World, Any]) -> None:
     _, step = day
     times = [t for t, _, _, _ in step.samples()]
     assert len(times) == step.count()
-    assert all(a <= b for a, b in zip(times, times[1:], strict=False))
+    assert all(a <= b for a, b in itertools.pairwise(times))
