@@ -25,7 +25,7 @@ from hil_bridge.codecs.fuzz import fuzz_decoder, fuzz_parser, mutations
 from hil_bridge.codecs.registry import Codec, default_registry
 from hil_bridge.errors import DecodeError
 
-__all__ = ["FuzzOutcome", "corpus_for", "fuzz_codec", "main"]
+__all__ = ["FuzzOutcome", "corpus_for", "frame_corpus_for", "fuzz_codec", "fuzz_frames", "main"]
 
 
 @dataclass
@@ -69,13 +69,72 @@ def corpus_for(codec: Codec) -> list[bytes]:
     return out
 
 
+def frame_corpus_for(codec: Codec) -> list[list[Any]]:
+    """For CAN codecs (encoders return python-can frames): every message's frames."""
+    from hil_bridge.canned_dive import example_samples
+
+    samples = example_samples()
+    options = codec.default_options()
+    out: list[list[Any]] = []
+    for message, enc in codec.encoders.items():
+        sample = samples.get(codec.sample_types[message])
+        if sample is not None:
+            data = enc(sample, options)
+            if isinstance(data, list | tuple):
+                out.append(list(data))
+    return out
+
+
+def fuzz_frames(codec: Codec, corpus: Sequence[Sequence[Any]], n: int, seed: int) -> FuzzOutcome:
+    """Mutate CAN frames (identifier bits, payload bytes, lengths, order) into one parser and the decoder."""
+    import can
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    res = FuzzOutcome(codec.name, len(corpus))
+    parser: Any = codec.make_parser()
+    # lazily generated: as many payload mutations as frames need (a message may be several frames)
+    payloads = iter(mutations([bytes(f.data) for msg in corpus for f in msg], 16 * n, seed))
+    for _ in range(n):
+        base = corpus[int(rng.integers(len(corpus)))]
+        frames = []
+        for f in base:
+            arb = f.arbitration_id
+            if rng.random() < 0.2:
+                arb ^= 1 << int(rng.integers(29))
+            data = bytes(f.data)
+            if rng.random() < 0.5:
+                data = next(payloads)[:8]
+            frames.append(can.Message(arbitration_id=arb, data=data, is_extended_id=True))
+        if len(frames) > 1 and rng.random() < 0.3:
+            rng.shuffle(frames)
+        try:
+            res.parser_messages += len(parser.feed(frames))
+        except Exception as exc:
+            res.failures.append(f"feed raised {type(exc).__name__}: {exc} on {frames!r}")
+            break
+        try:
+            codec.decode(frames)
+            res.decoded += 1
+        except DecodeError:
+            res.rejected += 1
+        except Exception as exc:
+            res.failures.append(f"decode raised {type(exc).__name__}: {exc} on {frames!r}")
+            break
+    res.parser_errors = parser.stats.error_count
+    return res
+
+
 def fuzz_codec(codec: Codec, n: int, seed: int) -> FuzzOutcome:
     """``n`` mutated inputs through a long-lived parser and ``n`` through the strict decode."""
     t0 = time.perf_counter()
     corpus = corpus_for(codec)
-    res = FuzzOutcome(codec.name, len(corpus))
     if not corpus:
+        frames = frame_corpus_for(codec)
+        res = fuzz_frames(codec, frames, n, seed) if frames else FuzzOutcome(codec.name, 0)
+        res.seconds = time.perf_counter() - t0
         return res
+    res = FuzzOutcome(codec.name, len(corpus))
     try:
         rep = fuzz_parser(codec.make_parser, corpus, n, seed)
         res.parser_messages, res.parser_errors = rep.messages, rep.errors
@@ -126,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{res.protocol:28s} {res.corpus:6d} {res.parser_messages:9d} {res.parser_errors:9d} "
               f"{res.decoded:9d} {res.rejected:9d} {res.seconds:7.1f}", flush=True)
         if res.corpus == 0:
-            print(f"  {name}: no byte corpus (frames, not bytes): skipped", flush=True)
+            print(f"  {name}: nothing to fuzz (no encoder output for the example samples)", flush=True)
         for f in res.failures:
             failed = True
             print(f"  FAIL {name}: {f}", flush=True)
