@@ -7,8 +7,9 @@ The run loop makes one with :func:`make_actuator_link` and calls, every block::
     vehicle.set_setpoints(link.setpoints)
     link.check_watchdog(t_sim_ns)     # failsafe when commands stop
 
-In lockstep, pass the :class:`~hil_bridge.timing.LockstepPacer`: every accepted command that
-names a cycle is reported to it, so the pacer's poll callback can simply call ``link.service``.
+In lockstep, ``pacer = attach_lockstep(link)`` builds the :class:`~hil_bridge.timing.LockstepPacer`
+that waits on this link: every accepted command that names a cycle is reported to it, and its
+poll callback services the link.
 """
 
 from __future__ import annotations
@@ -27,7 +28,14 @@ from hil_bridge.transports.base import Transport
 from hil_bridge.transports.can_bus import CanFrame
 from sim_core.vehicles.base import ActuatorSetpoints
 
-__all__ = ["MODE_LETTERS", "ActuatorLink", "CanActuatorLink", "LineActuatorLink", "make_actuator_link"]
+__all__ = [
+    "MODE_LETTERS",
+    "ActuatorLink",
+    "CanActuatorLink",
+    "LineActuatorLink",
+    "attach_lockstep",
+    "make_actuator_link",
+]
 
 MODE_LETTERS = {Mode.REALTIME: "R", Mode.SPEED: "S", Mode.MAX: "M", Mode.LOCKSTEP: "L"}
 NS_PER_MS = 1_000_000
@@ -151,3 +159,19 @@ def make_actuator_link(transport: Transport[Any], profile: FlightComputerProfile
     """The link class the profile's ``link`` names, on ``transport``."""
     cls = {LinkKind.LINE: LineActuatorLink, LinkKind.CAN: CanActuatorLink}[profile.link]
     return cls(transport, profile, mode, pacer=pacer, initial=initial, t0_ns=t0_ns)
+
+
+def attach_lockstep(link: ActuatorLink, *, timeout_s: float = 10.0) -> LockstepPacer:
+    """A lockstep pacer on the profile's control period that services ``link`` while it waits.
+
+    The link reports each accepted command's cycle to the pacer; the pacer's ``poll`` is the
+    link's own :meth:`ActuatorLink.poll`. (Other transports are the run loop's to pump.)
+    """
+    pacer: LockstepPacer
+
+    def poll(timeout: float) -> None:
+        link.poll(timeout, pacer.t_sim_ns)
+
+    pacer = LockstepPacer(link.profile.control_period_ns, poll, timeout_s=timeout_s)
+    link.pacer = pacer
+    return pacer

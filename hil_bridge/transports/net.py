@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import ipaddress
 import select
 import socket
 import time
@@ -47,6 +48,13 @@ def split_host_port(url: str, location: str, *, default_host: str = LOOPBACK) ->
 
 def _family(host: str) -> socket.AddressFamily:
     return socket.AF_INET6 if ":" in host else socket.AF_INET
+
+
+def _is_loopback(host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
 
 
 def _peer(text: str) -> tuple[str, int]:
@@ -101,6 +109,9 @@ class UdpTransport(Transport[bytes]):
             if self.listen:
                 s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
                 s.bind((self.host, self.port))
+            elif _is_loopback(self.host):
+                # a client of a local service listens for its answers on loopback only
+                s.bind(("::1" if ":" in self.host else LOOPBACK, 0))
             s.setblocking(False)
         except OSError:
             s.close()

@@ -17,11 +17,11 @@ from hypothesis import strategies as st
 
 from hil_bridge.codecs.nmea_framing import frame
 from hil_bridge.errors import DecodeError
-from hil_bridge.links.actuator_link import CanActuatorLink, LineActuatorLink, make_actuator_link
+from hil_bridge.links.actuator_link import CanActuatorLink, LineActuatorLink, attach_lockstep, make_actuator_link
 from hil_bridge.links.can_actuators import CanActuatorCodec
 from hil_bridge.links.line_protocol import AckStatus, ActuatorCommand, CommandAck, LineProtocolParser, encode
 from hil_bridge.links.profile import load_flight_computer
-from hil_bridge.timing import LockstepPacer, Mode
+from hil_bridge.timing import Mode
 from hil_bridge.transports import CanFrame, open_transport
 from hil_bridge.transports.pty import PtyTransport
 
@@ -164,12 +164,10 @@ def test_lockstep_against_a_separate_process(tmp_path: Path) -> None:
     t = open_transport("pty://ttyLOCK", run_dir=tmp_path)
     assert isinstance(t, PtyTransport)
     t.set_pacing(None)
-    holder: dict[str, LineActuatorLink] = {}
-    pacer = LockstepPacer(prof.control_period_ns, lambda s: holder["link"].poll(s, pacer.t_sim_ns),
-                          timeout_s=20.0)
-    link = make_actuator_link(t, prof, Mode.LOCKSTEP, pacer=pacer)
+    link = make_actuator_link(t, prof, Mode.LOCKSTEP)
     assert isinstance(link, LineActuatorLink)
-    holder["link"] = link
+    pacer = attach_lockstep(link, timeout_s=20.0)
+    assert pacer.period_ns == prof.control_period_ns
     script = tmp_path / "fc.py"
     script.write_text(_FC)
     cycles = 20
