@@ -62,12 +62,14 @@ from sim_core.environment.bathymetry import (
     TileGrid,
 )
 from sim_core.environment.geodesy import LocalFrame
+from sim_core.environment.profile import EnvironmentProfile
 
 __all__ = [
     "TILES_FORMAT",
     "DirectoryTileSource",
     "GeodeticDem",
     "LocalDem",
+    "open_profile_seabed",
     "open_seabed",
     "read_dem",
     "read_gebco_netcdf",
@@ -383,3 +385,12 @@ def open_seabed(
         return TiledBathymetry(src, max_tiles)
     local = resample_to_local(read_dem(p), frame, spacing_m)
     return TiledBathymetry(local.tile_source(tile_size_m, overlap_m), max_tiles)
+
+
+def open_profile_seabed(profile: EnvironmentProfile, frame: LocalFrame | None = None) -> TiledBathymetry | None:
+    """The seabed an environment profile names (None if it names none), in ``frame`` (default: its origin)."""
+    spec = profile.seabed
+    if spec is None:
+        return None
+    return open_seabed(spec.path, frame or profile.frame(), max_tiles=spec.max_tiles, spacing_m=spec.spacing_m,
+                       tile_size_m=spec.tile_size_m, overlap_m=spec.overlap_m)
