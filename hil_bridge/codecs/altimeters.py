@@ -128,7 +128,7 @@ def parse_number(text: bytes | str, what: str) -> float:
 
 def parse_int(text: bytes | str, what: str) -> int:
     raw = text.encode("ascii", "replace") if isinstance(text, str) else text
-    if not re.fullmatch(rb"[+-]?\d{1,12}", raw):
+    if not re.fullmatch(rb"[+-]?\d{1,19}", raw):
         raise DecodeError(f"bad {what}: {raw[:20]!r}")
     return int(raw)
 
@@ -145,15 +145,19 @@ def fixed(x: float, int_digits: int, decimals: int) -> str:
 class LineParser(PushParser[M], Generic[M]):
     """Push parser for LF-terminated lines (CR LF or LF), each turned into a message by ``decode_line``.
 
-    With ``sync`` (e.g. ``b"$"``) bytes before a start character are dropped as garbage, and a new start
-    character inside a line cuts the line before it (a truncated sentence) so the next one still parses.
+    With ``sync`` (e.g. ``b"$"``) bytes before a start character are dropped as garbage, and (unless
+    ``restart`` is off, as for JSON whose start character nests) a new start character inside a line
+    cuts the line before it (a truncated sentence) so that the next one still parses.
     """
 
-    def __init__(self, decode_line: Callable[[bytes], M], *, sync: bytes = b"", max_line: int = 256) -> None:
+    def __init__(
+        self, decode_line: Callable[[bytes], M], *, sync: bytes = b"", max_line: int = 256, restart: bool = True
+    ) -> None:
         super().__init__()
         self._decode_line = decode_line
         self._sync = sync
         self._max_line = max_line
+        self._restart = restart and bool(sync)
 
     def _next(self, buf: bytearray, pos: int) -> Step[M]:
         n = len(buf)
@@ -161,7 +165,7 @@ class LineParser(PushParser[M], Generic[M]):
             starts = [i for i in (buf.find(s, pos) for s in self._sync) if i >= 0]
             return Step((min(starts) if starts else n) - pos)
         end = buf.find(b"\n", pos)
-        if self._sync:
+        if self._restart:
             stop = end if end >= 0 else n
             restarts = [i for i in (buf.find(s, pos + 1, stop) for s in self._sync) if i >= 0]
             if restarts:
