@@ -223,7 +223,7 @@ class EnvironmentProfile:
         c = self._table("current", {"profile", "series", "offset_ned_m_s", "noise"})
         profile: StratifiedProfile | TimeVaryingProfile | None = None
         noise = None
-        offset = (0.0, 0.0, 0.0)
+        offset: tuple[float, ...] = (0.0, 0.0, 0.0)
         if c is not None:
             if c.has("profile") and c.has("series"):
                 raise ProfileError(self.source, "current", "either profile or series, not both")
