@@ -8,7 +8,9 @@
   local members and sends nothing on the wire; checked: no packets leave eth0 with TTL 0, 50 with
   TTL 1). A larger hop_limit puts the frames on the LAN and is reported.
 * ``can://slcan/PORT``: a serial-line CAN adapter (Lawicel protocol) on PORT; a relative PORT is
-  taken in the run directory (a pty's symlink there).
+  taken in the run directory (a pty's symlink there). With no adapter, a
+  :class:`~hil_bridge.transports.pty.NullModem` wires the bridge's slcan port to a flight
+  computer's across processes (tested). ``settle_s=0`` skips python-can's 2 s wait after opening.
 
 Items are :class:`CanFrame` (classic CAN data frames); error and remote frames are skipped.
 """
@@ -45,10 +47,12 @@ class CanTransport(Transport[CanFrame]):
         "port": Option(int, 43113, "udp_multicast: UDP port"),
         "hop_limit": Option(int, 0, "udp_multicast: TTL/hop limit; 0 keeps frames on this machine"),
         "tty_baud": Option(int, 115200, "slcan: serial baud rate to the adapter"),
+        "settle_s": Option(float, 2.0, "slcan: seconds to wait after opening the port (adapters that reset)"),
     }
 
     def __init__(self, interface: str, channel: str, *, bitrate: int = 250000, port: int = 43113,
-                 hop_limit: int = 0, tty_baud: int = 115200, url: str | None = None) -> None:
+                 hop_limit: int = 0, tty_baud: int = 115200, settle_s: float = 2.0,
+                 url: str | None = None) -> None:
         super().__init__(url or f"can://{interface}/{channel}")
         if interface not in INTERFACES:
             raise ConfigError(f"{self.url!r}: unknown CAN interface {interface!r} (one of {', '.join(INTERFACES)})")
@@ -66,6 +70,7 @@ class CanTransport(Transport[CanFrame]):
             raise ConfigError(f"{self.url!r}: expected can://{interface}/CHANNEL")
         self.interface, self.channel = interface, channel
         self.bitrate, self.port, self.hop_limit, self.tty_baud = bitrate, port, hop_limit, tty_baud
+        self.settle_s = settle_s
         self._bus: Any = None
         self._run_dir = Path(".")
 
@@ -74,7 +79,8 @@ class CanTransport(Transport[CanFrame]):
         interface, _, channel = parsed.location.partition("/")
         o = parsed.options
         t = cls(interface, channel, bitrate=int(o["bitrate"]), port=int(o["port"]),  # type: ignore[call-overload]
-                hop_limit=int(o["hop_limit"]), tty_baud=int(o["tty_baud"]), url=parsed.url)  # type: ignore[call-overload]
+                hop_limit=int(o["hop_limit"]), tty_baud=int(o["tty_baud"]),  # type: ignore[call-overload]
+                settle_s=float(o["settle_s"]), url=parsed.url)  # type: ignore[arg-type]
         t._run_dir = Path(run_dir)
         return t
 
@@ -106,7 +112,7 @@ class CanTransport(Transport[CanFrame]):
         elif self.interface == "slcan":
             p = Path(channel)
             channel = str(p if p.is_absolute() or "://" in channel else self._run_dir / p)
-            kwargs = {"bitrate": self.bitrate, "tty_baudrate": self.tty_baud}
+            kwargs = {"bitrate": self.bitrate, "tty_baudrate": self.tty_baud, "sleep_after_open": self.settle_s}
         elif self.interface == "socketcan":
             kwargs = {}
         try:

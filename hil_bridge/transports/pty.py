@@ -42,7 +42,7 @@ from typing import ClassVar
 from hil_bridge.errors import ConfigError, TransportError
 from hil_bridge.transports.base import Option, ParsedUrl, Transport
 
-__all__ = ["BAUD_RATES", "PtyTransport", "baud_of", "make_raw_pty"]
+__all__ = ["BAUD_RATES", "NullModem", "PtyTransport", "baud_of", "make_raw_pty"]
 
 _BITS_PER_BYTE = 10  # 8N1: start bit, 8 data bits, stop bit
 _TEN_S_NS = _BITS_PER_BYTE * 1_000_000_000  # numerator of the per-byte time, kept integral
@@ -398,3 +398,76 @@ class PtyTransport(Transport[bytes]):
     def baud_too_low(self) -> bool:
         """Whether the peer's baud rate is below what the stream needs (``min_baud``)."""
         return bool(self.min_baud) and 0 < self._baud < self.min_baud
+
+
+class NullModem:
+    """Two virtual serial ports wired to each other (a socat-style pty pair), relayed by :meth:`pump`.
+
+    For protocols where both ends expect a serial device, such as slcan: the bridge's
+    ``can://slcan/NAME_A`` and the flight computer's slcan adapter on ``NAME_B``. Symlinks
+    ``run_dir/NAME_A`` and ``run_dir/NAME_B``; both slave ends stay open here so either side may
+    close and reopen. Unpaced; bytes a side cannot take now wait (bounded by ``max_buffer``, then
+    dropped and counted in :attr:`dropped_bytes`).
+    """
+
+    def __init__(self, run_dir: Path, name_a: str, name_b: str, *, max_buffer: int = 65536) -> None:
+        for n in (name_a, name_b):
+            if not _NAME.fullmatch(n):
+                raise ConfigError(f"null modem {n!r}: the name must be letters, digits, '_', '.' or '-'")
+        self.links = (Path(run_dir) / name_a, Path(run_dir) / name_b)
+        self.max_buffer = max_buffer
+        self._fds: list[tuple[int, int]] = []
+        self._out = (bytearray(), bytearray())  # waiting to be written to side 0, side 1
+        self.relayed_bytes = 0
+        self.dropped_bytes = 0
+
+    def open(self) -> NullModem:
+        for link in self.links:
+            link.parent.mkdir(parents=True, exist_ok=True)
+            if link.is_symlink():
+                link.unlink()
+            m, sl = make_raw_pty()
+            os.set_blocking(m, False)
+            self._fds.append((m, sl))
+            os.symlink(os.ttyname(sl), link)
+        return self
+
+    def pump(self) -> int:
+        """Move whatever is waiting from each side to the other; the bytes moved."""
+        moved = 0
+        for side in (0, 1):
+            m = self._fds[side][0]
+            try:
+                data = os.read(m, 65536)
+            except (BlockingIOError, InterruptedError):
+                data = b""
+            except OSError:
+                data = b""
+            out = self._out[1 - side]
+            room = self.max_buffer - len(out)
+            if len(data) > room:
+                self.dropped_bytes += len(data) - max(room, 0)
+                data = data[: max(room, 0)]
+            out += data
+        for side in (0, 1):
+            out = self._out[side]
+            if out:
+                try:
+                    n = os.write(self._fds[side][0], out)
+                except (BlockingIOError, InterruptedError):
+                    n = 0
+                del out[:n]
+                moved += n
+        self.relayed_bytes += moved
+        return moved
+
+    def close(self) -> None:
+        for link in self.links:
+            with contextlib.suppress(OSError):
+                if link.is_symlink():
+                    link.unlink()
+        for m, sl in self._fds:
+            for fd in (m, sl):
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        self._fds.clear()

@@ -254,3 +254,54 @@ def test_tap_on_a_byte_stream(tmp_path: Path) -> None:
     assert [(r.t_sim_ns, r.direction, r.payload) for r in read_tap(tmp_path / "udp.tap")] == [
         (42, Direction.SENT, b"abc")
     ]
+
+
+_SLCAN_PEER = r'''
+import sys, can
+bus = can.Bus(interface="slcan", channel=sys.argv[1], bitrate=250000, sleep_after_open=0)
+print("ready", flush=True)
+while True:
+    msg = bus.recv(20.0)
+    if msg is None or msg.arbitration_id == 0x100:
+        break
+if msg is not None:
+    bus.send(can.Message(arbitration_id=0x101, data=bytes(msg.data)[::-1], is_extended_id=msg.is_extended_id))
+print("done" if msg is not None else "timeout", flush=True)
+bus.shutdown()
+'''
+
+
+def test_can_slcan_across_processes_over_a_null_modem(tmp_path: Path) -> None:
+    from hil_bridge.transports.pty import NullModem
+
+    modem = NullModem(tmp_path, "ttyCANbridge", "ttyCANfc").open()
+    bridge = open_transport("can://slcan/ttyCANbridge?settle_s=0", run_dir=tmp_path)  # relative: in run_dir
+    script = tmp_path / "slcan_peer.py"
+    script.write_text(_SLCAN_PEER)
+    proc = subprocess.Popen([sys.executable, str(script), str(tmp_path / "ttyCANfc")], stdout=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+        got: list[CanFrame] = []
+
+        def step() -> None:
+            bridge.send(CanFrame(0x100, b"\x0a\x0b\x0c", False))
+            for _ in range(10):
+                modem.pump()
+                item = bridge.recv()
+                if item is not None and item.can_id == 0x101:
+                    got.append(item)
+                time.sleep(0.005)
+
+        until(lambda: bool(got), "the slcan peer's answer", step)
+        assert got[0] == CanFrame(0x101, b"\x0c\x0b\x0a", False)
+        assert modem.relayed_bytes > 0 and modem.dropped_bytes == 0
+        for _ in range(20):
+            modem.pump()
+            time.sleep(0.01)
+        assert proc.wait(10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        bridge.close()
+        modem.close()
