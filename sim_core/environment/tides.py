@@ -106,14 +106,15 @@ class _SampledSeries:
         self._f = f
         self._step = float(step_s)
         self._chunk_n = max(1, round(chunk_s / step_s))
-        self._cache: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self._cache: dict[int, tuple[list[float], list[float]]] = {}
 
-    def _chunk(self, c: int) -> tuple[FloatArray, FloatArray]:
+    def _chunk(self, c: int) -> tuple[list[float], list[float]]:
         got = self._cache.get(c)
         if got is None:
             k = np.arange(c * self._chunk_n, (c + 1) * self._chunk_n + 1, dtype=float)
             a, b = self._f(k * self._step)
-            got = (np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+            # plain lists: scalar look-ups once per block are several times cheaper than numpy indexing
+            got = (np.asarray(a, dtype=float).tolist(), np.asarray(b, dtype=float).tolist())
             if len(self._cache) >= 2:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[c] = got
@@ -125,7 +126,9 @@ class _SampledSeries:
         c, r = divmod(k, self._chunk_n)
         a, b = self._chunk(c)
         w = x - k
-        return (float(a[r] + w * (a[r + 1] - a[r])), float(b[r] + w * (b[r + 1] - b[r])))
+        a0 = a[r]
+        b0 = b[r]
+        return (a0 + w * (a[r + 1] - a0), b0 + w * (b[r + 1] - b0))
 
 
 # ---------------------------------------------------------------------------------------- events
