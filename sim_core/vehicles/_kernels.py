@@ -513,8 +513,9 @@ def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux):  # type: 
                 f0 += fx
                 f2 += fz
                 f4 -= P[P_WING_X] * fz
-            # roll damping of the wing strips, -1/2 rho c a_w u sum(y^2 dy) p (strip theory, params.py)
-            f3 += P[P_WING_ROLL] * ur * p
+            # roll damping of the wing strips, -1/2 rho c a_w |u| sum(y^2 dy) p (strip theory, params.py);
+            # |u|: it damps whichever way the water flows over the wing
+            f3 += P[P_WING_ROLL] * abs(ur) * p
         # rudder: a foil at (x_r, 0, z_r); positive deflection pushes the tail to port, nose to starboard
         if P[P_RUD_AREA] > 0.0:
             xr_ = P[P_RUD_X]
@@ -530,7 +531,9 @@ def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux):  # type: 
                 s_aoa = sbl * mp[7] + cbl * mp[8]
                 c_aoa = cbl * mp[7] - sbl * mp[8]
                 qr = half_rho * vr2 * P[P_RUD_AREA]
-                fy = -qr * P[P_RUD_SLOPE] * s_aoa * c_aoa
+                # side force across the fin, opposing the cross flow whichever way the water comes
+                # (|cos|: sin*cos would flip sign with the flow from astern and pump energy into roll)
+                fy = -qr * P[P_RUD_SLOPE] * s_aoa * abs(c_aoa)
                 fx = -qr * P[P_RUD_CD0]
                 f0 += fx
                 f1 += fy
