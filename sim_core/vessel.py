@@ -56,10 +56,6 @@ class VesselConfig:
         check_positive(source, "vessel.station_radius_m", self.station_radius_m, allow_zero=True)
 
 
-def _wrap_pi(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
 class SurfaceVessel(Vehicle):
     """A kinematic surface vessel (see the module docstring). Starts holding station where it is."""
 
@@ -138,60 +134,50 @@ class SurfaceVessel(Vehicle):
     def _target(self) -> tuple[float, float, bool]:
         """(north, east, is_station) the guidance steers to, advancing past reached waypoints."""
         c = self.config
+        skipped = 0
         while self._station is None:
             n, e = self._waypoints[self._wp]
             if math.hypot(n - self._n, e - self._e) > c.waypoint_radius_m:
                 return n, e, False
+            skipped += 1
             if self._wp + 1 < len(self._waypoints):
                 self._wp += 1
-            elif self._loop:
+            elif self._loop and skipped <= len(self._waypoints):
                 self._wp = 0
-            else:
+            else:  # the end of the track (or a loop whose every waypoint is here): hold station
                 self._station = (n, e)
         return self._station[0], self._station[1], True
 
     def advance(self, n_steps: int, out: Trajectory | None = None) -> None:
         c = self.config
-        dt = self.dt_ns * 1e-9
-        max_turn = math.radians(c.max_turn_rate_deg_s) * dt
-        max_dv = c.max_accel_m_s2 * dt
-        cn, ce = self._current
         k0 = out.length if out is not None else 0
-        for k in range(n_steps):
+        rec = out if out is not None else Trajectory(n_steps)
+        if out is not None and out.capacity < k0 + n_steps:
+            raise ValueError("SurfaceVessel.advance: the Trajectory is too small for the block")
+        base = k0 if out is not None else 0
+        done = 0
+        # guidance targets change only at waypoints: run the compiled loop up to the next arrival
+        while done < n_steps:
             tn, te, station = self._target()
-            dn, de = tn - self._n, te - self._e
-            dist = math.hypot(dn, de)
-            if station:
-                want = 0.0 if dist <= c.station_radius_m else min(c.cruise_speed_m_s, dist / c.approach_time_s)
-            else:
-                want = c.cruise_speed_m_s
-            gn, ge = (want * dn / dist, want * de / dist) if dist > 1e-9 else (0.0, 0.0)
-            wn, we = gn - cn, ge - ce  # water velocity that gives the wanted ground velocity
-            wspeed = math.hypot(wn, we)
-            psi_d = math.atan2(we, wn) if wspeed > 0.05 else self._psi
-            err = _wrap_pi(psi_d - self._psi)
-            turn = max(-max_turn, min(max_turn, err))
-            self._psi = _wrap_pi(self._psi + turn)
-            self._r = turn / dt
-            # throttle back while the bow is far off the wanted course
-            u_d = min(wspeed, c.max_speed_m_s) * max(0.0, math.cos(err))
-            self._speed += max(-max_dv, min(max_dv, u_d - self._speed))
-            vn = self._speed * math.cos(self._psi) + cn
-            ve = self._speed * math.sin(self._psi) + ce
-            self._n += vn * dt
-            self._e += ve * dt
-            self._t_ns += self.dt_ns
-            cp, sp = math.cos(self._psi), math.sin(self._psi)
-            nu = np.array([vn * cp + ve * sp, -vn * sp + ve * cp, 0.0, 0.0, 0.0, self._r])
-            if out is not None:
-                row = k0 + k
-                out.t_ns[row] = self._t_ns
-                out.eta[row] = (self._n, self._e, 0.0, 0.0, 0.0, self._psi)
-                out.nu[row] = nu
-                out.nu_dot[row] = (nu - self._nu) / dt
-                out.current_ned[row] = (cn, ce, 0.0)
-                out.actuators[row] = 0.0
-                out.contact[row] = False
-            self._nu = nu
+            state = np.array([self._n, self._e, self._psi, self._speed, *self._nu])
+            limits = np.array([
+                c.cruise_speed_m_s, c.max_speed_m_s, math.radians(c.max_turn_rate_deg_s), c.max_accel_m_s2,
+                c.waypoint_radius_m, c.station_radius_m, c.approach_time_s, self._current[0], self._current[1],
+            ])
+            k = _kernel()(state, limits, tn, te, station, self.dt_ns * 1e-9, self._t_ns, self.dt_ns,
+                          n_steps - done, base + done, rec.t_ns, rec.eta, rec.nu, rec.nu_dot, rec.current_ned)
+            self._n, self._e, self._psi, self._speed = (float(x) for x in state[:4])
+            self._nu = state[4:10].copy()
+            self._r = float(self._nu[5])
+            self._t_ns += k * self.dt_ns
+            done += k
+        rec.actuators[base:base + n_steps] = 0.0
+        rec.contact[base:base + n_steps] = False
         if out is not None:
             out.length = k0 + n_steps
+
+
+def _kernel() -> Any:
+    from sim_core import _vessel_kernel
+
+    return _vessel_kernel.run_vessel

@@ -20,6 +20,7 @@ Between blocks a caller (a flight-computer link, a test's yo-yo controller) may 
 from __future__ import annotations
 
 import heapq
+import math
 import zlib
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
@@ -273,13 +274,14 @@ class World:
             slot.grid_centre = (north, east)
         return slot.grid
 
-    def _view(self, name: str, slot: _Slot, declination: float) -> BlockView:
+    def _view(self, name: str, slot: _Slot, declination: float, lat: float = math.nan, lon: float = math.nan
+              ) -> BlockView:
         tr = slot.traj
         n = tr.length
         return BlockView(
             name, tr.t_ns[:n], tr.eta[:n], tr.nu[:n], tr.nu_dot[:n], tr.current_ned[:n], self.frame,
             utc0_ns=self.start_utc_ns, seabed=self.seabed, seabed_grid=slot.grid, actuators=tr.actuators[:n],
-            contact=tr.contact[:n], declination_deg=declination, water=self.water,
+            contact=tr.contact[:n], declination_deg=declination, water=self.water, lat0_deg=lat, lon0_deg=lon,
         )
 
     def _block(self, n_ns: int) -> dict[tuple[str, str], SampleBatch[Any]]:
@@ -304,7 +306,7 @@ class World:
             tr.current_ned[1:n, 2] = np.interp(z, profile.depth_m, profile.down_m_s) + off[2]
             slot.contacts += int(np.count_nonzero(tr.contact[1:n]))
             lat, lon = (float(x) for x in self.frame.to_geodetic(eta0[0], eta0[1], 0.0)[:2])
-            views[name] = self._view(name, slot, self.declination.declination_deg(lat, lon))
+            views[name] = self._view(name, slot, self.declination.declination_deg(lat, lon), lat, lon)
         for view in views.values():
             view.others = views
         t1 = t0 + n_ns

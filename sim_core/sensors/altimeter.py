@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_core.samples import AltimeterSample
-from sim_core.sensors.base import BlockView, Rows, Sensor, Times, noisy, rotation_body_to_ned
+from sim_core.sensors.base import BlockView, Rows, Sensor, Times, noisy
 from sim_core.sensors.batch import SampleBatch
 from sim_core.sensors.config import SensorConfig, check_positive
 from sim_core.sensors.raycast import raycast_many
@@ -61,7 +61,7 @@ class AltimeterSensor(Sensor[AltimeterConfig, AltimeterSample]):
     def true_ranges(self, view: BlockView, rows: npt.NDArray[np.intp]) -> npt.NDArray[np.float64]:
         """Noise-free slant range at each row (nan with no seabed within max range)."""
         c = self.config
-        r_nb = rotation_body_to_ned(view.eta[rows, 3:6])
+        r_nb = view.rotation(rows)
         origin = view.eta[rows, 0:3] + r_nb @ np.asarray(c.offset_body_m)
         beam = r_nb @ c.beam_body
         return raycast_many(view.seabed, origin, beam, c.max_range_m, view.seabed_grid)

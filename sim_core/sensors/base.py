@@ -13,6 +13,7 @@ A sensor computes all its due instants in one go with numpy and returns a
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -93,6 +94,23 @@ class BlockView:
     declination_deg: float = 0.0
     water: WaterProfile | None = None
     others: Mapping[str, BlockView] = field(default_factory=dict)
+    lat0_deg: float = math.nan
+    """Latitude of row 0 (the world fills it; computed on demand otherwise), for gravity in TEOS-10."""
+    lon0_deg: float = math.nan
+    _r_nb: FloatArray | None = field(default=None, repr=False)
+
+    def origin_geodetic(self) -> tuple[float, float]:
+        """(lat, lon) of row 0's position."""
+        if math.isnan(self.lat0_deg):
+            lat, lon = self.geodetic(self.eta[:1, 0], self.eta[:1, 1])
+            self.lat0_deg, self.lon0_deg = float(lat[0]), float(lon[0])
+        return self.lat0_deg, self.lon0_deg
+
+    def rotation(self, rows: npt.NDArray[np.intp]) -> FloatArray:
+        """R_nb [m, 3, 3] at ``rows``, computed once for the whole block and shared by the sensors."""
+        if self._r_nb is None:
+            self._r_nb = rotation_body_to_ned(self.eta[:, 3:6])
+        return self._r_nb[rows]
 
     @property
     def t_start_ns(self) -> int:
@@ -105,11 +123,13 @@ class BlockView:
     def rows_at(self, t_ns: IntArray) -> npt.NDArray[np.intp]:
         """Row holding the state at each instant (the last row at or before it)."""
         rows = np.searchsorted(self.t_ns, t_ns, side="right") - 1
-        return np.clip(rows, 0, self.t_ns.shape[0] - 1)
+        return np.maximum(rows, 0)  # searchsorted - 1 is never past the last row
 
     def geodetic(self, north_m: FloatArray, east_m: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(lat, lon) degrees of local NED points at the surface."""
-        lat, lon, _ = self.frame.to_geodetic(north_m, east_m, np.zeros_like(north_m))
+        if north_m.shape[0] == 0:
+            return np.zeros(0), np.zeros(0)
+        lat, lon, _ = self.frame.to_geodetic(north_m, east_m, 0.0)
         return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
 
 

@@ -49,14 +49,14 @@ class CtdSensor(Sensor[CtdConfig, CtdSample]):
         if m == 0:
             return SampleBatch.empty(view.vehicle, self.name, CtdSample, 6)
         depth = view.eta[rows, 2]
-        lat, lon = view.geodetic(view.eta[:1, 0], view.eta[:1, 1])
+        lat, lon = view.origin_geodetic()
         if view.water is not None:
             temp, sal = (np.asarray(a, dtype=float) for a in view.water.at(depth))
         else:
             temp, sal = np.full(m, c.temperature_c), np.full(m, c.salinity_psu)
-        p = np.asarray(gsw.p_from_z(-depth, lat[0]), dtype=float)
+        p = np.asarray(gsw.p_from_z(-depth, lat), dtype=float)
         cond = np.asarray(gsw.C_from_SP(sal, temp, p), dtype=float) / 10.0  # mS/cm to S/m
-        sa = gsw.SA_from_SP(sal, p, lon[0], lat[0])
+        sa = gsw.SA_from_SP(sal, p, lon, lat)
         ss = np.asarray(gsw.sound_speed(sa, gsw.CT_from_t(sa, temp, p), p), dtype=float)
         cols = [
             t_ns,

@@ -126,7 +126,9 @@ class DeadReckoner:
         self._pos = pos[-1].copy()
         self._prev_t_ns = int(t[-1])
         self._prev_depth = float(depth[-1])
-        lat, lon = view.geodetic(pos[:, 0], pos[:, 1])
-        tlat, tlon = view.geodetic(eta[:, 0], eta[:, 1])
+        # one geodesy call for both tracks (each call has a fixed cost of tens of microseconds)
+        lat2, lon2 = view.geodetic(np.concatenate([pos[:, 0], eta[:, 0]]), np.concatenate([pos[:, 1], eta[:, 1]]))
+        m = pos.shape[0]
+        lat, lon, tlat, tlon = lat2[:m], lon2[:m], lat2[m:], lon2[m:]
         cols = [t, lat, lon, pos[:, 0], pos[:, 1], tlat, tlon, eta[:, 0], eta[:, 1], speed]
         return SampleBatch(view.vehicle, self.name, t, t, cols, DeadReckoningSample)

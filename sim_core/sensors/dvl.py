@@ -182,7 +182,7 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         if m == 0:
             return SampleBatch.empty(view.vehicle, self.name, _dvl, 48)
         eta, nu = view.eta[rows], view.nu[rows]
-        r_nb = rotation_body_to_ned(eta[:, 3:6])
+        r_nb = view.rotation(rows)
         r_ni = r_nb @ self._body_inst
         lever = np.asarray(c.offset_body_m)
         origin = eta[:, 0:3] + r_nb @ lever
@@ -210,9 +210,12 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         if c.water_track == "fallback":
             water = np.logical_not(bottom)
         water = water & (eta[:, 2] > 0.5)  # a transducer in air tracks nothing
-        cur_body = np.einsum("mji,mj->mi", r_nb, view.current_ned[rows])
-        _, wi, ws, we = self._frames((v_body - cur_body) @ self._body_inst, r_ni, c.water_velocity_std_m_s)
-        wi, ws, we = (np.where(water[:, None], x, nan4) for x in (wi, ws, we))
+        if water.any():
+            cur_body = np.einsum("mji,mj->mi", r_nb, view.current_ned[rows])
+            _, wi, ws, we = self._frames((v_body - cur_body) @ self._body_inst, r_ni, c.water_velocity_std_m_s)
+            wi, ws, we = (np.where(water[:, None], x, nan4) for x in (wi, ws, we))
+        else:  # bottom-locked all block in fallback mode: no water track to compute
+            wi = ws = we = nan4
 
         # distance made good: bottom-track earth velocity integrated over the ensemble intervals
         prev = self._last_t_ns if self._last_t_ns is not None else int(t_ns[0])

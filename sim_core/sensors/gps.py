@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_core.samples import GpsSample
-from sim_core.sensors.base import BlockView, Rows, Sensor, Times, rotation_body_to_ned
+from sim_core.sensors.base import BlockView, Rows, Sensor, Times
 from sim_core.sensors.batch import SampleBatch
 from sim_core.sensors.config import SensorConfig, check_positive
 
@@ -107,14 +107,19 @@ class GpsSensor(Sensor[GpsConfig, GpsSample]):
         up_rows, since_rows = self._surfacing_times(view)
         up = up_rows[rows]
         fix = up & (t_ns - since_rows[rows] >= round(c.acquisition_s * 1e9))
-        keep = np.ones_like(up) if c.report_submerged else up
-        t, rows, fix = t_ns[keep], rows[keep], fix[keep]
+        if not c.report_submerged:
+            if not up.any():  # submerged all block: the receiver is silent (the usual case)
+                self.last_fixes = GpsFixes(t_ns[:0], np.zeros(0), np.zeros(0))
+                return SampleBatch.empty(view.vehicle, self.name, _gps, 12)
+            t, rows, fix = t_ns[up], rows[up], fix[up]
+        else:
+            t = t_ns
         m = t.shape[0]
         eta, nu = view.eta[rows], view.nu[rows]
         n_meas = eta[:, 0] + c.horizontal_bias_n_m + c.horizontal_std_m * g.standard_normal(m)
         e_meas = eta[:, 1] + c.horizontal_bias_e_m + c.horizontal_std_m * g.standard_normal(m)
         lat, lon = view.geodetic(n_meas, e_meas)
-        v_ned = np.einsum("kij,kj->ki", rotation_body_to_ned(eta[:, 3:6]), nu[:, 0:3])
+        v_ned = np.einsum("kij,kj->ki", view.rotation(rows), nu[:, 0:3])
         vn = v_ned[:, 0] + c.speed_std_m_s * g.standard_normal(m)
         ve = v_ned[:, 1] + c.speed_std_m_s * g.standard_normal(m)
         sog = np.hypot(vn, ve)

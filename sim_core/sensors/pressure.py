@@ -51,11 +51,11 @@ class PressureSensor(Sensor[PressureConfig, PressureSample]):
         m = t_ns.shape[0]
         if m == 0:
             return SampleBatch.empty(view.vehicle, self.name, PressureSample, 5)
-        lat, _ = view.geodetic(view.eta[:1, 0], view.eta[:1, 1])
+        lat, _ = view.origin_geodetic()
         depth = view.eta[rows, 2]
-        p_true = np.asarray(gsw.p_from_z(-depth, lat[0]), dtype=float)
+        p_true = np.asarray(gsw.p_from_z(-depth, lat), dtype=float)
         p = noisy(p_true, c.std_dbar, c.bias_dbar, c.resolution_dbar, g)
-        depth_meas = -np.asarray(gsw.z_from_p(p, lat[0]), dtype=float)
+        depth_meas = -np.asarray(gsw.z_from_p(p, lat), dtype=float)
         temp = c.temperature_c + c.temperature_std_c * g.standard_normal(m)
         cols = [t_ns, p, depth_meas, temp, np.full(m, c.atmosphere_dbar)]
         return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, PressureSample)

@@ -117,12 +117,14 @@ def raycast_many(
 
 
 def segment_clear(
-    seabed: Seabed | None, a_ned_m: FloatArray, b_ned_m: FloatArray, n_points: int = 16, clearance_m: float = 0.0
+    seabed: Seabed | None, a_ned_m: FloatArray, b_ned_m: FloatArray, n_points: int = 16, *,
+    clearance_m: float = 0.0, grid: SeabedGrid | None = None,
 ) -> npt.NDArray[np.bool_]:
     """Whether each straight segment a[i] -> b[i] stays above the seabed (by ``clearance_m``).
 
     Checked at ``n_points`` evenly spaced interior points (an acoustic path grazing a ridge between
     two of them is missed: choose ``n_points`` for the DEM's resolution). Unknown seabed = clear.
+    ``grid``: a local grid of the seabed already at hand, used where it covers the points.
     """
     a = np.asarray(a_ned_m, dtype=float).reshape(-1, 3)
     b = np.asarray(b_ned_m, dtype=float).reshape(-1, 3)
@@ -131,8 +133,11 @@ def segment_clear(
     f = np.linspace(0.0, 1.0, n_points + 2)[1:-1]
     p = a[:, None, :] + f[None, :, None] * (b - a)[:, None, :]
     flat = p.reshape(-1, 3)
+    z = grid_depth_many(grid, flat[:, 0], flat[:, 1]) if grid is not None else None
     if isinstance(seabed, PlaneSeabed):
         z = seabed.depth0_m + seabed.slope_north * flat[:, 0] + seabed.slope_east * flat[:, 1]
+    elif z is not None and not np.isnan(z).any():
+        pass  # all inside the grid
     else:
         many = getattr(seabed, "depth_many", None)
         if many is not None:

@@ -9,7 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_core.samples import VehicleTruth
-from sim_core.sensors.base import BlockView, Rows, Sensor, Times, rotation_body_to_ned
+from sim_core.sensors.base import BlockView, Rows, Sensor, Times
 from sim_core.sensors.batch import SampleBatch
 from sim_core.sensors.config import SensorConfig
 from sim_core.sensors.inertial import specific_force_body
@@ -40,7 +40,7 @@ def truth_rows(view: BlockView, t_ns: Times, rows: Rows) -> list[npt.NDArray[np.
     """The columns of :class:`VehicleTruth` for the given rows (factory order of ``_truth``)."""
     m = rows.shape[0]
     eta, nu = view.eta[rows], view.nu[rows]
-    r_nb = rotation_body_to_ned(eta[:, 3:6])
+    r_nb = view.rotation(rows)
     cur = view.current_ned[rows]
     v_ned = np.einsum("kij,kj->ki", r_nb, nu[:, 0:3])
     v_rel = nu[:, 0:3] - np.einsum("kji,kj->ki", r_nb, cur)

@@ -87,7 +87,7 @@ class UsblSensor(Sensor[UsblConfig, UsblSample]):
             rel = pos - xdcr
             slant_true = np.linalg.norm(rel, axis=1)
             ok = (slant_true <= c.max_range_m) & (pos[:, 2] >= c.min_target_depth_m)
-            ok &= segment_clear(view.seabed, xdcr, pos, c.path_points)
+            ok &= segment_clear(view.seabed, xdcr, pos, c.path_points, grid=view.seabed_grid)
             m = t_ns.shape[0]
             sigma = c.sigma_base_m + c.sigma_range_fraction * slant_true
             meas = rel + sigma[:, None] * g.standard_normal((m, 3))
@@ -100,8 +100,9 @@ class UsblSensor(Sensor[UsblConfig, UsblSample]):
             psi = ves[:, 5]
             x = meas[:, 0] * np.cos(psi) + meas[:, 1] * np.sin(psi)
             y = -meas[:, 0] * np.sin(psi) + meas[:, 1] * np.cos(psi)
-            lat, lon = view.geodetic(xd[:, 0] + meas[:, 0], xd[:, 1] + meas[:, 1])
-            vlat, vlon = view.geodetic(ves[:, 0], ves[:, 1])
+            lat2, lon2 = view.geodetic(np.concatenate([xd[:, 0] + meas[:, 0], ves[:, 0]]),
+                                       np.concatenate([xd[:, 1] + meas[:, 1], ves[:, 1]]))
+            lat, lon, vlat, vlon = lat2[:k], lon2[:k], lat2[k:], lon2[k:]
             prop = slant / c.sound_speed_m_s
             nan = np.full(k, np.nan)
 
