@@ -9,6 +9,9 @@ Reading
   refused: re-project with ``gdalwarp -t_srs EPSG:4326`` first.
 * :func:`read_dem` picks by suffix (``.nc``; ``.tif``/``.tiff``).
 
+Each takes an optional ``bbox`` (lat min, lat max, lon min, lon max) and then reads only the nodes
+around it, so a global GEBCO grid is cut without loading it.
+
 All give a :class:`GeodeticDem`: ascending ``lat``/``lon`` node vectors and ``depth_m[lat, lon]``
 (positive DOWN, so land has negative depth: the seabed above the sea surface, which a glider meets).
 
@@ -66,9 +69,11 @@ from sim_core.environment.profile import EnvironmentProfile
 
 __all__ = [
     "TILES_FORMAT",
+    "BBox",
     "DirectoryTileSource",
     "GeodeticDem",
     "LocalDem",
+    "bbox_of_extent",
     "open_profile_seabed",
     "open_seabed",
     "read_dem",
@@ -134,8 +139,27 @@ def _ascending(lat: FloatArray, lon: FloatArray, z: FloatArray) -> tuple[FloatAr
     return np.ascontiguousarray(lat), np.ascontiguousarray(lon), np.ascontiguousarray(z)
 
 
-def read_gebco_netcdf(path: str | Path) -> GeodeticDem:
-    """A GEBCO-layout NetCDF (``lat``, ``lon``, ``elevation`` negative below sea level)."""
+BBox = tuple[float, float, float, float]
+"""(lat min, lat max, lon min, lon max), degrees."""
+
+
+def _index_range(coord: FloatArray, lo: float, hi: float) -> tuple[int, int]:
+    """Index range ``[a, b)`` of an ascending or descending coordinate covering ``[lo, hi]`` plus one node."""
+    asc = coord.size < 2 or coord[1] > coord[0]
+    c = coord if asc else coord[::-1]
+    if hi < c[0] or lo > c[-1]:
+        return (0, 0)  # no overlap
+    a = max(int(np.searchsorted(c, lo, side="right")) - 2, 0)
+    b = min(int(np.searchsorted(c, hi, side="left")) + 2, c.size)
+    return (a, b) if asc else (coord.size - b, coord.size - a)
+
+
+def read_gebco_netcdf(path: str | Path, bbox: BBox | None = None) -> GeodeticDem:
+    """A GEBCO-layout NetCDF (``lat``, ``lon``, ``elevation`` negative below sea level).
+
+    ``bbox`` reads only the nodes covering it (plus one node each side): a global GEBCO grid is
+    never read whole.
+    """
     import netCDF4
 
     name = str(path)
@@ -153,17 +177,29 @@ def read_gebco_netcdf(path: str | Path) -> GeodeticDem:
         elev = ds.variables["elevation"]
         if tuple(elev.dimensions) != (ds.variables["lat"].dimensions[0], ds.variables["lon"].dimensions[0]):
             raise ConfigError(f"{name}: elevation: expected dimensions (lat, lon), got {elev.dimensions}")
-        z: FloatArray = np.asarray(np.ma.filled(np.ma.asarray(elev[:], dtype=float), np.nan), dtype=float)
+        i0, i1, j0, j1 = 0, lat.size, 0, lon.size
+        if bbox is not None:
+            i0, i1 = _index_range(lat, bbox[0], bbox[1])
+            j0, j1 = _index_range(lon, bbox[2], bbox[3])
+            if i1 - i0 < 2 or j1 - j0 < 2:
+                raise ConfigError(f"{name}: lat/lon: expected the DEM to cover {bbox}, got lat "
+                                  f"{lat.min()}..{lat.max()}, lon {lon.min()}..{lon.max()}")
+        raw = elev[i0:i1, j0:j1]
+        z: FloatArray = np.asarray(np.ma.filled(np.ma.asarray(raw, dtype=float), np.nan), dtype=float)
     finally:
         ds.close()
-    lat, lon, z = _ascending(lat, lon, z)
+    lat, lon, z = _ascending(lat[i0:i1], lon[j0:j1], z)
     return GeodeticDem(lat, lon, -z, name)
 
 
-def read_geotiff(path: str | Path) -> GeodeticDem:
-    """Band 1 of a geographic-CRS GeoTIFF, elevation negative below sea level; nodata becomes nan."""
+def read_geotiff(path: str | Path, bbox: BBox | None = None) -> GeodeticDem:
+    """Band 1 of a geographic-CRS GeoTIFF, elevation negative below sea level; nodata becomes nan.
+
+    ``bbox`` reads only a window covering it (plus one pixel each side).
+    """
     import rasterio
     from rasterio.errors import RasterioIOError
+    from rasterio.windows import Window
 
     name = str(path)
     try:
@@ -176,25 +212,31 @@ def read_geotiff(path: str | Path) -> GeodeticDem:
         t = ds.transform
         if abs(t.b) > 1e-12 or abs(t.d) > 1e-12:
             raise ConfigError(f"{name}: transform: expected a north-up grid without rotation, got {tuple(t)[:6]}")
-        z = ds.read(1, masked=True).astype(float)
-        z = np.ma.filled(z, np.nan)
         # pixel centres (GDAL's transform maps pixel CORNERS)
         lon = t.c + t.a * (np.arange(ds.width) + 0.5)
         lat = t.f + t.e * (np.arange(ds.height) + 0.5)
-    lat, lon, z = _ascending(np.asarray(lat, float), np.asarray(lon, float), np.asarray(z, float))
+        r0, r1, c0, c1 = 0, ds.height, 0, ds.width
+        if bbox is not None:
+            r0, r1 = _index_range(np.asarray(lat, float), bbox[0], bbox[1])
+            c0, c1 = _index_range(np.asarray(lon, float), bbox[2], bbox[3])
+            if r1 - r0 < 2 or c1 - c0 < 2:
+                raise ConfigError(f"{name}: bounds: expected the DEM to cover {bbox}, got {tuple(ds.bounds)}")
+        z = ds.read(1, masked=True, window=Window(c0, r0, c1 - c0, r1 - r0)).astype(float)
+        z = np.ma.filled(z, np.nan)
+    lat, lon, z = _ascending(np.asarray(lat[r0:r1], float), np.asarray(lon[c0:c1], float), np.asarray(z, float))
     return GeodeticDem(lat, lon, -z, name)
 
 
-def read_dem(path: str | Path) -> GeodeticDem:
-    """GEBCO NetCDF (``.nc``) or GeoTIFF (``.tif``, ``.tiff``) by suffix."""
+def read_dem(path: str | Path, bbox: BBox | None = None) -> GeodeticDem:
+    """GEBCO NetCDF (``.nc``) or GeoTIFF (``.tif``, ``.tiff``) by suffix, optionally only around ``bbox``."""
     p = Path(path)
     if not p.exists():
         raise ConfigError(f"{p}: file: expected an existing DEM file")
     suffix = p.suffix.lower()
     if suffix in (".nc", ".nc4", ".netcdf"):
-        return read_gebco_netcdf(p)
+        return read_gebco_netcdf(p, bbox)
     if suffix in (".tif", ".tiff", ".gtiff"):
-        return read_geotiff(p)
+        return read_geotiff(p, bbox)
     raise ConfigError(f"{p}: suffix: expected .nc (GEBCO NetCDF) or .tif/.tiff (GeoTIFF), got {suffix!r}")
 
 
@@ -261,11 +303,25 @@ def resample_to_local(
     nj = math.floor((e_hi - e_lo) / spacing_m) + 1
     north = n_lo + spacing_m * np.arange(ni)
     east = e_lo + spacing_m * np.arange(nj)
-    nn, ee = np.meshgrid(north, east, indexing="ij")
-    lat, lon, _ = frame.to_geodetic(nn.ravel(), ee.ravel(), np.zeros(nn.size))
     interp = RegularGridInterpolator((dem.lat_deg, dem.lon_deg), dem.depth_m, bounds_error=False, fill_value=np.nan)
-    z = interp(np.column_stack([lat, lon])).reshape(ni, nj)
+    z = np.empty((ni, nj))
+    rows = max(1, 262_144 // nj)  # about 256k nodes at a time: bounded temporaries for large grids
+    for r0 in range(0, ni, rows):
+        nn, ee = np.meshgrid(north[r0 : r0 + rows], east, indexing="ij")
+        lat, lon, _ = frame.to_geodetic(nn.ravel(), ee.ravel(), np.zeros(nn.size))
+        z[r0 : r0 + rows] = interp(np.column_stack([lat, lon])).reshape(nn.shape)
     return LocalDem(frame, float(north[0]), float(east[0]), float(spacing_m), float(spacing_m), z, dem.source)
+
+
+def bbox_of_extent(frame: LocalFrame, extent_m: tuple[float, float, float, float], margin_m: float = 500.0) -> BBox:
+    """The lat/lon box around a local-frame extent (north min, north max, east min, east max), with a margin."""
+    n_lo, n_hi, e_lo, e_hi = extent_m
+    n = np.linspace(n_lo - margin_m, n_hi + margin_m, 21)
+    e = np.linspace(e_lo - margin_m, e_hi + margin_m, 21)
+    edge_n = np.concatenate([n, n, np.full(21, n[0]), np.full(21, n[-1])])
+    edge_e = np.concatenate([np.full(21, e[0]), np.full(21, e[-1]), e, e])
+    lat, lon, _ = frame.to_geodetic(edge_n, edge_e, 0.0)
+    return (float(lat.min()), float(lat.max()), float(lon.min()), float(lon.max()))
 
 
 def write_tiles(local: LocalDem, out_dir: str | Path, *, tile_size_m: float = DEFAULT_TILE_M,

@@ -2,13 +2,16 @@
 """Cut a large DEM (GEBCO NetCDF or GeoTIFF) into local-NED tiles that the simulator loads on demand.
 
     python tools/cut_dem.py DEM OUT_DIR [--origin LAT,LON] [--spacing M] [--tile-size M] [--overlap M]
-                            [--extent NMIN,NMAX,EMIN,EMAX] [--float64]
+                            [--extent=NMIN,NMAX,EMIN,EMAX] [--float64]
 
 The DEM is resampled onto a regular north/east grid of the local tangent frame at ``--origin``
 (default: the DEM's centre; use the world's origin, since a world refuses tiles cut for another),
-at ``--spacing`` metres (default: the DEM's own latitude spacing), then cut into tiles of about
+at ``--spacing`` metres (default: the DEM's own latitude spacing), over ``--extent`` (default the
+whole DEM; with ``--origin`` and ``--extent`` only the part of the DEM around the extent is read, so
+a global GEBCO grid can be cut without loading it), then cut into tiles of about
 ``--tile-size`` metres (default 1500) with ``--overlap`` metres (default 100) shared with each
-neighbour. The output format is described in :mod:`hil_bridge.dem`. Prints one summary line;
+neighbour (write ``--extent=-2000,3000,...`` with ``=`` when it starts with a minus sign). The
+output format is described in :mod:`hil_bridge.dem`. Prints one summary line;
 errors are one line on stderr and exit status 2.
 """
 
@@ -55,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from hil_bridge.dem import read_dem, resample_to_local, write_tiles
+    from hil_bridge.dem import bbox_of_extent, read_dem, resample_to_local, write_tiles
     from hil_bridge.errors import HilBridgeError
     from sim_core.environment.geodesy import LocalFrame
     from sim_core.errors import SimCoreError
@@ -63,9 +66,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.tile_size <= 0 or args.overlap < 0 or (args.spacing is not None and args.spacing <= 0):
             raise ValueError("--tile-size and --spacing must be positive and --overlap >= 0")
-        dem = read_dem(args.dem)
-        lat0, lon0 = args.origin if args.origin is not None else dem.centre
-        frame = LocalFrame(lat0, lon0, 0.0)
+        if args.extent is not None and args.origin is not None:
+            # read only the part of a (possibly global) DEM that the extent needs
+            lat0, lon0 = args.origin
+            frame = LocalFrame(lat0, lon0, 0.0)
+            dem = read_dem(args.dem, bbox_of_extent(frame, args.extent))
+        else:
+            dem = read_dem(args.dem)
+            lat0, lon0 = args.origin if args.origin is not None else dem.centre
+            frame = LocalFrame(lat0, lon0, 0.0)
         local = resample_to_local(dem, frame, args.spacing, args.extent)
         index = write_tiles(local, args.out_dir, tile_size_m=args.tile_size, overlap_m=args.overlap,
                             dtype="float64" if args.float64 else "float32")

@@ -247,3 +247,44 @@ def test_shipped_dem_is_reproduced_by_its_script(tmp_path: Path) -> None:
 def test_geodetic_dem_validates_shapes() -> None:
     with pytest.raises(ConfigError, match="elevation"):
         GeodeticDem(LAT, LON, np.zeros((3, 3)), "x.nc")
+
+
+def test_bbox_reads_only_the_covering_nodes(tmp_path: Path) -> None:
+    nc = tmp_path / "g.nc"
+    tif = tmp_path / "g.tif"
+    _write_nc(nc, descending=True)
+    _write_tif(tif)
+    bbox = (47.48, 47.51, -53.02, -52.97)
+    for path in (nc, tif):
+        full = read_dem(path)
+        part = read_dem(path, bbox)
+        # covers the box with at most a node or two to spare on each side, and is a slice of the full read
+        assert part.lat_deg[0] <= bbox[0] and part.lat_deg[-1] >= bbox[1]
+        assert part.lon_deg[0] <= bbox[2] and part.lon_deg[-1] >= bbox[3]
+        assert part.lat_deg.size < full.lat_deg.size / 2 and part.lon_deg.size < full.lon_deg.size / 2
+        i0 = int(np.argmin(np.abs(full.lat_deg - part.lat_deg[0])))
+        j0 = int(np.argmin(np.abs(full.lon_deg - part.lon_deg[0])))
+        sl = full.depth_m[i0 : i0 + part.lat_deg.size, j0 : j0 + part.lon_deg.size]
+        assert np.array_equal(sl, part.depth_m, equal_nan=True)
+    with pytest.raises(ConfigError, match="cover"):
+        read_dem(nc, (10.0, 11.0, 0.0, 1.0))
+
+
+def test_cut_dem_with_extent_reads_a_window_and_matches_the_in_memory_resampling(tmp_path: Path) -> None:
+    out = tmp_path / "part"
+    r = subprocess.run(
+        [sys.executable, str(REPO / "tools" / "cut_dem.py"), str(SHIPPED), str(out), "--origin", "47.5,-53.0",
+         "--spacing", "50", "--extent=-2000,3000,-4000,4000", "--float64"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    frame = LocalFrame(47.5, -53.0)
+    ref = resample_to_local(read_dem(SHIPPED), frame, 50.0, (-2000.0, 3000.0, -4000.0, 4000.0))
+    tiled = open_seabed(out, frame)
+    assert tiled.grid.ni == ref.depth_m.shape[0] and tiled.grid.nj == ref.depth_m.shape[1]
+    rng = np.random.default_rng(3)
+    n = rng.uniform(-2000.0, 3000.0, 2000)
+    e = rng.uniform(-4000.0, 4000.0, 2000)
+    want = TiledBathymetry(ref.tile_source()).depth_many(n, e)
+    # the windowed read interpolates the same DEM nodes: identical depths (float64 tiles)
+    assert np.max(np.abs(tiled.depth_many(n, e) - want)) < 1e-9
