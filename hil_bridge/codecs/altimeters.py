@@ -151,9 +151,16 @@ class LineParser(PushParser[M], Generic[M]):
     """
 
     def __init__(
-        self, decode_line: Callable[[bytes], M], *, sync: bytes = b"", max_line: int = 256, restart: bool = True
+        self,
+        decode_line: Callable[[bytes], M],
+        *,
+        sync: bytes = b"",
+        max_line: int = 256,
+        restart: bool = True,
+        terminator: bytes = b"\n",
     ) -> None:
         super().__init__()
+        self._end = terminator
         self._decode_line = decode_line
         self._sync = sync
         self._max_line = max_line
@@ -164,7 +171,7 @@ class LineParser(PushParser[M], Generic[M]):
         if self._sync and buf[pos] not in self._sync:
             starts = [i for i in (buf.find(s, pos) for s in self._sync) if i >= 0]
             return Step((min(starts) if starts else n) - pos)
-        end = buf.find(b"\n", pos)
+        end = buf.find(self._end, pos)
         if self._restart:
             stop = end if end >= 0 else n
             restarts = [i for i in (buf.find(s, pos + 1, stop) for s in self._sync) if i >= 0]
