@@ -141,7 +141,11 @@ def test_rk4_matches_dop853_on_the_same_derivative() -> None:
     veh.advance(3000)
     sol = solve_ivp(
         lambda _t, y: veh.derivative_at(y, pump_cc=-200.0, battery_m=0.01, rudder_rad=0.1),
-        (0.0, 600.0), x0, method="DOP853", rtol=1e-11, atol=1e-11,
+        (0.0, 600.0),
+        x0,
+        method="DOP853",
+        rtol=1e-11,
+        atol=1e-11,
     )
     # 0.2 s RK4 on time scales of ~1 s or slower: position error of order 1e-4 m; 1 cm is a loose bound
     assert np.linalg.norm(veh.eta[:3] - sol.y[:3, -1]) < 0.01

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from sim_core.vehicles import load_vehicle_profile
+from sim_core.vehicles.glider import Mode
 from sim_core.vehicles.verification import (
     CASES,
     START_DEPTH_M,
@@ -23,7 +24,7 @@ from sim_core.vehicles.verification import (
 )
 
 PROFILE = load_vehicle_profile("choi2022-verification")
-MODES = ("6dof", "kinematic")
+MODES: tuple[Mode, ...] = ("6dof", "kinematic")
 
 
 @pytest.fixture(scope="module")
