@@ -19,7 +19,7 @@ from types import MappingProxyType
 from typing import Any, NamedTuple
 
 from hil_bridge.codecs.base import PushParser, Step
-from hil_bridge.codecs.rdi_pd0 import BAD, options_from_dict_for, utc_fields
+from hil_bridge.codecs.rdi_pd0 import BAD, finite_sample, options_from_dict_for, utc_fields
 from hil_bridge.errors import ConfigError, DecodeError
 from sim_core.samples import DvlSample
 
@@ -176,6 +176,10 @@ def _n(x: float) -> float:
 
 def encode_line(kind: str, sample: DvlSample, options: Options) -> bytes:
     """One PD6 line (``kind`` a key of :data:`LINES`), CR LF terminated."""
+    return _encode_line(kind, finite_sample(sample), options)
+
+
+def _encode_line(kind: str, sample: DvlSample, options: Options) -> bytes:
     fmt = LINES[kind]
     vals, valid = _values(kind, sample, options)
     zero = options.padding == "zero"
@@ -189,7 +193,8 @@ def encode_line(kind: str, sample: DvlSample, options: Options) -> bytes:
 
 def encode_pd6(sample: DvlSample, options: Options) -> bytes:
     """A whole PD6 burst: the lines of ``options.lines`` in order."""
-    return b"".join(encode_line(k, sample, options) for k in options.lines)
+    s = finite_sample(sample)
+    return b"".join(_encode_line(k, s, options) for k in options.lines)
 
 
 _NUMBER = re.compile(r"[+-]?\d+(\.\d+)?")

@@ -56,6 +56,7 @@ __all__ = [
     "decode",
     "encode_ensemble",
     "encode_pd0",
+    "finite_sample",
     "make_parser",
     "options_from_dict",
     "options_from_dict_for",
@@ -1099,12 +1100,34 @@ _PG_BAD = bytes((0, 0, 100, 0))
 _NAN4 = (math.nan,) * 4
 
 
+def finite_sample(s: DvlSample) -> DvlSample:
+    """``s`` with every infinite float (scalar or in a tuple) replaced by nan: a value no wire can carry
+    becomes the wire's bad marker instead of an OverflowError."""
+
+    def fix(v: Any) -> Any:
+        if isinstance(v, float):
+            return math.nan if math.isinf(v) else v
+        if isinstance(v, tuple):
+            return tuple(fix(x) for x in v)
+        return v
+
+    return DvlSample(**{name: fix(getattr(s, name)) for name in DvlSample.__slots__})
+
+
 def encode_pd0(sample: DvlSample, options: Options) -> bytes:
     """One PD0 ensemble from a DVL sample (bottom-track velocity negated: PD0 reports the bottom's motion).
 
     The sample's ``cell_velocities`` (frame ``cell_frame``, which must be ``options.coord_frame`` when
     cells are present) fill ``options.cells`` cells: missing cells are bad, extra ones are dropped.
+    Infinite values are written as bad / neutral values, as nan is.
     """
+    try:
+        return _encode_pd0(sample, options)
+    except OverflowError:  # round(inf) somewhere: rare, so the fast path does not test for it
+        return _encode_pd0(finite_sample(sample), options)
+
+
+def _encode_pd0(sample: DvlSample, options: Options) -> bytes:
     o = options
     plan = _plan(o)
     ncell = plan.cells

@@ -19,7 +19,16 @@ from types import SimpleNamespace
 from typing import Any
 
 from hil_bridge.codecs.base import PushParser, Step
-from hil_bridge.codecs.rdi_pd0 import BAD, FRAMES, Field, options_from_dict_for, to_physical, to_wire, utc_fields
+from hil_bridge.codecs.rdi_pd0 import (
+    BAD,
+    FRAMES,
+    Field,
+    finite_sample,
+    options_from_dict_for,
+    to_physical,
+    to_wire,
+    utc_fields,
+)
 from hil_bridge.errors import ConfigError, DecodeError
 from sim_core.samples import DvlSample
 
@@ -223,6 +232,7 @@ def _mm(x: float) -> int:
 
 
 def _wire_values(s: DvlSample, o: Options, kind: int) -> list[Any]:
+    s = finite_sample(s)  # infinities become bad markers (this encoder is not on a hot path)
     frame = o.coord_frame
     sysconf = (FRAMES.index(frame) << 6 | o.tilts_used << 5 | o.three_beam << 4 | _FREQ_CODES[o.frequency_khz])
     bt = getattr(s, f"bt_vel_{frame}") if s.bottom_valid else (math.nan,) * 4

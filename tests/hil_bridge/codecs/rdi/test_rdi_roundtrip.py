@@ -176,3 +176,18 @@ def test_pd6_round_trip(data: st.DataObject, padding: str) -> None:
                 assert close(got, w * 1000, 1.0)  # mm/s, vehicle motion
             elif not ok:
                 assert math.isnan(got)
+
+
+def test_infinities_become_bad_values_not_errors() -> None:
+    """No wire carries inf: every encoder writes the bad marker (or saturates) instead of raising."""
+    inf = math.inf
+    s = DvlSample(t_ns=0, utc_ns=0, ensemble=1, bottom_valid=True, beam_ranges_m=(inf, 1.0, -inf, 2.0),
+                  bt_vel_earth=(inf, -inf, 1.0, 2.0), bt_vel_ship=(inf, 0.0, 0.0, 0.0),
+                  cell_velocities=((inf, -inf, 0.0, 0.0),), heading_deg=inf, pitch_deg=-inf, temperature_c=inf,
+                  pressure_dbar=inf, depth_m=inf, sound_speed_m_s=inf)
+    e = rdi_pd0.decode(rdi_pd0.encode_pd0(s, rdi_pd0.Options(cells=2)))
+    assert e.bottom_track is not None and math.isnan(e.bottom_track.range_m[0])
+    assert e.bottom_track.range_m[1] == 1.0 and math.isnan(e.bottom_track.velocity_m_s[0])
+    assert rdi_pd45.decode(rdi_pd45.encode_pd5(s, rdi_pd45.Options())).range_m[1] == 1.0
+    lines = rdi_ascii.make_parser().feed(rdi_ascii.encode_pd6(s, rdi_ascii.Options()))
+    assert len(lines) == 11 and not {m.kind: m for m in lines}["BS"].valid
