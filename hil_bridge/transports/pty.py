@@ -207,7 +207,18 @@ class PtyTransport(Transport[bytes]):
 
     @property
     def pending_bytes(self) -> int:
+        """Bytes accepted but not yet released into the port (waiting for their pacing slot)."""
         return len(self._pending)
+
+    @property
+    def unread_bytes(self) -> int:
+        """Bytes in the port that the peer has not read yet.
+
+        The kernel moves written bytes into the port's input queue a moment after the write, so
+        right after a burst of writes this can lag: the backlog limit then applies a few
+        messages late, never early.
+        """
+        return _inq(self._slave) if self._slave >= 0 else 0
 
     def set_pacing(self, clock: Callable[[], int] | None) -> None:
         """Pace output on ``clock`` (ns; wall time, or the simulation-time estimate), or not at all (``None``)."""
@@ -242,6 +253,7 @@ class PtyTransport(Transport[bytes]):
             "flushed_bytes": self.flushed_bytes,
             "written_bytes": self.written_bytes,
             "pending_bytes": len(self._pending),
+            "unread_bytes": self.unread_bytes,
         }
 
     # ------------------------------------------------------------------ raw hooks

@@ -126,7 +126,9 @@ def test_dropped_while_closed_flushed_on_reopen_and_resumes(tmp_path: Path, peer
     assert t.send(b"STALE-STALE\n")
     peer.cmd("close")
     pump_until(t, lambda: not t.peer_open, "the peer to close")
-    assert t.flushed_bytes == len(b"STALE-STALE\n")
+    # the bridge flushed what was left unread (the kernel itself sometimes discards it at the close
+    # first, so the count is at most the stale line; what matters is what the reopened peer reads)
+    assert t.flushed_bytes <= len(b"STALE-STALE\n")
     assert not t.send(b"WHILE-CLOSED\n")
     assert t.stats.drop_reasons["peer closed"] == 2
     peer.cmd("rawopen 9600")
@@ -145,7 +147,13 @@ def test_peer_not_reading_drops_whole_messages(tmp_path: Path, peer_factory: Any
     peer = peer_factory(t.link)
     peer.cmd("open 9600")
     pump_until(t, lambda: t.peer_open, "the peer")
-    accepted = sum(t.send(b"z" * 100) for _ in range(30))
+    accepted = 0
+    for _ in range(30):
+        if t.send(b"z" * 100):
+            accepted += 1
+            # the kernel queues written bytes for the reader a moment later: wait for that event
+            want = 100 * accepted
+            pump_until(t, lambda: t.unread_bytes == want, "the bytes to reach the port")  # noqa: B023
     # 1000 bytes may wait unread: exactly 10 messages, the remaining 20 dropped as whole messages
     assert accepted == 10
     assert t.stats.drop_reasons["peer not reading"] == 20
@@ -176,4 +184,27 @@ def test_stale_symlink_is_replaced(tmp_path: Path) -> None:
     (tmp_path / "ttyOLD").symlink_to("/dev/pts/does-not-exist")
     t = opened(tmp_path, "pty://ttyOLD")
     assert str((tmp_path / "ttyOLD").resolve()) == t.device
+    t.close()
+
+
+def test_wall_paced_output_is_never_ahead_of_the_baud(tmp_path: Path, peer_factory: Any) -> None:
+    """On the real clock: bytes released never exceed what the baud rate allows since the send.
+
+    Stalls can only make the transport fall behind its schedule, never ahead, so this bound holds
+    however loaded the machine is.
+    """
+    t = opened(tmp_path)
+    peer = peer_factory(t.link)
+    peer.cmd("open 9600")
+    pump_until(t, lambda: t.peer_open and t.peer_baud == 9600, "the peer")
+    t.set_pacing(time.monotonic_ns)
+    t0 = time.monotonic_ns()
+    assert t.send(b"w" * 2000)
+    for _ in range(40):
+        t.pump()
+        time.sleep(0.005)
+    t1 = time.monotonic_ns()
+    allowed = (t1 - t0) * 9600 // (10 * 1_000_000_000) + 1
+    assert 0 < t.written_bytes <= allowed
+    assert peer.read(t.written_bytes) == b"w" * t.written_bytes
     t.close()

@@ -143,3 +143,20 @@ def test_make_pacer_and_bad_settings() -> None:
         make_pacer(Mode.LOCKSTEP, period_ns=10)
     with pytest.raises(ConfigError):
         LockstepPacer(0, lambda s: None)
+
+
+def test_real_clock_never_returns_before_the_deadline() -> None:
+    """On the real clock: ordering only (a wait never returns early; lateness is never negative).
+
+    A stalled VM can make waits late, never early, so this cannot fail for timing reasons.
+    """
+    import time
+
+    p = WallPacer(1.0)
+    p.start(0)
+    for k in range(1, 101):
+        late = p.wait_until(k * 500_000)  # 2 kHz for 50 ms
+        assert late >= 0
+        assert time.perf_counter_ns() >= p.deadline_ns(k * 500_000)
+    assert p.stats.waits == 100
+    assert p.sim_now_ns() >= 100 * 500_000
