@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from enum import IntEnum
 from functools import lru_cache
-from itertools import chain
+from itertools import chain, product
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -950,6 +950,7 @@ class _Plan(NamedTuple):
     frame: str
     cells: int
     cells_struct: struct.Struct
+    mask_struct: struct.Struct
     corr_table: bytes
     echo_block: bytes
     status_block: bytes
@@ -1023,7 +1024,7 @@ def _make_plan(o: Options) -> _Plan:
     bt_tail = (bytes(4),) if bt.length > 81 else ()
     bt_lost = [*bt_head, 0, 0, 0, 0, BAD, BAD, BAD, BAD, *[0] * 12, *bt_ref, 0, 0, 0, 0, 1, 0, 0, 0, 0, *bt_tail]
     return _Plan(o.blocks, header, const, fixed, vl.struct, vl.length, bt.struct, bt.length, reserved,
-                 o.coord_frame, n, struct.Struct(f"<{4 * n}d"), corr_table, echo, status,
+                 o.coord_frame, n, struct.Struct(f"<{4 * n}d"), struct.Struct(f"<{n}I"), corr_table, echo, status,
                  f"bt_vel_{o.coord_frame}", bt_head, bt_ref, bt_tail, (c, a),
                  (c, c, c, c, a, a, a, a, 100, 100, 100, 100), (a, a, a, a), bt_lost)
 
@@ -1097,6 +1098,9 @@ def _vl_values(s: DvlSample, o: Options, length: int) -> list[Any]:
 
 _PG_GOOD = bytes((0, 0, 0, 100))  # % 3-beam, % rejected, % bad (too few beams), % 4-beam
 _PG_BAD = bytes((0, 0, 100, 0))
+_MASKS = [bytes(b) for b in product((0, 1), repeat=4)]
+# a cell's 4 bad-mask bytes read as one little-endian u32 -> its percent-good bytes (16 patterns)
+_PG_EARTH = {int.from_bytes(m, "little"): _PG_BAD if any(m[:3]) else _PG_GOOD for m in _MASKS}
 _NAN4 = (math.nan,) * 4
 
 
@@ -1161,8 +1165,7 @@ def _encode_pd0(sample: DvlSample, options: Options) -> bytes:
             if plan.frame == "beam":
                 pg = bad_mask.translate(_PG_BEAM)
             else:
-                pg = b"".join([_PG_BAD if bad_mask[i : i + 3] != b"\x00\x00\x00" else _PG_GOOD
-                               for i in range(0, 4 * ncell, 4)])
+                pg = b"".join(map(_PG_EARTH.__getitem__, plan.mask_struct.unpack(bad_mask)))
             parts += (b"\x00\x04", pg)
         elif name == "status":
             parts.append(plan.status_block)
