@@ -386,10 +386,12 @@ class TiledBathymetry:
             out[:half] = self.raycast_many(o[:half], d[:half], r[:half])
             out[half:] = self.raycast_many(o[half:], d[half:], r[half:])
             return out
-        i0 = math.floor((n_lo - g.north0_m) / g.dn_m)
-        i1 = math.floor((n_hi - g.north0_m) / g.dn_m) + 2
-        j0 = math.floor((e_lo - g.east0_m) / g.de_m)
-        j1 = math.floor((e_hi - g.east0_m) / g.de_m) + 2
+        # one spare node each side: a point on a node line must not round out of the patch when its
+        # index is recomputed from the patch's own origin
+        i0 = math.floor((n_lo - g.north0_m) / g.dn_m) - 1
+        i1 = math.floor((n_hi - g.north0_m) / g.dn_m) + 3
+        j0 = math.floor((e_lo - g.east0_m) / g.de_m) - 1
+        j1 = math.floor((e_hi - g.east0_m) / g.de_m) + 3
         z = np.ascontiguousarray(self.patch(i0, i1, j0, j1))
         _raycast_kernel(z, g.north0_m + i0 * g.dn_m, g.east0_m + j0 * g.de_m, g.dn_m, g.de_m, o, d, r, out)
         return out

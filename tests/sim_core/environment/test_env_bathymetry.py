@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.interpolate import RegularGridInterpolator
 
 from sim_core.environment.bathymetry import ArrayTileSource, TiledBathymetry, TileGrid
@@ -256,3 +258,38 @@ def test_memory_stays_bounded_along_a_100_km_track_and_no_query_misses() -> None
     nti, ntj = src.grid.n_tiles
     assert b.stats.tile_loads <= nti * ntj
     assert b.bytes_in_memory <= 6 * (30 + 1 + 2 * 2) ** 2 * 8
+
+
+_PLANE_NODES = (160, 100)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    depth0=st.floats(20.0, 300.0),
+    sn=st.floats(-0.2, 0.2),
+    se=st.floats(-0.2, 0.2),
+    on=st.floats(-1500.0, 1500.0),
+    oe=st.floats(-2500.0, 1500.0),
+    od=st.floats(0.0, 15.0),
+    off_deg=st.floats(0.0, 80.0),
+    az_deg=st.floats(0.0, 360.0),
+)
+def test_property_raycast_equals_the_plane_intersection(  # noqa: PLR0917 (hypothesis draws by keyword)
+    depth0: float, sn: float, se: float, on: float, oe: float, od: float, off_deg: float, az_deg: float
+) -> None:
+    plane = PlaneSeabed(depth0, sn, se)
+    b = _bathy(_plane_grid(plane, *_PLANE_NODES))
+    off, az = math.radians(off_deg), math.radians(az_deg)
+    d = np.array([math.sin(off) * math.cos(az), math.sin(off) * math.sin(az), math.cos(off)])
+    o = np.array([on, oe, od])
+    got = b.raycast(o, d, 600.0)
+    want = plane.raycast(o, d, 600.0)
+    end = o + (want if not math.isnan(want) else 600.0) * d
+    inside = N0 <= end[0] <= float(_node_n(_PLANE_NODES[0] - 1)) and E0 <= end[1] <= float(_node_e(_PLANE_NODES[1] - 1))
+    if not inside or plane.depth(on, oe) < od:
+        return  # the beam leaves the DEM (no seabed there) or starts under the seabed: compared elsewhere
+    if math.isnan(want):
+        assert math.isnan(got)
+    else:
+        # relative 1e-9 of the range plus 1e-7 m: exact up to rounding
+        assert abs(got - want) <= 1e-7 + 1e-9 * want
