@@ -10,6 +10,7 @@ it calls ``pacer.wait_until(t_sim_ns)``; the pacer decides when that may happen:
   the median, see ``shared/specs/interfaces.md``). A wait that finds its deadline already passed is
   an overrun (counted); one more than ``resync_ns`` late re-anchors the schedule (counted in
   ``resyncs``: the one deliberate drift, after a stall such as a suspended process).
+  :meth:`WallPacer.set_idle` has it pump the paced transports every few ms while it waits.
 * :class:`MaxSpeedPacer` (``max``): never waits.
 * :class:`LockstepPacer` (``lockstep``): never waits for the wall clock; it does not let the
   simulation pass a control-cycle boundary until the flight computer's command for that cycle
@@ -125,6 +126,17 @@ class WallPacer(Pacer):
         self._sleep = sleep
         self._w0 = 0
         self._t0 = 0
+        self._idle: Callable[[], None] | None = None
+        self._idle_every_ns = 0
+
+    def set_idle(self, idle: Callable[[], None] | None, every_ns: int = 2_000_000) -> None:
+        """Call ``idle()`` (e.g. pump the paced transports) at least every ``every_ns`` while waiting.
+
+        Blocks may be long (100 ms) while a 9600-baud port wants a byte every ~1 ms; with this the
+        run loop keeps paced output flowing during the wait. ``idle`` must be short.
+        """
+        self._idle = idle
+        self._idle_every_ns = every_ns
 
     def start(self, t_sim_ns: int = 0) -> None:
         super().start(t_sim_ns)
@@ -158,9 +170,18 @@ class WallPacer(Pacer):
                 st.resyncs += 1
                 self._t0, self._w0 = t_sim_ns, now
         else:
-            remaining = deadline - now
-            if remaining > self.spin_ns:
-                self._sleep((remaining - self.spin_ns) / NS_PER_S)
+            idle = self._idle
+            while True:
+                remaining = deadline - now
+                if remaining <= self.spin_ns:
+                    break
+                if idle is None:
+                    self._sleep((remaining - self.spin_ns) / NS_PER_S)
+                    break
+                idle()
+                chunk = min(remaining - self.spin_ns, self._idle_every_ns)
+                self._sleep(chunk / NS_PER_S)
+                now = self._clock()
             now = self._clock()
             while now < deadline:
                 now = self._clock()

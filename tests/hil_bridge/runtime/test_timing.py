@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -160,3 +162,17 @@ def test_real_clock_never_returns_before_the_deadline() -> None:
         assert time.perf_counter_ns() >= p.deadline_ns(k * 500_000)
     assert p.stats.waits == 100
     assert p.sim_now_ns() >= 100 * 500_000
+
+
+def test_idle_callback_runs_through_a_long_wait() -> None:
+    w = FakeWall()
+    p = WallPacer(1.0, clock=w.clock, sleep=w.sleep)
+    calls: list[int] = []
+    p.set_idle(lambda: calls.append(w.now), every_ns=2_000_000)
+    p.start(0)
+    w0 = w.now
+    late = p.wait_until(100_000_000)  # a 100 ms block
+    # woken every 2 ms to pump: 100 ms / 2 ms = 50 calls (the last partial chunk ends 200 us early)
+    assert len(calls) == 50
+    assert all(b - a <= 2_000_000 + 2_000 for a, b in itertools.pairwise(calls))
+    assert 0 <= late <= 1_000 and w.now - w0 >= 100_000_000
