@@ -341,10 +341,11 @@ class TiledBathymetry:
         """
         g = self.grid
         h = abs(half_size_m)
-        i0 = math.floor((north_m - h - g.north0_m) / g.dn_m)
-        i1 = math.floor((north_m + h - g.north0_m) / g.dn_m) + 2
-        j0 = math.floor((east_m - h - g.east0_m) / g.de_m)
-        j1 = math.floor((east_m + h - g.east0_m) / g.de_m) + 2
+        # a spare node on each side, so the window's own edges never round off the grid
+        i0 = math.floor((north_m - h - g.north0_m) / g.dn_m) - 1
+        i1 = math.floor((north_m + h - g.north0_m) / g.dn_m) + 3
+        j0 = math.floor((east_m - h - g.east0_m) / g.de_m) - 1
+        j1 = math.floor((east_m + h - g.east0_m) / g.de_m) + 3
         key = (i0, i1, j0, j1)
         if key == self._last_grid_key and self._last_grid is not None:
             return self._last_grid
