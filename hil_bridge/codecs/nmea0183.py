@@ -102,7 +102,7 @@ class Options:
     time_decimals: int = 2
     """Decimals of the UTC seconds: 0 (Garmin ``113258``), 2 (u-blox), 3 (SiRF)."""
     latlon_decimals: int = 4
-    """Decimals of the latitude/longitude minutes (3 Garmin 48, 5 u-blox, 8 RTK)."""
+    """Decimals of the latitude/longitude minutes, 1-9 (3 Garmin 48, 4 most, 5 u-blox, 8 RTK)."""
     sats_zero_pad: bool = True
     """GGA satellites used as ``08`` (True) or ``8`` (SiRF)."""
     gga_dgps_fields: bool = True
@@ -155,7 +155,7 @@ _CHOICES: dict[str, tuple[Any, ...]] = {
 }
 _RANGES: dict[str, tuple[int, int]] = {
     "time_decimals": (0, 4),
-    "latlon_decimals": (0, 9),
+    "latlon_decimals": (1, 9),  # whole minutes occur in no receiver, and pynmeagps cannot read "4807,N"
     "dop_decimals": (0, 3),
     "alt_decimals": (0, 4),
     "speed_decimals": (0, 4),

@@ -609,7 +609,8 @@ def test_lowercase_checksum_option() -> None:
     [
         ({"talker": "gp"}, "options.talker: expected two uppercase letters"),
         ({"version": "5.0"}, "options.version: expected one of"),
-        ({"latlon_decimals": 12}, "options.latlon_decimals: expected 0..9"),
+        ({"latlon_decimals": 12}, "options.latlon_decimals: expected 1..9"),
+        ({"latlon_decimals": 0}, "options.latlon_decimals: expected 1..9"),
         ({"sats_zero_pad": 1}, "options.sats_zero_pad: expected bool"),
         ({"time_decimals": 2.0}, "options.time_decimals: expected int"),
         ({"nmea_version": "2.3"}, "options.nmea_version: expected one of talker"),
