@@ -4,6 +4,8 @@ Figures (``hil-bridge bench --only model``):
 
 * ``rtf_6dof``, ``rtf_kinematic``: simulated seconds per wall second, one glider on one core, dives and
   climbs with rate-limited actuators, recording every step into a Trajectory (what a run does).
+* ``rtf_6dof_cpu``, ``rtf_kinematic_cpu``: the same per second of process CPU time: on a machine
+  shared with other work the wall-clock figure measures the neighbours too.
 * ``dt_s``: the default step.
 * ``ref_error_m_1h``: position error after one simulated hour of dives, climbs and a turn at the
   default step, against scipy's DOP853 (rtol = atol = 1e-11) integrating the SAME compiled derivative,
@@ -60,7 +62,8 @@ def reference_error_m(dt_s: float) -> float:
     return float(np.linalg.norm(veh.eta[:3] - x[:3]))
 
 
-def _rtf(mode: str, sim_s: float) -> float:
+def _rtf(mode: str, sim_s: float) -> tuple[float, float]:
+    """(wall-clock, process-CPU) real-time factors, best of 3."""
     from sim_core.vehicles import ActuatorSetpoints, InitialState, Trajectory, build_vehicle
 
     veh = build_vehicle(PROFILE, mode=mode, initial=InitialState(depth_m=500.0))  # type: ignore[arg-type]
@@ -69,8 +72,10 @@ def _rtf(mode: str, sim_s: float) -> float:
     out = Trajectory(block)
     veh.advance(10)  # compile/load outside the timing
     best = float("inf")
+    best_cpu = float("inf")
     for _rep in range(3):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         done = 0
         k = 0
         while done < n:
@@ -82,7 +87,8 @@ def _rtf(mode: str, sim_s: float) -> float:
             done += m
             k += 1
         best = min(best, time.perf_counter() - t0)
-    return n * veh.dt_s / best
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return n * veh.dt_s / best, n * veh.dt_s / best_cpu
 
 
 def _compile_times() -> tuple[float, float]:
@@ -107,10 +113,14 @@ def run(quick: bool) -> dict[str, Any]:
 
     sim_s = 3600.0 if quick else 6 * 3600.0
     compile_s, cache_load_s = _compile_times()
+    rtf6, rtf6_cpu = _rtf("6dof", sim_s)
+    rtfk, rtfk_cpu = _rtf("kinematic", sim_s)
     return {
         "dt_s": DEFAULT_DT_S,
-        "rtf_6dof": round(_rtf("6dof", sim_s)),
-        "rtf_kinematic": round(_rtf("kinematic", sim_s)),
+        "rtf_6dof": round(rtf6),
+        "rtf_6dof_cpu": round(rtf6_cpu),
+        "rtf_kinematic": round(rtfk),
+        "rtf_kinematic_cpu": round(rtfk_cpu),
         "ref_error_m_1h": reference_error_m(DEFAULT_DT_S),
         "ref_error_m_1h_2dt": reference_error_m(2 * DEFAULT_DT_S),
         "compile_s": round(compile_s, 2),

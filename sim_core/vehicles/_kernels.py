@@ -4,7 +4,7 @@ Nothing outside :mod:`sim_core.vehicles` should import this module: it pulls in 
 from its cache, a few seconds to compile on first use), so :mod:`sim_core.vehicles.glider` imports it
 only when a vehicle is built, and ``hil-bridge --help`` never does.
 
-Every kernel is ``@njit(cache=True)`` with fastmath OFF: no reassociation of floating-point sums, so a
+Every kernel is ``@njit(cache=True, error_model="numpy")`` with fastmath OFF: no reassociation of floating-point sums, so a
 run is bit-for-bit repeatable on one machine and build, and the compiled code computes exactly what
 this source says.
 
@@ -103,18 +103,18 @@ from sim_core.vehicles._layout import (
 
 __all__ = ["LAYOUT_VERSION", "mass_props", "rhs_6dof", "run_6dof", "run_kinematic", "steady_glide"]
 
-LAYOUT_VERSION = 1  # bump with any change to _layout.py: numba's cache is keyed on THIS file
+LAYOUT_VERSION = 2  # bump with any change to _layout.py: numba's cache is keyed on THIS file
 
 _CC = 1e-6  # m^3 per cc
 
 
 # ----------------------------------------------------------------------------------------------- helpers
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clamp(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else (hi if x > hi else x)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _current(z, cd, cn, ce, cv, off):  # type: ignore[no-untyped-def]
     """Water velocity (NED) at depth z and its depth gradient, from the CurrentProfile table.
 
@@ -150,7 +150,7 @@ def _current(z, cd, cn, ce, cv, off):  # type: ignore[no-untyped-def]
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _seabed(north, east, sb_geo, sb_z):  # type: ignore[no-untyped-def]
     """Bilinear seabed depth (m) from the SeabedGrid, nan outside it or when there is none."""
     if sb_geo[4] == 0.0:
@@ -170,7 +170,7 @@ def _seabed(north, east, sb_geo, sb_z):  # type: ignore[no-untyped-def]
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def submerged_fraction(z, b):  # type: ignore[no-untyped-def]
     """Fraction of the hull volume below the free surface, the hull taken as a level cylinder of radius b.
 
@@ -187,7 +187,7 @@ def submerged_fraction(z, b):  # type: ignore[no-untyped-def]
     return (s - math.sin(s)) / (2.0 * math.pi)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     """Move the achieved actuators towards their setpoints within range and rate; True if any moved.
 
@@ -214,7 +214,7 @@ def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     return act[0] != old0 or act[1] != old1 or act[2] != old2 or act[5] != old5
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     """Thrust along body x (N) and electrical power (W) for a thruster command at relative speed u_rel.
 
@@ -243,7 +243,7 @@ def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     return (t if cmd > 0.0 else -t), p_el
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _invert6(M, out):  # type: ignore[no-untyped-def]
     """Gauss-Jordan inverse with partial pivoting of a 6x6 (M is overwritten)."""
     for i in range(6):
@@ -277,7 +277,7 @@ def _invert6(M, out):  # type: ignore[no-untyped-def]
                         out[r, j] -= f * out[c, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-untyped-def]
     """Mass, centre of gravity and the inverse of M = M_RB + M_A for the current actuator positions.
 
@@ -338,7 +338,7 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
 
 
 # ----------------------------------------------------------------------------------------- 6-DOF model
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux):  # type: ignore[no-untyped-def]
     """dx/dt of the 6-DOF state for fixed actuators; aux <- [thrust_n, thruster_w, current n, e, d].
 
@@ -567,7 +567,7 @@ def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux):  # type: 
     aux[4] = vcd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs_6dof(x, P, act, direct, cd, cn, ce, cv, off):  # type: ignore[no-untyped-def]
     """dx/dt for a given state and fixed actuators: the SAME derivative the integrator uses.
 
@@ -583,7 +583,7 @@ def rhs_6dof(x, P, act, direct, cd, cn, ce, cv, off):  # type: ignore[no-untyped
     return dx
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _contact(x, P, sb_geo, sb_z):  # type: ignore[no-untyped-def]
     """Keep the hull above the seabed: project the position and remove the velocity into the bottom.
 
@@ -612,7 +612,7 @@ def _contact(x, P, sb_geo, sb_z):  # type: ignore[no-untyped-def]
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_6dof(  # type: ignore[no-untyped-def]
     n, x, act, sp, lim, direct, P, cd, cn, ce, cv, off, sb_geo, sb_z, dt, t0_ns, dt_ns, st,
     rec, o_t, o_eta, o_nu, o_nud, o_cur, o_act, o_con,
@@ -690,7 +690,7 @@ def run_6dof(  # type: ignore[no-untyped-def]
 
 
 # ------------------------------------------------------------------------------------- kinematic model
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _glide_angle(theta, lift, cd0, cd1, sign):  # type: ignore[no-untyped-def]
     """Flight-path angle gamma (nose-up positive) of the steady glide at pitch theta (Merckelbach et al. 2019).
 
@@ -728,7 +728,7 @@ def _glide_angle(theta, lift, cd0, cd1, sign):  # type: ignore[no-untyped-def]
     return 0.5 * (lo + hi)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def steady_glide(P, theta, net_n, thrust_shaft_w, st):  # type: ignore[no-untyped-def]
     """Steady flight of the kinematic model: (speed through water m/s, our attack angle alpha rad).
 
@@ -773,7 +773,7 @@ def steady_glide(P, theta, net_n, thrust_shaft_w, st):  # type: ignore[no-untype
     return u, alpha
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_kinematic(  # type: ignore[no-untyped-def]
     n, x, act, sp, lim, direct, P, cd, cn, ce, cv, off, sb_geo, sb_z, dt, t0_ns, dt_ns, st,
     rec, o_t, o_eta, o_nu, o_nud, o_cur, o_act, o_con,
