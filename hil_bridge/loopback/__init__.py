@@ -1,0 +1,1 @@
+"""The loopback flight computer: a separate process that flies the simulated glider over real ptys."""

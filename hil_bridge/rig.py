@@ -1,0 +1,339 @@
+"""Rigs (``device_profiles/rigs/*.toml``): what one ``hil-bridge run`` connects to what.
+
+A rig names the environment, the glider (vehicle profile, model, start), the instruments (each an
+instrument profile on a transport URL, with optional sensor overrides), the surface vessel that
+carries the USBL, and the flight computer (a flight-computer profile on a transport, and whether
+the loopback flight computer is started for it, with its mission). Example (the default)::
+
+    name = "loopback"
+    mode = "max"                        # default time mode: realtime | speed | max | lockstep
+    environment = "conception_bay"      # device_profiles/environments/<name>.toml, or a path
+    seed = 1
+
+    [vehicle]
+    profile = "slocum-hybrid"           # device_profiles/vehicles/<name>.toml
+    model = "6dof"                      # or "kinematic"
+    start = { lat_deg = 47.5, lon_deg = -53.0, depth_m = 0.3, heading_deg = 45.0 }
+
+    [[instrument]]
+    name = "gps"                        # the stream's name in the summary
+    profile = "ublox-m8n"               # device_profiles/instruments/<name>.toml
+    port = "pty://ttyGPS"
+    sensor = { acquisition_s = 30.0 }   # optional overrides of the profile's [sensor] table
+
+    [vessel]                            # optional: the surface vessel (needed by a USBL instrument)
+    start = { lat_deg = 47.502, lon_deg = -53.0 }
+    station = true                      # hold station (or track = [[lat, lon], ...])
+
+    [flight_computer]
+    profile = "generic-line"            # device_profiles/flight_computers/<name>.toml
+    port = "pty://ttyFC"
+    loopback = true                     # start the loopback flight computer on these ports
+
+    [mission]                           # the loopback flight computer's mission
+    waypoints = [[47.505, -52.995], [47.505, -52.985]]
+    dive_depth_m = 40.0
+
+Every error is one line naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from hil_bridge.errors import ConfigError
+from hil_bridge.instruments import InstrumentProfile, load_instrument
+from hil_bridge.links.profile import FlightComputerProfile, load_flight_computer
+from hil_bridge.loopback.controller import Mission
+from hil_bridge.paths import PROFILES_DIR, resolve_profile
+from hil_bridge.timing import Mode
+
+__all__ = ["FlightComputerSpec", "InstrumentSpec", "Rig", "Start", "VesselSpec", "load_rig", "shipped_rigs"]
+
+_TOP = {"name", "description", "mode", "environment", "seed", "start_time", "duration", "vehicle", "instrument",
+        "vessel", "flight_computer", "mission"}
+
+
+@dataclass(frozen=True)
+class Start:
+    """Where a vehicle starts: geodetic position, depth (m, down), heading (deg true)."""
+
+    lat_deg: float
+    lon_deg: float
+    depth_m: float = 0.0
+    heading_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class InstrumentSpec:
+    name: str
+    profile: InstrumentProfile
+    port: str
+    sensor_overrides: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class VesselSpec:
+    start: Start
+    station: bool = True
+    track: tuple[tuple[float, float], ...] = ()
+    loop: bool = False
+
+
+@dataclass(frozen=True)
+class FlightComputerSpec:
+    profile: FlightComputerProfile
+    port: str
+    loopback: bool
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A validated rig."""
+
+    source: str
+    name: str
+    description: str
+    mode: Mode
+    environment: Path
+    seed: int
+    start_time: datetime | None
+    duration_s: float | None
+    vehicle_profile: str
+    vehicle_model: str
+    start: Start
+    instruments: tuple[InstrumentSpec, ...]
+    vessel: VesselSpec | None
+    flight_computer: FlightComputerSpec | None
+    mission: Mission | None
+
+    @property
+    def has_external_hardware(self) -> bool:
+        """Whether something outside this process tree is on the other end (real flight software)."""
+        return self.flight_computer is None or not self.flight_computer.loopback
+
+
+def shipped_rigs() -> list[Path]:
+    return sorted((PROFILES_DIR / "rigs").glob("*.toml"))
+
+
+def parse_duration(text: str, what: str = "duration") -> float:
+    """``90``, ``90s``, ``10m``, ``2h``, ``1d`` (or a number of seconds) as seconds; one-line error."""
+    t = str(text).strip().lower()
+    units = {"s": 1.0, "m": 60.0, "h": 3600.0, "d": 86400.0}
+    mult = 1.0
+    if t and t[-1] in units:
+        mult = units[t[-1]]
+        t = t[:-1]
+    try:
+        value = float(t) * mult
+    except ValueError:
+        raise ConfigError(f"{what}: expected a duration like 90s, 10m or 2h, got {text!r}") from None
+    if not 0 < value < float("inf"):
+        raise ConfigError(f"{what}: expected a positive duration, got {text!r}")
+    return value
+
+
+def parse_utc(text: str, what: str = "start time") -> datetime:
+    """An ISO 8601 time with a UTC offset (``2024-06-01T12:00:00Z``)."""
+    try:
+        when = datetime.fromisoformat(str(text).replace("Z", "+00:00"))
+    except ValueError:
+        raise ConfigError(f"{what}: expected an ISO 8601 UTC time like 2024-06-01T12:00:00Z, got {text!r}") from None
+    if when.tzinfo is None:
+        raise ConfigError(f"{what}: expected a time with a UTC offset (end it with Z), got {text!r}")
+    return when.astimezone(UTC)
+
+
+class _Checker:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, fld: str, expected: str, got: object = None) -> ConfigError:
+        msg = f"{self.source}: {fld}: expected {expected}"
+        if got is not None:
+            msg += f", got {got!r}"
+        return ConfigError(msg)
+
+    def table(self, d: Mapping[str, Any], key: str, allowed: set[str], *, required: bool = False) -> dict[str, Any]:
+        v = d.get(key)
+        if v is None:
+            if required:
+                raise self.fail(key, "a table")
+            return {}
+        if not isinstance(v, dict):
+            raise self.fail(key, "a table", v)
+        unknown = set(v) - allowed
+        if unknown:
+            raise self.fail(f"{key}.{sorted(unknown)[0]}", f"one of {sorted(allowed)}", "unknown key")
+        return v
+
+    def text(self, d: Mapping[str, Any], key: str, fld: str, default: str | None = None) -> str:
+        v = d.get(key, default)
+        if not isinstance(v, str) or not v:
+            raise self.fail(fld, "a non-empty string", v)
+        return v
+
+    def number(self, d: Mapping[str, Any], key: str, fld: str, default: float | None = None, *,
+               lo: float = -1e12, hi: float = 1e12) -> float:
+        v = d.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= float(v) <= hi:
+            raise self.fail(fld, f"a number in [{lo:g}, {hi:g}]", v)
+        return float(v)
+
+    def latlon_list(self, v: object, fld: str) -> tuple[tuple[float, float], ...]:
+        if not isinstance(v, list) or not v:
+            raise self.fail(fld, "a list of [lat_deg, lon_deg] pairs", v)
+        out = []
+        for i, p in enumerate(v):
+            ok = isinstance(p, list) and len(p) == 2 and all(isinstance(x, int | float) for x in p)
+            if not ok or not (-90 <= p[0] <= 90 and -180 <= p[1] <= 360):
+                raise self.fail(f"{fld}[{i}]", "[lat_deg, lon_deg]", p)
+            out.append((float(p[0]), float(p[1])))
+        return tuple(out)
+
+    def start(self, d: Mapping[str, Any], fld: str) -> Start:
+        s = self.table(d, "start", {"lat_deg", "lon_deg", "depth_m", "heading_deg"}, required=True)
+        return Start(
+            self.number(s, "lat_deg", f"{fld}.start.lat_deg", lo=-90, hi=90),
+            self.number(s, "lon_deg", f"{fld}.start.lon_deg", lo=-180, hi=360),
+            self.number(s, "depth_m", f"{fld}.start.depth_m", 0.0, lo=0, hi=11000),
+            self.number(s, "heading_deg", f"{fld}.start.heading_deg", 0.0, lo=-360, hi=360),
+        )
+
+
+def _mission(c: _Checker, raw: Mapping[str, Any]) -> Mission | None:
+    m = raw.get("mission")
+    if m is None:
+        return None
+    if not isinstance(m, dict):
+        raise c.fail("mission", "a table", m)
+    names = {f.name: f for f in dataclasses.fields(Mission)}
+    kwargs: dict[str, Any] = {}
+    for key, value in m.items():
+        if key not in names:
+            raise c.fail(f"mission.{key}", f"one of {sorted(names)}", "unknown key")
+        if key == "waypoints":
+            kwargs[key] = c.latlon_list(value, "mission.waypoints")
+        elif names[key].type in ("int",):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise c.fail(f"mission.{key}", "a positive integer", value)
+            kwargs[key] = value
+        elif names[key].type in ("bool",):
+            if not isinstance(value, bool):
+                raise c.fail(f"mission.{key}", "true or false", value)
+            kwargs[key] = value
+        else:
+            kwargs[key] = c.number(m, key, f"mission.{key}")
+    if "waypoints" not in kwargs:
+        raise c.fail("mission.waypoints", "a list of [lat_deg, lon_deg] pairs")
+    return Mission(**kwargs)
+
+
+def load_rig(name_or_path: str | Path) -> Rig:
+    """Read and validate a rig by name (``device_profiles/rigs/<name>.toml``) or path."""
+    path = resolve_profile(name_or_path, "rigs")
+    source = str(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        known = ", ".join(p.stem for p in shipped_rigs())
+        raise ConfigError(f"{source}: no such rig (shipped rigs: {known})") from None
+    except OSError as exc:
+        raise ConfigError(f"{source}: cannot read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{source}: not valid TOML: {exc}") from None
+    c = _Checker(source)
+    unknown = set(raw) - _TOP
+    if unknown:
+        raise c.fail(sorted(unknown)[0], f"one of {sorted(_TOP)}", "unknown key")
+    try:
+        mode = Mode(raw.get("mode", "realtime"))
+    except ValueError:
+        raise c.fail("mode", f"one of {[m.value for m in Mode]}", raw.get("mode")) from None
+    env_name = c.text(raw, "environment", "environment")
+    env = Path(env_name) if env_name.endswith(".toml") else PROFILES_DIR / "environments" / f"{env_name}.toml"
+    if not env.is_absolute() and env_name.endswith(".toml"):
+        env = path.parent / env
+    if not env.is_file():
+        raise c.fail("environment", "an environment profile name or .toml path that exists", env_name)
+    seed = raw.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise c.fail("seed", "a non-negative integer", seed)
+    start_time = parse_utc(raw["start_time"], f"{source}: start_time") if "start_time" in raw else None
+    duration = parse_duration(str(raw["duration"]), f"{source}: duration") if "duration" in raw else None
+
+    veh = c.table(raw, "vehicle", {"profile", "model", "start"}, required=True)
+    model = c.text(veh, "model", "vehicle.model", "6dof")
+    if model not in ("6dof", "kinematic"):
+        raise c.fail("vehicle.model", "6dof or kinematic", model)
+
+    instruments: list[InstrumentSpec] = []
+    rows = raw.get("instrument", [])
+    if not isinstance(rows, list):
+        raise c.fail("instrument", "a list of [[instrument]] tables", rows)
+    for i, row in enumerate(rows):
+        fld = f"instrument[{i}]"
+        if not isinstance(row, dict):
+            raise c.fail(fld, "a table", row)
+        extra = set(row) - {"name", "profile", "port", "sensor"}
+        if extra:
+            raise c.fail(f"{fld}.{sorted(extra)[0]}", "one of name, profile, port, sensor", "unknown key")
+        name = c.text(row, "name", f"{fld}.name")
+        if any(s.name == name for s in instruments):
+            raise c.fail(f"{fld}.name", "a name no other instrument has", name)
+        try:
+            prof = load_instrument(c.text(row, "profile", f"{fld}.profile"))
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: {fld}.profile: {exc}") from None
+        overrides = row.get("sensor", {})
+        if not isinstance(overrides, dict):
+            raise c.fail(f"{fld}.sensor", "a table of sensor overrides", overrides)
+        instruments.append(InstrumentSpec(name, prof, c.text(row, "port", f"{fld}.port"), overrides))
+
+    vessel = None
+    if "vessel" in raw:
+        v = c.table(raw, "vessel", {"start", "station", "track", "loop"})
+        track = c.latlon_list(v["track"], "vessel.track") if "track" in v else ()
+        vessel = VesselSpec(c.start(v, "vessel"), bool(v.get("station", not track)), track, bool(v.get("loop", False)))
+    if any(s.profile.sensor_kind == "usbl" for s in instruments) and vessel is None:
+        raise c.fail("vessel", "a [vessel] table: a USBL instrument needs the surface vessel that carries it")
+
+    fc = None
+    if "flight_computer" in raw:
+        f = c.table(raw, "flight_computer", {"profile", "port", "loopback"})
+        try:
+            fc_prof = load_flight_computer(c.text(f, "profile", "flight_computer.profile"))
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: flight_computer.profile: {exc}") from None
+        loop = f.get("loopback", False)
+        if not isinstance(loop, bool):
+            raise c.fail("flight_computer.loopback", "true or false", loop)
+        fc = FlightComputerSpec(fc_prof, c.text(f, "port", "flight_computer.port"), loop)
+    mission = _mission(c, raw)
+    if fc is not None and fc.loopback and mission is None:
+        raise c.fail("mission", "a [mission] table for the loopback flight computer")
+
+    return Rig(
+        source=source,
+        name=c.text(raw, "name", "name", path.stem),
+        description=str(raw.get("description", "")),
+        mode=mode,
+        environment=env,
+        seed=seed,
+        start_time=start_time,
+        duration_s=duration,
+        vehicle_profile=c.text(veh, "profile", "vehicle.profile"),
+        vehicle_model=model,
+        start=c.start(veh, "vehicle"),
+        instruments=tuple(instruments),
+        vessel=vessel,
+        flight_computer=fc,
+        mission=mission,
+    )
