@@ -100,6 +100,24 @@ class ParsedUrl:
     location: str
     options: Mapping[str, object]
 
+    def get_int(self, key: str) -> int:
+        """An option parsed as an integer (by its table entry)."""
+        v = self.options[key]
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise TypeError(f"option {key} is not an integer")
+        return v
+
+    def get_float(self, key: str) -> float:
+        """An option parsed as a number."""
+        v = self.options[key]
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise TypeError(f"option {key} is not a number")
+        return float(v)
+
+    def get_flag(self, key: str) -> bool:
+        """An option parsed as a flag."""
+        return bool(self.options[key])
+
 
 def parse_url(url: str, table: Mapping[str, Option]) -> ParsedUrl:
     """Split ``scheme://location?opt=v&flag`` and check every option against ``table``.

@@ -77,10 +77,9 @@ class CanTransport(Transport[CanFrame]):
     @classmethod
     def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> CanTransport:
         interface, _, channel = parsed.location.partition("/")
-        o = parsed.options
-        t = cls(interface, channel, bitrate=int(o["bitrate"]), port=int(o["port"]),  # type: ignore[call-overload]
-                hop_limit=int(o["hop_limit"]), tty_baud=int(o["tty_baud"]),  # type: ignore[call-overload]
-                settle_s=float(o["settle_s"]), url=parsed.url)  # type: ignore[arg-type]
+        t = cls(interface, channel, bitrate=parsed.get_int("bitrate"), port=parsed.get_int("port"),
+                hop_limit=parsed.get_int("hop_limit"), tty_baud=parsed.get_int("tty_baud"),
+                settle_s=parsed.get_float("settle_s"), url=parsed.url)
         t._run_dir = Path(run_dir)
         return t
 

@@ -83,7 +83,7 @@ class UdpTransport(Transport[bytes]):
     def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> UdpTransport:
         host, port = split_host_port(parsed.url, parsed.location)
         peer = parsed.options["peer"]
-        return cls(host, port, listen=bool(parsed.options["listen"]),
+        return cls(host, port, listen=parsed.get_flag("listen"),
                    peer=peer if isinstance(peer, tuple) else None, url=parsed.url)
 
     @property
@@ -185,9 +185,8 @@ class TcpTransport(Transport[bytes]):
     @classmethod
     def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> TcpTransport:
         host, port = split_host_port(parsed.url, parsed.location)
-        o = parsed.options
-        return cls(host, port, listen=bool(o["listen"]), max_backlog=int(o["max_backlog"]),  # type: ignore[call-overload]
-                   retry_s=float(o["retry_s"]), url=parsed.url)  # type: ignore[arg-type]
+        return cls(host, port, listen=parsed.get_flag("listen"), max_backlog=parsed.get_int("max_backlog"),
+                   retry_s=parsed.get_float("retry_s"), url=parsed.url)
 
     @property
     def address(self) -> str:

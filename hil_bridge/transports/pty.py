@@ -171,13 +171,12 @@ class PtyTransport(Transport[bytes]):
 
     @classmethod
     def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> PtyTransport:
-        o = parsed.options
         return cls(
             parsed.location,
             run_dir,
-            min_baud=int(o["min_baud"]),  # type: ignore[call-overload]
-            max_backlog=int(o["max_backlog"]),  # type: ignore[call-overload]
-            max_pending=int(o["max_pending"]),  # type: ignore[call-overload]
+            min_baud=parsed.get_int("min_baud"),
+            max_backlog=parsed.get_int("max_backlog"),
+            max_pending=parsed.get_int("max_pending"),
             url=parsed.url,
         )
 
@@ -193,7 +192,8 @@ class PtyTransport(Transport[bytes]):
 
     @property
     def peer_open(self) -> bool:
-        """Whether some other process has the port open (always true if inotify is unavailable)."""
+        """Whether anyone but the bridge's own slave descriptor has the port open (another process,
+        or another descriptor in this one); always true if inotify is unavailable."""
         return self._peers > 0 or self._watch is None or not self._watch.available
 
     @property

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, ClassVar
 
-from hil_bridge.errors import TransportError
+from hil_bridge.errors import ConfigError, TransportError
 from hil_bridge.transports.base import Option, ParsedUrl, Transport
 
 __all__ = ["SerialTransport"]
@@ -45,13 +45,10 @@ class SerialTransport(Transport[bytes]):
 
     @classmethod
     def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> SerialTransport:
-        o = parsed.options
         if not parsed.location:
-            from hil_bridge.errors import ConfigError
-
             raise ConfigError(f"{parsed.url!r}: expected serial:///dev/ttyXXX")
-        return cls(parsed.location, baud=int(o["baud"]), parity=str(o["parity"]),  # type: ignore[call-overload]
-                   max_backlog=int(o["max_backlog"]), url=parsed.url)  # type: ignore[call-overload]
+        return cls(parsed.location, baud=parsed.get_int("baud"), parity=str(parsed.options["parity"]),
+                   max_backlog=parsed.get_int("max_backlog"), url=parsed.url)
 
     @property
     def address(self) -> str:
