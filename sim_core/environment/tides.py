@@ -17,7 +17,8 @@ rows like ``2020-01-01 03:29, flood,39``: time in UTC (``YYYY-MM-DD HH:MM[:SS]``
 events into a signed speed ``s(t) = A(t) sin(phi(t))`` where the phase ``phi`` is pi/2 at a flood,
 3 pi/2 at an ebb and a multiple of pi at a slack (always increasing: each event takes the next phase
 of its kind), and both ``phi`` and the amplitude ``A`` (the speeds of the flood/ebb events) are
-monotone cubic (PCHIP) interpolants, so ``|s| <= A`` never overshoots the listed speeds. The curve therefore passes
+monotone cubic (PCHIP) interpolants, so ``|s| <= A`` never overshoots the listed speeds. Their end
+slopes match the extrapolation beyond the file (the mean phase rate; a held amplitude). The curve therefore passes
 EXACTLY through every event, flood speeds positive and ebb speeds negative, zero at slacks, with a
 continuous slope. Positive speed flows towards ``flood_dir_deg``, negative towards ``ebb_dir_deg``
 (default: the opposite direction). The published simulator pushed flood and ebb the same way; here
@@ -197,16 +198,22 @@ def read_predictions(source: str | Path, *, text: str | None = None) -> list[Tid
 def _monotone_cubic(x: FloatArray, y: FloatArray, slope0: float, slope1: float) -> Callable[[FloatArray], FloatArray]:
     """PCHIP (Fritsch-Carlson monotone cubic) through the points, with the end slopes given.
 
-    The end slopes are clipped into ``[0, 3 * secant]`` (signed), the Fritsch-Carlson bound that keeps
-    the end intervals monotone.
+    Each end slope is clipped so that its end interval stays monotone (Fritsch & Carlson 1980: with
+    ``alpha``, ``beta`` the interval's end slopes over its secant, ``alpha, beta >= 0`` and
+    ``alpha^2 + beta^2 <= 9`` suffice); with a flat end interval the slope is zero.
     """
     from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
     dydx = np.asarray(PchipInterpolator(x, y).derivative()(x), dtype=float)
     for k, want, other in ((0, slope0, 1), (-1, slope1, -2)):
         sec = (y[k] - y[other]) / (x[k] - x[other])
-        lo, hi = sorted((0.0, 3.0 * sec))
-        dydx[k] = min(max(want, lo), hi)
+        if sec == 0.0:
+            dydx[k] = 0.0
+            continue
+        beta = dydx[other] / sec  # the interval's other end, PCHIP's (0 <= beta <= 3)
+        alpha_max = math.sqrt(max(9.0 - beta * beta, 0.0))
+        alpha = min(max(want / sec, 0.0), alpha_max)
+        dydx[k] = alpha * sec
     spline = CubicHermiteSpline(x, y, dydx, extrapolate=False)
     return lambda q: np.asarray(spline(q), dtype=float)
 

@@ -146,6 +146,11 @@ def test_predictions_curve_is_smooth_bounded_and_reverses_only_between_events() 
     tide = PredictionsTide(events, P_START, FLOOD_DIR)
     t = np.arange(3 * 3600 + 29 * 60, 25 * 3600 + 20 * 60, 30.0)
     s = tide.signed_speed_many(t)
+    # beyond the file the tide runs on at the mean rate: still smooth through the first and last events
+    outside = tide.signed_speed_many(np.arange(0.0, 30 * 3600.0, 30.0))
+    assert np.max(np.abs(np.diff(outside, 2))) < 1e-4
+    # 3.5 h before the first flood the phase has run back past the slack (~3.1 h at the mean rate): ebbing
+    assert outside[0] < 0.0
     assert np.max(np.abs(s)) <= 0.45 + 1e-12  # never beyond the largest listed speed
     # one reversal between each flood and ebb: flood->ebb->flood->ebb across the file (the last pair
     # has no slack listed between them, and still reverses once), then a closing slack
