@@ -14,7 +14,8 @@ __all__ = ["altimeter_samples", "gps_samples", "heading_samples", "options"]
 
 NAN = math.nan
 T0 = utc_ns(1980, 1, 1)
-T1 = utc_ns(2079, 12, 31, 23, 59, 59, 999_999_999)  # two-digit RMC years cover 1980..2079
+# two-digit RMC years cover 1980..2079; the last instant that cannot round up into 2080 (which would read 1980)
+T1 = utc_ns(2079, 12, 31, 23, 59, 59, 499_999_999)
 
 # the instants where rounding carries: midnight, month, leap day and year ends, within a millisecond
 _EDGES = [utc_ns(y, m, d) for (y, m, d) in ((2000, 1, 1), (2020, 3, 1), (2021, 3, 1), (2024, 1, 1), (2079, 12, 31))]

@@ -8,7 +8,6 @@ back what our own decoder gives (which the round-trip properties tie to the samp
 
 from __future__ import annotations
 
-import datetime as dt
 import math
 from collections import Counter
 from typing import Any
