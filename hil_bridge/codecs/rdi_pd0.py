@@ -397,6 +397,16 @@ class Options:
         _check(self.frequency_khz in _FREQ_CODES, "frequency_khz", f"one of {sorted(_FREQ_CODES)}",
                self.frequency_khz)
         _check(0 <= self.serial_number < 2**32, "serial_number", "a u32", self.serial_number)
+        for name in ("bin1_distance_m", "xmit_pulse_length_m"):
+            v = getattr(self, name)
+            _check(v is None or (isinstance(v, int | float) and not isinstance(v, bool) and 0 <= v <= 655.35),
+                   name, "0..655.35 m (or absent)", v)
+        fw = self.firmware
+        _check(fw is None or (isinstance(fw, tuple) and len(fw) == 2
+                              and all(isinstance(x, int) and 0 <= x <= 255 for x in fw)),
+               "firmware", "[version, revision], each 0..255", fw)
+        for name in ("pings_per_ensemble", "bt_pings"):
+            _check(0 <= getattr(self, name) <= 65535, name, "0..65535", getattr(self, name))
         _check(self.ez_layout is None or self.ez_layout in EZ_LAYOUTS, "ez_layout", "workhorse or pathfinder",
                self.ez_layout)
         layout = EZ_LAYOUTS[self.resolved_ez_layout]

@@ -243,3 +243,12 @@ def test_options_from_dict_rejects_bad_keys_and_values() -> None:
         rdi_pd0.options_from_dict({"cells": "20"}, "p.toml")
     with pytest.raises(ConfigError, match=r"options.ez_layout"):
         rdi_pd0.options_from_dict({"ez_layout": "other"}, "p.toml")
+
+
+@pytest.mark.parametrize(("key", "value"), [("firmware", [51]), ("firmware", [51, 300]), ("bin1_distance_m", "x"),
+                                            ("bt_pings", 70000), ("blocks", ["fixed", "fixed"]),
+                                            ("fixed_leader_bytes", 60), ("pitch_sign", 2), ("tilts_used", 1)])
+def test_options_reject_each_bad_value_in_one_line(key: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=rf"^dvl.toml: options.{key}: expected") as info:
+        rdi_pd0.options_from_dict({key: value}, "dvl.toml")
+    assert "\n" not in str(info.value)
