@@ -60,15 +60,20 @@ class DiveSpec:
     vessel_ne_m: tuple[float, float] = (-150.0, 200.0)
     """Where the USBL vessel holds station, relative to the dive's start."""
     vessel_draft_m: float = 2.0
-    dt_s: float = 0.05
+    dt_s: float = 0.1
     declination_deg: float = 13.1
+    vehicle: str = "slocum-hybrid"
+    """The vehicle profile flown by :mod:`sim_core.vehicles` (kinematic mode); empty: scripted kinematics."""
+    min_altitude_m: float = 8.0
+    """The glider turns up at ``bottom_m`` or this far above the seabed, whichever comes first."""
+    max_duration_s: float = 7200.0
 
     @property
     def seabed(self) -> PlaneSeabed:
         return PlaneSeabed(self.seabed_depth_m, *self.seabed_slope_ne)
 
     def duration_s(self) -> float:
-        """The whole dive, surface minutes included."""
+        """The scripted dive's whole length, surface minutes included (a flown dive ends when it ends)."""
         span = self.bottom_m - self.top_m
         legs = self.bottom_m + span * (2 * self.yos - 2) + self.bottom_m
         return 2 * self.surface_s + legs / self.vertical_speed_m_s
@@ -89,10 +94,20 @@ class DiveTruth:
     vel_ned_m_s: FloatArray
     vel_body_m_s: FloatArray
     current_ned_m_s: FloatArray
+    seabed: Any = None
+    """The seabed flown over (a :class:`sim_core.fields.Seabed`)."""
+
+    def __post_init__(self) -> None:
+        if self.seabed is None:
+            object.__setattr__(self, "seabed", self.spec.seabed)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
 
     def index(self, t_s: float) -> int:
-        """The grid row nearest ``t_s`` (clamped to the dive)."""
-        return int(min(max(round(t_s / self.spec.dt_s), 0), len(self.t_s) - 1))
+        """The row holding the state at ``t_s``: the last at or before it (zero-order hold, as the sensors)."""
+        return int(min(max(math.floor(t_s / self.spec.dt_s + 1e-6), 0), len(self.t_s) - 1))
 
     def block_view(self) -> Any:
         """The whole dive as one :class:`sim_core.sensors.base.BlockView`, for the sensor models."""
@@ -105,7 +120,7 @@ class DiveTruth:
         t_ns = np.round(self.t_s * NS_PER_S).astype(np.int64)
         frame = LocalFrame(self.spec.origin_lat_deg, self.spec.origin_lon_deg)
         return BlockView("glider", t_ns, eta, nu, np.zeros((n, 6)), self.current_ned_m_s, frame,
-                         utc0_ns=self.spec.start_utc_ns, seabed=self.spec.seabed,
+                         utc0_ns=self.spec.start_utc_ns, seabed=self.seabed,
                          declination_deg=self.spec.declination_deg)
 
     def vessel_view(self) -> Any:
@@ -149,7 +164,24 @@ def _to_geodetic(spec: DiveSpec, north: FloatArray, east: FloatArray) -> tuple[F
 
 
 def dive_truth(spec: DiveSpec | None = None, duration_s: float | None = None) -> DiveTruth:
-    """The scripted dive's truth on a ``spec.dt_s`` grid, for ``duration_s`` (default: the whole dive)."""
+    """The dive's truth on a ``spec.dt_s`` grid, for ``duration_s`` (default: the whole dive).
+
+    Flown by the glider model of :mod:`sim_core.vehicles` (``spec.vehicle``, kinematic mode) when there
+    is one; scripted kinematics otherwise.
+    """
+    spec = spec or DiveSpec()
+    if spec.vehicle:
+        try:
+            from sim_core.vehicles import build_vehicle
+        except ImportError:
+            build_vehicle = None  # type: ignore[assignment,unused-ignore]
+        if build_vehicle is not None:
+            return flown_truth(spec, duration_s)
+    return scripted_truth(spec, duration_s)
+
+
+def scripted_truth(spec: DiveSpec | None = None, duration_s: float | None = None) -> DiveTruth:
+    """The scripted dive (steady glides at ``glide_deg``, no vehicle model) on a ``spec.dt_s`` grid."""
     spec = spec or DiveSpec()
     total = spec.duration_s()
     dur = total if duration_s is None else duration_s
@@ -198,6 +230,85 @@ def dive_truth(spec: DiveSpec | None = None, duration_s: float | None = None) ->
     return DiveTruth(spec, t, ned, lat, lon, np.column_stack([roll, pitch, yaw]), vel_ned, vel_body, current)
 
 
+def _wrap_pi(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def flown_truth(spec: DiveSpec | None = None, duration_s: float | None = None, seabed: Any = None) -> DiveTruth:
+    """The dive flown by ``spec.vehicle`` in kinematic mode under a simple dive controller.
+
+    The controller is what a glider's flight computer does on a yo: full buoyancy and the battery
+    centred at the surface; pump down and battery forward to dive, to ``bottom_m`` or
+    ``min_altitude_m`` above the seabed; pump up and battery aft to ``top_m``; after ``yos`` yos a
+    climb to the surface and ``surface_s`` there. Heading is held at ``heading_deg`` by a proportional
+    rudder. Setpoints are revised every second; the vehicle steps at ``spec.dt_s``.
+    """
+    from sim_core.fields import CurrentProfile
+    from sim_core.vehicles import build_vehicle
+    from sim_core.vehicles.base import ActuatorSetpoints, Trajectory
+    from sim_core.vehicles.glider import InitialState
+
+    spec = spec or DiveSpec()
+    seabed = seabed if seabed is not None else spec.seabed
+    initial = InitialState(heading_rad=math.radians(spec.heading_deg))
+    veh: Any = build_vehicle(spec.vehicle, mode="kinematic", dt_s=spec.dt_s, initial=initial)
+    lim_pump = float(veh.profile.actuators.pump_max_cc) if hasattr(veh.profile, "actuators") else 233.0
+    lim_batt = float(veh.profile.actuators.battery_max_m) if hasattr(veh.profile, "actuators") else 0.0254
+    current = CurrentProfile.uniform(*spec.current_ne_m_s)
+    block = max(1, round(1.0 / spec.dt_s))
+    end_s = spec.max_duration_s if duration_s is None else duration_s
+    cap = math.floor(end_s / spec.dt_s) + block + 1
+    out = Trajectory(cap)
+    legs = [spec.bottom_m] + [spec.top_m, spec.bottom_m] * (spec.yos - 1) + [0.0]
+    leg = 0
+    surfaced_at: float | None = None
+    eta0 = veh.eta
+    nu0 = veh.nu
+    hdg = math.radians(spec.heading_deg)
+    while out.length + block <= cap:
+        t = veh.t_ns / 1e9
+        eta = veh.eta
+        depth = float(eta[2])
+        if t >= spec.surface_s and leg < len(legs):
+            down = leg % 2 == 0 and leg < len(legs) - 1
+            floor_m = float(seabed.depth(eta[0], eta[1])) - spec.min_altitude_m
+            goal = min(legs[leg], floor_m) if down else legs[leg]
+            if (down and depth >= goal) or (not down and depth <= max(goal, 0.3)):
+                leg += 1
+                if leg == len(legs):
+                    surfaced_at = t
+        diving = spec.surface_s <= t and leg < len(legs)
+        if diving:
+            down = leg % 2 == 0 and leg < len(legs) - 1
+            rudder = max(-0.45, min(0.45, 1.5 * _wrap_pi(hdg - float(eta[5]))))
+            sp = ActuatorSetpoints(pump_cc=-lim_pump if down else lim_pump,
+                                   battery_m=lim_batt if down else -lim_batt, rudder_rad=rudder)
+        else:
+            sp = ActuatorSetpoints(pump_cc=lim_pump, battery_m=0.0)
+        if surfaced_at is not None and t >= surfaced_at + spec.surface_s and duration_s is None:
+            break
+        veh.set_setpoints(sp)
+        veh.set_environment(current, seabed.local_grid(float(eta[0]), float(eta[1]), 100.0))
+        veh.advance(block, out)
+    n = out.length
+    t_s = np.concatenate([[0.0], out.t_ns[:n] / NS_PER_S])
+    eta_all = np.vstack([eta0, out.eta[:n]])
+    nu_all = np.vstack([nu0, out.nu[:n]])
+    if duration_s is not None:
+        keep = t_s <= duration_s + 1e-9
+        t_s, eta_all, nu_all = t_s[keep], eta_all[keep], nu_all[keep]
+    m = len(t_s)
+    vel_ned = np.empty((m, 3))
+    for k in range(m):
+        vel_ned[k] = _rotation(*eta_all[k, 3:6]) @ nu_all[k, :3]
+    cur = np.vstack([[*spec.current_ne_m_s, 0.0], out.current_ned[:n]])[:m]
+    ned = eta_all[:, :3].copy()
+    lat, lon = _to_geodetic(spec, ned[:, 0], ned[:, 1])
+    rpy = eta_all[:, 3:6].copy()
+    rpy[:, 2] %= 2 * math.pi
+    return DiveTruth(spec, t_s, ned, lat, lon, rpy, vel_ned, nu_all[:, :3].copy(), cur, seabed)
+
+
 # ---------------------------------------------------------------- measurements
 
 
@@ -226,7 +337,7 @@ def truth_row(truth: DiveTruth, k: int) -> dict[str, float]:
     roll, pitch, yaw = truth.rpy_rad[k]
     vn, ve, vd = truth.vel_ned_m_s[k]
     u, v, w = truth.vel_body_m_s[k]
-    seabed = spec.seabed.depth(n, e)
+    seabed = truth.seabed.depth(n, e)
     vessel_n, vessel_e = spec.vessel_ne_m
     rel = np.array([n - vessel_n, e - vessel_e, d - spec.vessel_draft_m])
     return {
@@ -336,7 +447,7 @@ def slant_range(truth: DiveTruth, k: int, dir_body: FloatArray, max_range: float
     """Distance from the vehicle at row ``k`` along a body-frame unit direction to the seabed (nan: none)."""
     roll, pitch, yaw = truth.rpy_rad[k]
     d = _rotation(roll, pitch, yaw) @ dir_body
-    return float(truth.spec.seabed.raycast(truth.ned_m[k], d, max_range))
+    return float(truth.seabed.raycast(truth.ned_m[k], d, max_range))
 
 
 def _dvl(spec: DiveSpec, truth: DiveTruth, k: int, rng: np.random.Generator, cfg: Mapping[str, Any], *,

@@ -193,7 +193,7 @@ def emit_dive(
     """Write the dive's stream of one instrument (see :mod:`hil_bridge.commands.emit`)."""
     profile = load_instrument(profile_name)
     spec = DiveSpec()
-    report = EmitReport(duration_s=duration_s if duration_s is not None else spec.duration_s())
+    report = EmitReport()
     truth_f = None
     writer = None
     if truth is not None:
@@ -216,6 +216,7 @@ def emit_dive(
         else:
             fh, close_fh = _open_out(out)
         truth_obj = dive_truth(spec, duration_s)
+        report.duration_s = truth_obj.duration_s
         for em, tr in dive_messages(profile, seed=seed, truth=truth_obj):
             report.messages += 1
             if profile.is_can:

@@ -12,7 +12,6 @@ failure means a real disagreement (wrong sign, frame, unit, scale or time), not 
 from __future__ import annotations
 
 import csv
-import itertools
 import math
 import subprocess
 import sys
@@ -40,6 +39,14 @@ class Emitted:
 
 
 _CACHE: dict[str, Emitted] = {}
+_DIVE: list[Any] = []
+
+
+def dive() -> Any:
+    """The canned dive's truth (flown once per session)."""
+    if not _DIVE:
+        _DIVE.append(dive_truth())
+    return _DIVE[0]
 
 
 def emit(name: str, tmp_path_factory: pytest.TempPathFactory, *extra: str) -> Emitted:
@@ -101,7 +108,7 @@ def test_every_profile_emits_a_stream_its_parser_reads_without_error(
     assert len(msgs) == len(em.truth) > 0, "one truth row per message"
     t = [float(r["t_s"]) for r in em.truth]
     assert t == sorted(t), "messages in time order"
-    assert t[-1] >= DiveSpec().duration_s() - 1.0 / em.profile.rate_hz - 1e-6, "the whole dive by default"
+    assert t[-1] >= dive().duration_s - 1.0 / em.profile.rate_hz - 1e-6, "the whole dive by default"
     if isinstance(em.profile.link, SerialLink):
         # the instrument's real baud rate must carry its stream (8N1: 10 bits a byte), with 10 % spare
         rate = len(em.data) / max(t[-1], 1.0)
@@ -158,12 +165,14 @@ def test_gps_stream_agrees_with_pynmea2_and_truth_and_fixes_only_at_surface(
         assert msg.lat_deg == pytest.approx(ref.latitude, abs=1e-9)
         assert msg.lon_deg == pytest.approx(ref.longitude, abs=1e-9)
     # the dive starts and ends at the surface: fixes in the first and in the last surface minutes
-    # (after the receiver's acquisition time), none between
+    # (after the receiver's acquisition time), none while submerged (checked fix by fix above)
+    truth = dive()
+    under = [float(t) for t, d in zip(truth.t_s, truth.ned_m[:, 2], strict=True) if d > cfg.max_depth_m]
+    assert under, "the glider never dived"
     assert fix_t, "no fixes at all"
-    assert fix_t[0] <= cfg.acquisition_s + 2.0
-    assert fix_t[-1] >= spec.duration_s() - 2.0
-    gap = [b - a for a, b in itertools.pairwise(fix_t)]
-    assert max(gap) > spec.duration_s() - 2 * spec.surface_s - 1.0, "no fix while submerged"
+    assert fix_t[0] <= cfg.acquisition_s + 2.0 and fix_t[0] < under[0]
+    assert fix_t[-1] >= dive().duration_s - 2.0 and fix_t[-1] > under[-1]
+    assert under[0] > 60.0 and dive().duration_s - under[-1] > 60.0, "minutes at the surface at both ends"
 
 
 def test_compass_hdt_hdg_agree_with_truth_and_pynmea2(tmp_path_factory: pytest.TempPathFactory) -> None:
@@ -201,7 +210,7 @@ def test_pd0_stream_agrees_with_adcpreader_and_truth_with_bottom_lock(
     # earth-frame noise of a Janus solution: at most sqrt(2) / (2 sin 30deg) = 1.41 times the per-beam noise
     tol_v = SIX * 1.5 * cfg.velocity_std_m_s + cfg.velocity_resolution_m_s + 0.0005
     tol_r = SIX * cfg.range_std_m + cfg.range_resolution_m + 0.005
-    truth = dive_truth()
+    truth = dive()
     beams = _beam_dirs_body(cfg.beam_angle_deg)
     locked = 0
     for ens, row in zip(ours, em.truth, strict=True):
@@ -273,7 +282,7 @@ def test_polled_altimeter_stream_is_its_replies(tmp_path_factory: pytest.TempPat
     em = emit("tritech-pa500-polled", tmp_path_factory)
     ours = parse_all(em)
     # polled once a second with "Z": one reply per poll, nothing else
-    assert len(ours) == math.floor(DiveSpec().duration_s()) + 1
+    assert len(ours) == math.floor(dive().duration_s) + 1
     assert all(m.address == "" and m.kind == "RANGE" for m in ours)
 
 
@@ -387,7 +396,7 @@ def test_can_profile_frames_decode_by_ours_and_nmea2000_and_agree_with_truth(
         assert fixes > 0
         # own rates: 129025 at 10 Hz, 129026 at 4 Hz, 129029 at 1 Hz
         counts = {pgn: sum(1 for m in ours if m.pgn == pgn) for pgn in (129025, 129026, 129029)}
-        dur = DiveSpec().duration_s()
+        dur = dive().duration_s
         assert counts[129025] == pytest.approx(10 * dur, abs=2)
         assert counts[129026] == pytest.approx(4 * dur, abs=2)
         assert counts[129029] == pytest.approx(dur, abs=2)
