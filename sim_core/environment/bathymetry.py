@@ -34,9 +34,10 @@ and loads on demand around every query, so any number of vehicles over a DEM of 
 bounded memory. Tile ``(ti, tj)`` holds node rows ``max(0, ti*T - k) .. min(ni-1, (ti+1)*T + k)``
 (and likewise columns), ``T = tile_nodes``, ``k = overlap_nodes``.
 
-Costs (2-core CI machine, order of magnitude): ``depth`` ~2 us, ``local_grid`` ~1 us when the
-vehicle is still in the cached window, ~15 us when it moves on; ``raycast_many`` ~10 us + ~0.3 us
-per beam.
+Costs (order of magnitude, on a lightly loaded 2-core machine): ``depth`` ~2-5 us, ``local_grid``
+~1-2 us while the vehicle stays in the cached window and ~10 us when it moves on, ``raycast_many``
+~20 us per call (Python overhead: patch assembly, two compiled calls) plus ~0.1 us per beam. Batch
+a block's beams into one call.
 """
 
 from __future__ import annotations
@@ -192,6 +193,8 @@ class TiledBathymetry:
         self.max_tiles = max_tiles
         self.stats = BathymetryStats()
         self._cache: OrderedDict[tuple[int, int], tuple[int, int, FloatArray | None]] = OrderedDict()
+        self._last_key: tuple[int, int] | None = None
+        self._last_entry: tuple[int, int, FloatArray | None] | None = None
         self._last_grid_key: tuple[int, int, int, int] | None = None
         self._last_grid: SeabedGrid | None = None
 
@@ -208,10 +211,15 @@ class TiledBathymetry:
 
     def _tile(self, ti: int, tj: int) -> tuple[int, int, FloatArray | None]:
         key = (ti, tj)
+        if key == self._last_key and self._last_entry is not None:
+            # the same tile as the previous query: already the most recent in the LRU order
+            self.stats.cache_hits += 1
+            return self._last_entry
         hit = self._cache.get(key)
         if hit is not None:
             self._cache.move_to_end(key)
             self.stats.cache_hits += 1
+            self._last_key, self._last_entry = key, hit
             return hit
         arr = self.source.load(ti, tj)
         r0, _ = self.grid.tile_rows(ti)
@@ -222,6 +230,7 @@ class TiledBathymetry:
         while len(self._cache) > self.max_tiles:
             self._cache.popitem(last=False)
             self.stats.tile_evictions += 1
+        self._last_key, self._last_entry = key, entry
         self.stats.max_tiles_held = max(self.stats.max_tiles_held, len(self._cache))
         return entry
 
