@@ -152,13 +152,24 @@ def answer_digiquartz(request: bytes, sample: PressureSample, options: Digiquart
 # Keller Series 30 bus
 
 
+def _crc16_table() -> tuple[int, ...]:
+    table = []
+    for i in range(256):
+        c = i
+        for _ in range(8):
+            c = (c >> 1) ^ 0xA001 if c & 1 else c >> 1
+        table.append(c)
+    return tuple(table)
+
+
+_CRC16 = _crc16_table()
+
+
 def keller_crc(data: bytes) -> int:
     """Keller bus CRC-16: Modbus's (init 0xFFFF, reflected poly 0xA001); Keller sends it high byte first."""
     crc = 0xFFFF
     for b in data:
-        crc ^= b
-        for _ in range(8):
-            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
+        crc = (crc >> 8) ^ _CRC16[(crc ^ b) & 0xFF]
     return crc
 
 
@@ -193,6 +204,7 @@ _KELLER_LENGTHS: Mapping[tuple[int, bool], int] = {
     (KellerFunction.F73_READ, True): 9,  # addr 73 B3 B2 B1 B0 status CRC CRC
 }
 _KELLER_EXCEPTION_LENGTH = 5  # addr (function | 0x80) code CRC CRC
+_KELLER_CODES = re.compile(rb"[\x30\x49\xb0\xc9]")  # 48, 73 and their exception forms
 
 
 @dataclass(frozen=True)
@@ -303,7 +315,9 @@ class KellerParser(PushParser[KellerFrame]):
         if fn & 0x80 and fn & 0x7F in (KellerFunction.F48_INIT, KellerFunction.F73_READ):
             cands = [(_KELLER_EXCEPTION_LENGTH, True)]
         if not cands:
-            return Step(1)
+            # skip straight to the next byte that could be a frame's address (one before a known code)
+            mt = _KELLER_CODES.search(buf, pos + 2)
+            return Step((mt.start() - 1 if mt else len(buf) - 1) - pos)
         for n, reply in cands:
             if avail < n:
                 return Step(0)  # wait: a longer frame may still complete

@@ -23,17 +23,13 @@ def ps(p: float, depth: float = 0.0, t: float = math.nan) -> PressureSample:
     return PressureSample(t_ns=0, pressure_dbar=p, depth_m=depth, temperature_c=t)
 
 
-def crc16_table_driven(data: bytes) -> int:
-    """An independent CRC-16/MODBUS (table driven, unlike the codec's bitwise loop)."""
-    table = []
-    for i in range(256):
-        c = i
-        for _ in range(8):
-            c = (c >> 1) ^ 0xA001 if c & 1 else c >> 1
-        table.append(c)
+def crc16_bitwise(data: bytes) -> int:
+    """An independent CRC-16/MODBUS, bit by bit (the codec uses a table)."""
     crc = 0xFFFF
     for b in data:
-        crc = (crc >> 8) ^ table[(crc ^ b) & 0xFF]
+        crc ^= b
+        for _ in range(8):
+            crc = (crc >> 1) ^ 0xA001 if crc & 1 else crc >> 1
     return crc
 
 
@@ -90,7 +86,7 @@ def test_keller_crc_published_vector() -> None:
     # the algorithm is CRC-16/MODBUS (whose check value over "123456789" is 0x4B37)
     assert keller_crc(b"123456789") == 0x4B37
     for data in (b"\x01\x49\x01", b"\x01\x30", bytes(range(40))):
-        assert keller_crc(data) == crc16_table_driven(data)
+        assert keller_crc(data) == crc16_bitwise(data)
 
 
 def test_keller_f73_golden() -> None:
@@ -104,7 +100,7 @@ def test_keller_f73_golden() -> None:
             0x00,  # STAT
         ]
     )
-    wire = body + crc16_table_driven(body).to_bytes(2, "big")  # CRC high byte first
+    wire = body + crc16_bitwise(body).to_bytes(2, "big")  # CRC high byte first
     assert wire[-2:] == bytes([0xF8, 0xE4])
     o = KEL.Options()
     assert KEL.ENCODERS["F73"](ps(100.0), o) == wire
@@ -127,7 +123,7 @@ def test_keller_f48_golden() -> None:
             0x00,  # STAT
         ]
     )
-    wire = body + crc16_table_driven(body).to_bytes(2, "big")
+    wire = body + crc16_bitwise(body).to_bytes(2, "big")
     assert KEL.ENCODERS["F48"](ps(0.0), KEL.Options()) == wire
     assert KEL.decode(wire).device == (5, 20, 10, 20, 10)
 
