@@ -158,7 +158,7 @@ class World:
         water: WaterProfile | None = None,
         block_s: float = 10.0,
         seed: int = 0,
-        grid_half_size_m: float = 400.0,
+        grid_half_size_m: float = 2000.0,
     ) -> None:
         self.frame = frame
         self.start_utc_ns = int(start_utc_ns)
@@ -172,6 +172,7 @@ class World:
         self.grid_half_size_m = grid_half_size_m
         self._slots: dict[str, _Slot] = {}
         self._t_ns: int | None = None
+        self._mpd: tuple[float, float] | None = None
 
     # ------------------------------------------------------------------ building
     @property
@@ -264,6 +265,22 @@ class World:
         slot.sensors.sort(key=lambda s: not isinstance(s, GpsSensor))
 
     # ------------------------------------------------------------------ running
+    def _approx_geodetic(self, north: float, east: float) -> tuple[float, float]:
+        """lat/lon of a vehicle for its block's declination and gravity (TEOS-10): tangent-plane scaling.
+
+        Off by about r^2 / R (60 m at 20 km), nothing to declination or gravity, and a pyproj call
+        saved per vehicle and block. Positions the sensors report go through the full geodesy.
+        """
+        mpd = getattr(self.frame, "metres_per_degree", None)
+        lat0 = getattr(self.frame, "lat0_deg", None)
+        lon0 = getattr(self.frame, "lon0_deg", None)
+        if mpd is None or lat0 is None or lon0 is None:
+            lat, lon, _ = self.frame.to_geodetic(north, east, 0.0)
+            return float(lat), float(lon)
+        if self._mpd is None:
+            self._mpd = mpd()
+        return float(lat0) + north / self._mpd[0], float(lon0) + east / self._mpd[1]
+
     def _grid_for(self, slot: _Slot, north: float, east: float) -> SeabedGrid | None:
         if self.seabed is None:
             return None
@@ -305,7 +322,7 @@ class World:
             tr.current_ned[1:n, 1] = np.interp(z, profile.depth_m, profile.east_m_s) + off[1]
             tr.current_ned[1:n, 2] = np.interp(z, profile.depth_m, profile.down_m_s) + off[2]
             slot.contacts += int(np.count_nonzero(tr.contact[1:n]))
-            lat, lon = (float(x) for x in self.frame.to_geodetic(eta0[0], eta0[1], 0.0)[:2])
+            lat, lon = self._approx_geodetic(float(eta0[0]), float(eta0[1]))
             views[name] = self._view(name, slot, self.declination.declination_deg(lat, lon), lat, lon)
         for view in views.values():
             view.others = views

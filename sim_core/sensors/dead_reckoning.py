@@ -76,6 +76,10 @@ class DeadReckoner:
         self._pos = np.zeros(2)
         self._prev_t_ns: int | None = None
         self._prev_depth = 0.0
+        self._cfg = np.array([
+            np.radians(config.attack_angle_deg), np.radians(config.min_glide_deg), config.max_speed_m_s,
+            np.radians(config.heading_bias_deg),
+        ])
 
     def start(self, t0_ns: int, north_m: float, east_m: float, depth_m: float) -> None:
         """Begin at a known position (the launch point) at ``t0_ns``."""
@@ -96,39 +100,21 @@ class DeadReckoner:
         n = (end - self._next_ns) // period + 1
         t = self._next_ns + period * np.arange(n, dtype=np.int64)
         self._next_ns += int(n) * period
+        from sim_core.sensors._kernels import dead_reckon
+
         rows = view.rows_at(t)
         eta = view.eta[rows]
-        depth = eta[:, 2]
-        t_prev = np.concatenate([[self._prev_t_ns], t[:-1]])
-        d_prev = np.concatenate([[self._prev_depth], depth[:-1]])
-        dt = np.maximum((t - t_prev) * 1e-9, 1e-9)
-        zdot = (depth - d_prev) / dt
-        pitch = eta[:, 4]
-        gamma = pitch - np.radians(c.attack_angle_deg) * np.sign(zdot)
-        consistent = np.sign(gamma) == -np.sign(zdot)  # path up while rising, down while sinking
-        steep = np.abs(gamma) >= np.radians(c.min_glide_deg)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            speed = np.where(consistent & steep, np.abs(zdot) / np.tan(np.abs(gamma)), 0.0)
-        speed = np.minimum(speed, c.max_speed_m_s)
-        psi = eta[:, 5] + np.radians(c.heading_bias_deg)
-        inc = np.stack([speed * np.cos(psi), speed * np.sin(psi)], axis=1) * dt[:, None]
-        cum = np.cumsum(inc, axis=0)
-        pos = self._pos + cum
-        if fixes.t_ns.shape[0]:
-            # each update takes the last fix at or before it, plus the increments since that fix
-            j = np.searchsorted(fixes.t_ns, t, side="right") - 1
-            has = j >= 0
-            jj = np.maximum(j, 0)
-            k = np.searchsorted(t, fixes.t_ns[jj], side="right") - 1  # last update at or before the fix
-            base_cum = np.where(k[:, None] >= 0, cum[np.maximum(k, 0)], 0.0)
-            fix_pos = np.stack([fixes.north_m[jj], fixes.east_m[jj]], axis=1)
-            pos = np.where(has[:, None], fix_pos + cum - base_cum, pos)
-        self._pos = pos[-1].copy()
+        state = np.array([self._pos[0], self._pos[1], self._prev_depth])
+        north, east, speed = dead_reckon(
+            t, np.ascontiguousarray(eta[:, 2]), np.ascontiguousarray(eta[:, 4]), np.ascontiguousarray(eta[:, 5]),
+            fixes.t_ns, fixes.north_m, fixes.east_m, state, self._prev_t_ns, self._cfg,
+        )
+        self._pos = state[:2].copy()
         self._prev_t_ns = int(t[-1])
-        self._prev_depth = float(depth[-1])
+        self._prev_depth = float(state[2])
         # one geodesy call for both tracks (each call has a fixed cost of tens of microseconds)
-        lat2, lon2 = view.geodetic(np.concatenate([pos[:, 0], eta[:, 0]]), np.concatenate([pos[:, 1], eta[:, 1]]))
-        m = pos.shape[0]
+        lat2, lon2 = view.geodetic(np.concatenate([north, eta[:, 0]]), np.concatenate([east, eta[:, 1]]))
+        m = north.shape[0]
         lat, lon, tlat, tlon = lat2[:m], lon2[:m], lat2[m:], lon2[m:]
-        cols = [t, lat, lon, pos[:, 0], pos[:, 1], tlat, tlon, eta[:, 0], eta[:, 1], speed]
+        cols = [t, lat, lon, north, east, tlat, tlon, eta[:, 0], eta[:, 1], speed]
         return SampleBatch(view.vehicle, self.name, t, t, cols, DeadReckoningSample)

@@ -41,7 +41,7 @@ FloatArray = npt.NDArray[np.float64]
 BODY_FROM_SHIP = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """Ship (starboard, forward, up) to body (forward, starboard, down); its own inverse. Also NED <-> ENU."""
 
-WATER_TRACK_MODES = ("fallback", "always", "off")
+WATER_TRACK_MODES = ("off", "fallback", "always")
 
 
 def beams_instrument(beam_angle_deg: float) -> FloatArray:
@@ -146,9 +146,13 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         self._body_inst = config.body_from_instrument()
         self._ship_inst = config.ship_from_instrument()
         self._ensemble = 0
-        self._last_bottom_ns: int | None = None
-        self._last_t_ns: int | None = None
-        self._dmg_enu = np.zeros(3)
+        self._lever = np.asarray(config.offset_body_m, dtype=float)
+        self._cfg = np.array([
+            config.min_range_m, config.max_range_m, config.velocity_std_m_s, config.velocity_bias_m_s,
+            config.velocity_resolution_m_s, config.water_velocity_std_m_s,
+        ])
+        self._water_mode = WATER_TRACK_MODES.index(config.water_track)  # must match dvl_solve's codes
+        self._book = np.zeros(7)  # distance made good and last-bottom state (see dvl_bookkeeping)
 
     def beam_directions_ned(self, att: FloatArray) -> FloatArray:
         """Unit beam directions [m, 4, 3] in NED for attitudes [m, 3]."""
@@ -177,68 +181,30 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         return beam, inst, ship, earth
 
     def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[DvlSample]:
+        from sim_core.sensors import _kernels as k
+
         c, g = self.config, self.rng
         m = t_ns.shape[0]
         if m == 0:
             return SampleBatch.empty(view.vehicle, self.name, _dvl, 48)
-        eta, nu = view.eta[rows], view.nu[rows]
-        r_nb = view.rotation(rows)
-        r_ni = r_nb @ self._body_inst
-        lever = np.asarray(c.offset_body_m)
-        origin = eta[:, 0:3] + r_nb @ lever
-        dirs = np.einsum("mij,bj->mbi", r_ni, self._b_inst)
-        ranges = raycast_many(
-            view.seabed, np.repeat(origin, 4, axis=0), dirs.reshape(-1, 3), c.max_range_m, view.seabed_grid
-        ).reshape(m, 4)
-        if c.range_std_m > 0:
-            ranges = ranges + c.range_std_m * g.standard_normal((m, 4))
+        origins, dirs = k.dvl_beams(view.eta, rows, self._body_inst, self._b_inst, self._lever)
+        ranges = raycast_many(view.seabed, origins, dirs, c.max_range_m, view.seabed_grid).reshape(m, 4)
+        noise = g.standard_normal((3, m, 4))
+        ranges = ranges + c.range_std_m * noise[0]
         if c.range_resolution_m > 0:
             ranges = np.round(ranges / c.range_resolution_m) * c.range_resolution_m
-        in_range = np.isfinite(ranges) & (ranges >= c.min_range_m) & (ranges <= c.max_range_m)
-        bottom: npt.NDArray[np.bool_] = np.all(in_range, axis=1)
-        ranges = np.where(in_range, ranges, np.nan)
-        alt = np.where(bottom, np.mean(ranges * dirs[:, :, 2], axis=1), np.nan)  # bottom: all 4 beams valid
-
-        # velocity of the transducer over ground, in the instrument frame
-        v_body = nu[:, 0:3] + np.cross(nu[:, 3:6], lever)
-        v_inst = v_body @ self._body_inst  # rows: body_inst^T @ v
-        nan4 = np.full((m, 4), np.nan)
-        bb, bi, bs, be = self._frames(v_inst, r_ni, c.velocity_std_m_s)
-        bb, bi, bs, be = (np.where(bottom[:, None], x, nan4) for x in (bb, bi, bs, be))
-
-        water: npt.NDArray[np.bool_] = np.full(m, c.water_track != "off")
-        if c.water_track == "fallback":
-            water = np.logical_not(bottom)
-        water = water & (eta[:, 2] > 0.5)  # a transducer in air tracks nothing
-        if water.any():
-            cur_body = np.einsum("mji,mj->mi", r_nb, view.current_ned[rows])
-            _, wi, ws, we = self._frames((v_body - cur_body) @ self._body_inst, r_ni, c.water_velocity_std_m_s)
-            wi, ws, we = (np.where(water[:, None], x, nan4) for x in (wi, ws, we))
-        else:  # bottom-locked all block in fallback mode: no water track to compute
-            wi = ws = we = nan4
-
-        # distance made good: bottom-track earth velocity integrated over the ensemble intervals
-        prev = self._last_t_ns if self._last_t_ns is not None else int(t_ns[0])
-        dt = np.diff(np.concatenate([[prev], t_ns])) * 1e-9
-        step = np.where(bottom[:, None], be[:, :3], 0.0) * dt[:, None]
-        dmg = self._dmg_enu + np.cumsum(step, axis=0)
-        self._dmg_enu = dmg[-1].copy()
-        self._last_t_ns = int(t_ns[-1])
-        # time since the last good bottom track
-        last = np.where(bottom, t_ns, np.iinfo(np.int64).min)
-        last = np.maximum.accumulate(last)
-        if self._last_bottom_ns is not None:
-            last = np.maximum(last, self._last_bottom_ns)
-        tsb = np.where(last > np.iinfo(np.int64).min, (t_ns - last) * 1e-9, np.nan)
-        if bottom.any():
-            self._last_bottom_ns = int(t_ns[bottom][-1])
+        out, bottom, water = k.dvl_solve(
+            view.eta, view.nu, view.current_ned, rows, ranges, dirs, noise[1], noise[2], self._body_inst,
+            self._b_inst, self._b2i, self._ship_inst, self._lever, self._cfg, self._water_mode,
+        )
+        dmg, tsb = k.dvl_bookkeeping(t_ns, bottom, out[16:19], self._book)
         ens = self._ensemble + 1 + np.arange(m)
         self._ensemble += m
-
+        eta = view.eta[rows]
         ones = np.ones(m)
         cols = [
-            t_ns, t_ns + view.utc0_ns, ens, bottom, *ranges.T, *bb.T, *bi.T, *bs.T, *be.T, water, *wi.T, *ws.T, *we.T,
+            t_ns, t_ns + view.utc0_ns, ens, bottom, *out[0:20], water, *out[20:32],
             np.mod(np.degrees(eta[:, 5]), 360.0), np.degrees(eta[:, 4]), np.degrees(eta[:, 3]), eta[:, 2],
-            c.temperature_c * ones, c.salinity_psu * ones, c.sound_speed_m_s * ones, alt, tsb, *dmg.T,
+            c.temperature_c * ones, c.salinity_psu * ones, c.sound_speed_m_s * ones, out[32], tsb, *dmg,
         ]
         return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _dvl)

@@ -71,19 +71,19 @@ class ImuSensor(Sensor[ImuConfig, ImuSample]):
     kind: ClassVar[str] = "imu"
 
     def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[ImuSample]:
-        c, g = self.config, self.rng
-        eta, nu = view.eta[rows], view.nu[rows]
-        f = specific_force_body(eta, nu, view.nu_dot[rows])
-        m = rows.shape[0]
-        res = c.angle_resolution_deg
-        roll = noisy(np.degrees(eta[:, 3]), c.attitude_std_deg, c.attitude_bias_deg, res, g)
-        pitch = noisy(np.degrees(eta[:, 4]), c.attitude_std_deg, c.attitude_bias_deg, res, g)
-        head = wrap_deg(noisy(np.degrees(eta[:, 5]), c.heading_std_deg, c.heading_bias_deg, res, g))
-        head_mag = wrap_deg(head - view.declination_deg)
-        rates = nu[:, 3:6] + c.gyro_bias_rad_s + c.gyro_std_rad_s * g.standard_normal((m, 3))
-        acc = f + c.accel_bias_m_s2 + c.accel_std_m_s2 * g.standard_normal((m, 3))
-        cols = [t_ns, roll, pitch, head, head_mag, *rates.T, *acc.T]
-        return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _imu)
+        from sim_core.sensors._kernels import imu_columns
+
+        c = self.config
+        noise = self.rng.standard_normal((rows.shape[0], 9))
+        out = imu_columns(view.eta, view.nu, view.nu_dot, rows, noise, self._std, self._bias,
+                          float(view.declination_deg), c.angle_resolution_deg)
+        return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), [t_ns, *out], _imu)
+
+    def __init__(self, name: str, config: ImuConfig, rng: np.random.Generator) -> None:
+        super().__init__(name, config, rng)
+        c = config
+        self._std = np.array([c.attitude_std_deg, c.heading_std_deg, c.gyro_std_rad_s, c.accel_std_m_s2])
+        self._bias = np.array([c.attitude_bias_deg, c.heading_bias_deg, c.gyro_bias_rad_s, c.accel_bias_m_s2])
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,6 +12,7 @@ from typing import ClassVar
 
 import gsw
 import numpy as np
+import numpy.typing as npt
 
 from sim_core.samples import PressureSample
 from sim_core.sensors.base import BlockView, Rows, Sensor, Times, noisy
@@ -19,6 +20,24 @@ from sim_core.sensors.batch import SampleBatch
 from sim_core.sensors.config import SensorConfig, check_positive
 
 __all__ = ["PressureConfig", "PressureSensor"]
+
+# gsw's public p_from_z first checks its input through numpy.ma (tens of microseconds a call, more
+# than the conversion); the ufunc behind it is the same TEOS-10 code. Public functions if it moves.
+_ufuncs = getattr(gsw, "_gsw_ufuncs", None)
+_P_FROM_Z = getattr(_ufuncs, "p_from_z", None)
+_Z_FROM_P = getattr(_ufuncs, "z_from_p", None)
+
+
+def p_from_z(z: npt.NDArray[np.float64], lat: float) -> npt.NDArray[np.float64]:
+    """TEOS-10 sea pressure (dbar) at height ``z`` (m, negative below the surface)."""
+    f = _P_FROM_Z if _P_FROM_Z is not None else gsw.p_from_z
+    return np.asarray(f(z, lat, 0.0, 0.0), dtype=float)
+
+
+def z_from_p(p: npt.NDArray[np.float64], lat: float) -> npt.NDArray[np.float64]:
+    """TEOS-10 height (m, negative below the surface) of sea pressure ``p`` (dbar)."""
+    f = _Z_FROM_P if _Z_FROM_P is not None else gsw.z_from_p
+    return np.asarray(f(p, lat, 0.0, 0.0), dtype=float)
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,9 +72,9 @@ class PressureSensor(Sensor[PressureConfig, PressureSample]):
             return SampleBatch.empty(view.vehicle, self.name, PressureSample, 5)
         lat, _ = view.origin_geodetic()
         depth = view.eta[rows, 2]
-        p_true = np.asarray(gsw.p_from_z(-depth, lat), dtype=float)
+        p_true = p_from_z(-depth, lat)
         p = noisy(p_true, c.std_dbar, c.bias_dbar, c.resolution_dbar, g)
-        depth_meas = -np.asarray(gsw.z_from_p(p, lat), dtype=float)
+        depth_meas = -z_from_p(p, lat)
         temp = c.temperature_c + c.temperature_std_c * g.standard_normal(m)
         cols = [t_ns, p, depth_meas, temp, np.full(m, c.atmosphere_dbar)]
         return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, PressureSample)

@@ -72,55 +72,59 @@ class UsblSensor(Sensor[UsblConfig, UsblSample]):
     ) -> None:
         super().__init__(name, config, rng)
         self.targets = dict(targets or {})
+        c = config
+        self._cfg = np.array([c.max_range_m, c.min_target_depth_m, c.sigma_base_m, c.sigma_range_fraction,
+                              c.sound_speed_m_s])
 
     def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[UsblSample]:
+        from sim_core.sensors._kernels import usbl_fixes
+
         c, g = self.config, self.rng
-        parts: list[list[npt.NDArray[np.float64] | npt.NDArray[np.int64] | npt.NDArray[np.bool_]]] = []
+        m = t_ns.shape[0]
+        parts: list[list[npt.NDArray[np.generic]]] = []
         vessel = view.eta[rows]
-        xdcr = vessel[:, 0:3].copy()
+        xdcr = np.ascontiguousarray(vessel[:, 0:3])
         xdcr[:, 2] += c.draft_m
+        psi = np.ascontiguousarray(vessel[:, 5])
+        sg = view.seabed_grid
+        grid = np.array([sg.north0_m, sg.east0_m, sg.dn_m, sg.de_m, 1.0]) if sg is not None else np.zeros(5)
+        gz = sg.depth_m if sg is not None else np.zeros((2, 2))
         for target, tid in sorted(self.targets.items(), key=lambda kv: kv[1]):
             other = view.others.get(target)
-            if other is None or t_ns.shape[0] == 0:
+            if other is None or m == 0:
                 continue
-            pos = other.eta[other.rows_at(t_ns), 0:3]
-            rel = pos - xdcr
-            slant_true = np.linalg.norm(rel, axis=1)
-            ok = (slant_true <= c.max_range_m) & (pos[:, 2] >= c.min_target_depth_m)
-            ok &= segment_clear(view.seabed, xdcr, pos, c.path_points, grid=view.seabed_grid)
-            m = t_ns.shape[0]
-            sigma = c.sigma_base_m + c.sigma_range_fraction * slant_true
-            meas = rel + sigma[:, None] * g.standard_normal((m, 3))
+            pos = np.ascontiguousarray(other.eta[other.rows_at(t_ns), 0:3])
+            out, code = usbl_fixes(xdcr, pos, g.standard_normal((m, 3)), psi, self._cfg, gz, grid, c.path_points)
+            ok = code == 1
+            if view.seabed is not None and (sg is None or np.any(code == 2)):
+                # paths the block's grid does not cover: check them against the whole seabed
+                check = code == 2 if sg is not None else ok
+                ok[check] = segment_clear(view.seabed, xdcr[check], pos[check], c.path_points)
             keep = np.ones(m, dtype=bool) if c.report_lost else ok
-            t, meas, sigma, ok_k, xd, ves = t_ns[keep], meas[keep], sigma[keep], ok[keep], xdcr[keep], vessel[keep]
-            k = t.shape[0]
-            slant = np.linalg.norm(meas, axis=1)
-            bearing = np.mod(np.degrees(np.arctan2(meas[:, 1], meas[:, 0])), 360.0)
-            elev = np.degrees(np.arctan2(meas[:, 2], np.hypot(meas[:, 0], meas[:, 1])))
-            psi = ves[:, 5]
-            x = meas[:, 0] * np.cos(psi) + meas[:, 1] * np.sin(psi)
-            y = -meas[:, 0] * np.sin(psi) + meas[:, 1] * np.cos(psi)
-            lat2, lon2 = view.geodetic(np.concatenate([xd[:, 0] + meas[:, 0], ves[:, 0]]),
-                                       np.concatenate([xd[:, 1] + meas[:, 1], ves[:, 1]]))
-            lat, lon, vlat, vlon = lat2[:k], lon2[:k], lat2[k:], lon2[k:]
-            prop = slant / c.sound_speed_m_s
-            nan = np.full(k, np.nan)
-
-            def good(a: npt.NDArray[np.float64], ok_k: npt.NDArray[np.bool_] = ok_k, nan: npt.NDArray[np.float64] = nan
-                     ) -> npt.NDArray[np.float64]:
-                return np.where(ok_k, a, nan)
-
-            parts.append([
-                t, t + view.utc0_ns, np.full(k, tid), ok_k, good(slant), good(bearing), good(elev),
-                good(meas[:, 0]), good(meas[:, 1]), good(meas[:, 2]), good(x), good(y), good(meas[:, 2]),
-                good(lat), good(lon), good(xd[:, 2] + meas[:, 2]), sigma, vlat, vlon,
-                np.mod(np.degrees(psi), 360.0), good(prop),
-            ])
+            if not keep.any():
+                continue
+            k = int(np.count_nonzero(keep))
+            t, out, ok_k, xd, ves = t_ns[keep], out[:, keep], ok[keep], xdcr[keep], vessel[keep]
+            lat2, lon2 = view.geodetic(np.concatenate([xd[:, 0] + out[3], ves[:, 0]]),
+                                       np.concatenate([xd[:, 1] + out[4], ves[:, 1]]))
+            cols = [
+                t, t + view.utc0_ns, np.full(k, tid), ok_k, *out[0:8], out[5], lat2[:k], lon2[:k], out[8],
+                out[9], lat2[k:], lon2[k:], np.mod(np.degrees(ves[:, 5]), 360.0), out[10],
+            ]
+            if not ok_k.all():  # lost pings: no measured values
+                for i in (*range(4, 13), 13, 14, 15, 20):
+                    cols[i] = np.where(ok_k, cols[i], np.nan)
+            parts.append(cols)
         if not parts:
             return SampleBatch.empty(view.vehicle, self.name, _usbl, 21)
-        cols = [np.concatenate([p[i] for p in parts]) for i in range(21)]
+        if len(parts) == 1:
+            cols = parts[0]
+        else:
+            cols = [np.concatenate([p[i] for p in parts]) for i in range(21)]
         t_all = np.asarray(cols[0], dtype=np.int64)
         prop_all = np.nan_to_num(np.asarray(cols[20], dtype=float), nan=0.0)
         deliver = self.deliver(t_all) + np.round(2e9 * prop_all).astype(np.int64)
-        order = np.argsort(deliver, kind="stable")
-        return SampleBatch(view.vehicle, self.name, t_all[order], deliver[order], [col[order] for col in cols], _usbl)
+        if len(parts) > 1 or np.any(np.diff(deliver) < 0):
+            order = np.argsort(deliver, kind="stable")
+            t_all, deliver, cols = t_all[order], deliver[order], [np.asarray(col)[order] for col in cols]
+        return SampleBatch(view.vehicle, self.name, t_all, deliver, cols, _usbl)
