@@ -69,9 +69,10 @@ SERIES_MAGIC = "# glider-current-series/1"
 
 def _read_text(source: str | Path, text: str | None, what: str) -> str:
     if text is not None:
-        return text
+        return text.removeprefix("\ufeff")
     try:
-        return Path(source).read_text()
+        # spreadsheet exports often start with a byte-order mark
+        return Path(source).read_text().removeprefix("\ufeff")
     except OSError as exc:
         raise ProfileError(str(source), "file", f"a readable {what}", exc.strerror) from exc
 

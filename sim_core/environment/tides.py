@@ -10,7 +10,8 @@ plots).
 
 Predictions file (:func:`read_predictions`)
 -------------------------------------------
-NOAA-style current predictions: one header line ``Date_Time (GMT), Event, Speed (cm/sec)`` then
+NOAA-style current predictions: one header line ``Date_Time (GMT), Event, Speed (cm/sec)`` (also
+accepted: ``(UTC)`` for the time, ``(cm/s)`` or ``(knots)`` for the speed; ``#`` lines are comments) then
 rows like ``2020-01-01 03:29, flood,39``: time in UTC (``YYYY-MM-DD HH:MM[:SS]``), event ``flood``,
 ``ebb`` or ``slack`` (``max flood`` / ``max ebb`` / ``slack water`` also accepted), speed in cm/s
 (the sign in the file is ignored: the event says the direction). :class:`PredictionsTide` turns the
@@ -143,8 +144,11 @@ class TidalEvent:
 
 
 _EVENT_KINDS = {"flood": "flood", "max flood": "flood", "ebb": "ebb", "max ebb": "ebb", "slack": "slack",
-                "slack water": "slack", "slack, ebb begins": "slack", "slack, flood begins": "slack"}
-_HEADER_RE = re.compile(r"^\s*date_time\s*\(gmt\)\s*,\s*event\s*,\s*speed\s*\(cm/sec\)\s*$", re.IGNORECASE)
+                "slack water": "slack"}
+_HEADER_RE = re.compile(
+    r"^\s*date_time\s*\((gmt|utc)\)\s*,\s*event\s*,\s*speed\s*\((cm/sec|cm/s|knots)\)\s*$", re.IGNORECASE
+)
+_SPEED_SCALE = {"cm/sec": 0.01, "cm/s": 0.01, "knots": 1852.0 / 3600.0}  # to m/s
 
 
 def read_predictions(source: str | Path, *, text: str | None = None) -> list[TidalEvent]:
@@ -158,9 +162,12 @@ def read_predictions(source: str | Path, *, text: str | None = None) -> list[Tid
             text = Path(source).read_text()
         except OSError as exc:
             raise ProfileError(name, "file", "a readable predictions file", exc.strerror) from exc
+    text = text.removeprefix("\ufeff")  # spreadsheet exports often start with a byte-order mark
     lines = [(k + 1, ln) for k, ln in enumerate(text.splitlines()) if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines or not _HEADER_RE.match(lines[0][1]):
+    header = _HEADER_RE.match(lines[0][1]) if lines else None
+    if header is None:
         raise ProfileError(name, "header", "'Date_Time (GMT), Event, Speed (cm/sec)'", lines[0][1] if lines else "")
+    scale = _SPEED_SCALE[header.group(2).lower()]
     events: list[TidalEvent] = []
     for lineno, ln in lines[1:]:
         parts = [p.strip() for p in ln.split(",")]
@@ -180,9 +187,9 @@ def read_predictions(source: str | Path, *, text: str | None = None) -> list[Tid
         if kind is None:
             raise ProfileError(name, f"line {lineno}: Event", "flood, ebb or slack", ev)
         try:
-            speed = abs(float(sp)) / 100.0
+            speed = abs(float(sp)) * scale
         except ValueError:
-            raise ProfileError(name, f"line {lineno}: Speed", "a number (cm/s)", sp) from None
+            raise ProfileError(name, f"line {lineno}: Speed", f"a number ({header.group(2)})", sp) from None
         if not math.isfinite(speed) or speed > 10.0:
             raise ProfileError(name, f"line {lineno}: Speed", "a finite speed under 1000 cm/s", sp)
         if events and when <= events[-1].when_utc:

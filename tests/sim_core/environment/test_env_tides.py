@@ -192,3 +192,13 @@ def test_shipped_predictions_example_loads() -> None:
 
     events = read_predictions(PROFILES_DIR / "environments" / "tide_predictions_example.csv")
     assert {e.kind for e in events} == {"flood", "ebb", "slack"}
+
+
+def test_predictions_in_knots_with_a_byte_order_mark() -> None:
+    text = (
+        "\ufeffDate_Time (UTC), Event, Speed (knots)\n2020-01-01 03:29, max flood,1.0\n2020-01-01 09:52, max ebb,-0.5\n"
+    )
+    events = read_predictions("k.csv", text=text)
+    assert [e.kind for e in events] == ["flood", "ebb"]
+    assert events[0].speed_m_s == pytest.approx(1852.0 / 3600.0)  # one knot
+    assert events[1].speed_m_s == pytest.approx(0.5 * 1852.0 / 3600.0)  # the sign in the file is ignored
