@@ -231,6 +231,7 @@ def sentence(line: bytes, address: str, nfields: int | tuple[int, ...]) -> RawSe
 # messages
 
 NAN = math.nan
+STANDARD_ATMOSPHERE_DBAR = 10.1325
 
 
 @dataclass(frozen=True, slots=True)
@@ -245,7 +246,7 @@ class AltimeterReading:
     address: str = ""
     """Tritech addressed mode: the unit's letter ``A``-``H``; empty otherwise."""
     pressure_dbar: float = NAN
-    """VA500: the pressure field in dBar as sent (absolute or sea pressure, per the options)."""
+    """VA500: sea pressure in dbar (a standard atmosphere taken off when the wire carries absolute)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -361,7 +362,7 @@ def encode_prvat(sample: AltimeterSample, opt: Va500Options) -> bytes:
     alt = sample.range_m if ok else opt.no_echo_m
     p = sample.pressure_dbar
     if math.isfinite(p) and opt.pressure_reference == "absolute":
-        p += 10.1325
+        p += STANDARD_ATMOSPHERE_DBAR
     pres = fixed(min(p, 9999.999), 4, 3) if math.isfinite(p) else fixed(0.0, 4, 3)
     return frame(f"PRVAT,{fixed(min(alt, 99.999), 2, 3)},M,{pres},dBar")
 
@@ -374,6 +375,8 @@ def _va500_line(opt: Va500Options) -> Callable[[bytes], AltimeterReading]:
             raise DecodeError("PRVAT: bad unit fields")
         alt = parse_number(f[0], "PRVAT altitude")
         pres = parse_number(f[2], "PRVAT pressure")
+        if opt.pressure_reference == "absolute":
+            pres -= STANDARD_ATMOSPHERE_DBAR  # back to sea pressure, the sample's quantity
         ok = alt != opt.no_echo_m
         return AltimeterReading(alt if ok else NAN, ok, line, "PRVAT", pressure_dbar=pres)
 

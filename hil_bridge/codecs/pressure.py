@@ -16,7 +16,7 @@ import math
 import re
 import struct
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import IntEnum
 
 from hil_bridge.codecs.altimeters import (
@@ -243,6 +243,10 @@ class KellerFrame:
     device: tuple[int, int, int, int, int] | None = None
     """F48 reply: class, group, firmware year, firmware week, buffer size."""
     exception: int | None = None
+    pressure_dbar: float = NAN
+    """F73 reply read as ``options.channel`` says: sea pressure (P1/CH0), nan for other channels."""
+    temperature_c: float = NAN
+    """F73 reply of a temperature channel (T, TOB1, TOB2)."""
 
 
 def _keller_value(sample: PressureSample, channel: int, opt: KellerOptions) -> float:
@@ -298,6 +302,20 @@ def _keller_frame(data: bytes, is_reply: bool) -> KellerFrame:
     return KellerFrame(addr, fn, True, data, value=value, status=data[6])
 
 
+def _interpret(frame: KellerFrame, opt: KellerOptions | None) -> KellerFrame:
+    """Fill the sample-unit fields of an F73 reply: the reply does not name its channel, the options do."""
+    if opt is None or not frame.is_reply or frame.function != KellerFunction.F73_READ or frame.exception is not None:
+        return frame
+    if opt.channel in (KellerChannel.P1, KellerChannel.CH0):
+        dbar = frame.value * 10.0
+        if opt.pressure_reference == "absolute":
+            dbar -= STANDARD_ATMOSPHERE_DBAR
+        return replace(frame, pressure_dbar=dbar)
+    if opt.channel in (KellerChannel.T, KellerChannel.TOB1, KellerChannel.TOB2):
+        return replace(frame, temperature_c=frame.value)
+    return frame
+
+
 class KellerParser(PushParser[KellerFrame]):
     """Bus sniffer for Keller frames, requests and replies.
 
@@ -305,6 +323,10 @@ class KellerParser(PushParser[KellerFrame]):
     shortest first, and the first whose CRC matches wins; a position where none matches is one byte of
     garbage (the 1/65536 chance of a false CRC match on noise is inherent to the bus protocol).
     """
+
+    def __init__(self, options: KellerOptions | None = None) -> None:
+        super().__init__()
+        self.options = options
 
     def _next(self, buf: bytearray, pos: int) -> Step[KellerFrame]:
         avail = len(buf) - pos
@@ -323,12 +345,12 @@ class KellerParser(PushParser[KellerFrame]):
                 return Step(0)  # wait: a longer frame may still complete
             chunk = bytes(buf[pos : pos + n])
             if keller_crc(chunk[:-2]) == int.from_bytes(chunk[-2:], "big"):
-                return Step(n, _keller_frame(chunk, reply))
+                return Step(n, _interpret(_keller_frame(chunk, reply), self.options))
         return Step(1, error="crc mismatch")
 
 
 def make_keller_parser(options: KellerOptions | None = None) -> KellerParser:
-    return KellerParser()
+    return KellerParser(options)
 
 
 def decode_keller(data: bytes, options: KellerOptions | None = None) -> KellerFrame:
@@ -345,7 +367,7 @@ def decode_keller(data: bytes, options: KellerOptions | None = None) -> KellerFr
         return _keller_frame(data, True)
     for (f, reply), n in _KELLER_LENGTHS.items():
         if f == fn and n == len(data):
-            return _keller_frame(data, reply)
+            return _interpret(_keller_frame(data, reply), options)
     raise DecodeError(f"unknown Keller function {fn} with length {len(data)}")
 
 

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hil_bridge.codecs.altimeters import PROTOCOLS, AltimeterReading
+from hil_bridge.codecs.altimeters import PROTOCOLS, AltimeterReading, fixed
 from hil_bridge.codecs.registry import CodecRegistry
 from hil_bridge.errors import ConfigError, DecodeError
 from sim_core.samples import AltimeterSample
@@ -89,6 +89,13 @@ def test_golden_checksums_hand_computed() -> None:
     assert xor(b"PRVAT,00.115,M,0010.073,dBar") == 0x39  # the spec vector
 
 
+def test_no_negative_zero_on_the_wire() -> None:
+    assert fixed(-0.0004, 3, 3) == "000.000"
+    assert fixed(-0.0, 2, 3) == "00.000"
+    assert fixed(-0.0006, 3, 3) == "-000.001"
+    assert VA.ENCODERS["PRVAT"](alt(0.0, p=-10.1325004), VA.Options()).startswith(b"$PRVAT,00.000,M,0000.000,dBar")
+
+
 def test_va500_pressure_field_sea_reference() -> None:
     o = VA.options_from_dict({"pressure_reference": "sea"}, "t")
     assert VA.ENCODERS["PRVAT"](alt(3.0, p=20.5), o) == b"$PRVAT,03.000,M,0020.500,dBar*3D\r\n"
@@ -129,7 +136,7 @@ def test_prvat_round_trip(a: float, p: float) -> None:
     o = VA.Options()
     got = VA.decode(VA.ENCODERS["PRVAT"](alt(a, p=p), o), o)
     assert got.valid and abs(got.range_m - a) <= 0.00051
-    assert abs(got.pressure_dbar - (p + 10.1325)) <= 0.00051
+    assert abs(got.pressure_dbar - p) <= 0.00051
 
 
 @given(r=st.floats(0.80, 99.99))

@@ -108,6 +108,10 @@ def test_keller_f73_golden() -> None:
     assert isinstance(got, KellerFrame)
     assert (got.address, got.function, got.is_reply, got.status) == (1, 73, True, 0)
     assert got.value == pytest.approx(11.01325, rel=1e-7)  # float32
+    assert got.pressure_dbar == pytest.approx(100.0, abs=1e-4)  # read back as sea pressure (P1 channel)
+    tob = KEL.options_from_dict({"channel": 4}, "t")
+    t = KEL.decode(KEL.ENCODERS["F73"](ps(0.0, t=7.25), tob), tob)
+    assert t.temperature_c == 7.25 and math.isnan(t.pressure_dbar)
 
 
 def test_keller_f48_golden() -> None:
@@ -151,9 +155,11 @@ def test_keller_answers() -> None:
 @given(p=st.floats(-10.0, 100000.0), addr=st.integers(1, 250))
 def test_keller_round_trip(p: float, addr: int) -> None:
     o = KEL.options_from_dict({"address": addr}, "t")
-    got = KEL.decode(KEL.ENCODERS["F73"](ps(p), o))
+    got = KEL.decode(KEL.ENCODERS["F73"](ps(p), o), o)
     assert got.address == addr
     assert got.value == pytest.approx((p + 10.1325) / 10.0, rel=6e-8, abs=1e-7)  # float32 rounding
+    # float32 keeps 24 bits: relative 6e-8 of the absolute pressure in dbar, plus the atmosphere's share
+    assert abs(got.pressure_dbar - p) <= 6e-8 * (abs(p) + 10.1325) + 1e-9
 
 
 def test_keller_parser_sniffs_bus() -> None:
