@@ -4,9 +4,11 @@ Nothing outside :mod:`sim_core.vehicles` should import this module: it pulls in 
 from its cache, a few seconds to compile on first use), so :mod:`sim_core.vehicles.glider` imports it
 only when a vehicle is built, and ``hil-bridge --help`` never does.
 
-Every kernel is ``@njit(cache=True, error_model="numpy")`` with fastmath OFF: no reassociation of floating-point sums, so a
-run is bit-for-bit repeatable on one machine and build, and the compiled code computes exactly what
-this source says.
+Every kernel is ``@njit(cache=True, error_model="numpy")`` with fastmath OFF: no reassociation of
+floating-point sums, so a run is bit-for-bit repeatable on one machine and build, and the compiled
+code computes exactly what this source says. ``error_model="numpy"`` makes a float division by zero
+give IEEE inf/nan instead of raising: the same numbers, without a zero test and an exception path
+at every division (about 30 % of a step's cost); divisions that can meet a zero are guarded.
 
 Units: SI throughout (m, s, kg, N, rad), except the pump, which the actuator arrays carry in cc as the
 flight computer reads it (``pump_cc``); the kernels convert to m^3 where they use it.
@@ -620,15 +622,19 @@ def run_6dof(  # type: ignore[no-untyped-def]
     """Advance the 6-DOF model n fixed steps of dt with classical RK4; returns the new t_ns.
 
     Integrator: classical 4th-order Runge-Kutta, fixed step (Hairer, Norsett & Wanner, Solving ODEs I,
-    sec. II.1). Why RK4: the model is smooth and NOT stiff once the wings' roll added inertia is in
-    (strip theory, see params.py): the fastest mode is the roll mode at about -4 /s with wings, or a
-    lightly damped roll/heave oscillation of a few rad/s without them, well inside RK4's stability
-    boundary (|lambda dt| < 2.8) at the default 0.1 s step. An explicit 4-stage method then gives 4th-
-    order accuracy for 4 derivative evaluations, cheaper per unit accuracy than an implicit method
-    (a Jacobian and a 12x12 solve per step) and simpler than an embedded pair whose step control we
-    would have to switch off for the fixed simulation clock. The first stage reuses the previous
-    step's end derivative when the actuators did not move (FSAL-style caching: same numbers, one
-    evaluation fewer). Actuators are held constant across a step (zero-order hold at the step start).
+    sec. II.1). Why RK4: the model is smooth and NOT stiff once the wings' roll added inertia comes
+    with their roll damping (strip theory, see params.py). The Jacobian's fastest eigenvalue at a
+    steady glide is about -5 /s with wings (slocum-hybrid -4.8, choi2022-field -5.9, real:
+    a damped mode), and a roll oscillation of |lambda| ~ 3 /s with the fins removed; RK4's stability boundary
+    (|lambda dt| < 2.8 on the real axis) then allows about 0.45 s, and the default 0.2 s sits at
+    |lambda dt| ~ 1.2. Without the wing roll inertia, the issue's probe had -21 /s and RK4 diverged
+    at 0.2 s: that was missing physics, not a need for an implicit method. An explicit 4-stage method
+    gives 4th-order accuracy for 4 derivative evaluations, cheaper per unit accuracy than an implicit
+    one (a Jacobian and a 12x12 solve per step) and simpler than an embedded pair whose step control
+    would have to be switched off for the fixed simulation clock; at 0.2 s the position error after an
+    hour of dives and climbs is ~0.1 mm against DOP853 (``hil-bridge bench``). The first stage reuses
+    the previous step's end derivative when the actuators did not move (FSAL-style caching: the same
+    numbers, one evaluation fewer). Actuators are held constant across a step (zero-order hold at the step start).
     """
     Minv = np.empty((6, 6))
     mp = np.empty(9)

@@ -51,8 +51,8 @@ __all__ = [
 ]
 
 DEFAULT_DT_S = 0.2
-"""Default step (s): 5 Hz. RK4 is stable up to about 0.7 s here (the fastest mode, roll with the wings'
-roll inertia in, is about -4 /s). At 0.2 s the position error after an hour of dives, climbs and turns
+"""Default step (s): 5 Hz. RK4 is stable up to about 0.45 s here (the fastest mode, roll with the wings'
+roll inertia in, is about -5 /s). At 0.2 s the position error after an hour of dives, climbs and turns
 is about 0.1 mm against DOP853 at 1e-11 (6 um at 0.1 s): the step is set by the real-time factor and
 the sensors' rate, not by accuracy. Pass ``dt_s=0.1`` for 10 Hz rows."""
 

@@ -77,7 +77,7 @@ def wing_added_mass(profile: VehicleProfile) -> tuple[float, float]:
     Marine Hydrodynamics, sec. 4.13); span s = sqrt(AR S), chord c = S / s, panels from the hull radius
     b out to b + s/2 on each side. The roll term is what keeps the roll mode from being stiff: a hull
     of revolution has no roll added mass, so roll damping over the small roll inertia alone gives a
-    fast (about -21 /s) mode; with the wings' 1 kg m^2 it is about -4 /s.
+    fast (about -21 /s) mode; with the wings' ~1 kg m^2 the fastest mode is about -5 /s.
     """
     w = profile.wings
     rho = profile.environment.rho_kg_m3

@@ -238,3 +238,38 @@ def test_actuators_respect_rates_and_limits() -> None:
     # thruster at full command: 15 W electrical, thrust positive and of a few newtons
     assert a[-1, 4] == pytest.approx(15.0)
     assert 1.0 < a[-1, 3] < 10.0
+
+
+@pytest.mark.parametrize(
+    ("name", "fins", "battery_m", "pump_cc"),
+    [
+        ("slocum-hybrid", True, 0.012, -200.0),
+        ("choi2022-field", True, 0.01, -150.0),
+        ("choi2022-verification", False, 0.0, -157.6),
+    ],
+)
+def test_steady_glide_is_stable_and_inside_rk4_stability_at_default_step(
+    name: str, fins: bool, battery_m: float, pump_cc: float
+) -> None:
+    veh = build_vehicle(name, initial=InitialState(depth_m=1000.0), options=ModelOptions(fins=fins))
+    assert isinstance(veh, Glider6DOF)
+    veh.impose(pump_cc=pump_cc, battery_m=battery_m)
+    veh.advance(3000)  # 10 min: settled
+    x0 = np.concatenate([veh.eta, veh.nu])
+    jac = np.zeros((12, 12))
+    for j in range(12):
+        e = np.zeros(12)
+        e[j] = 1e-6
+        jac[:, j] = (
+            veh.derivative_at(x0 + e, pump_cc=pump_cc, battery_m=battery_m)
+            - veh.derivative_at(x0 - e, pump_cc=pump_cc, battery_m=battery_m)
+        ) / 2e-6
+    lam = np.linalg.eigvals(jac[3:, 3:])  # attitude and velocities (position does not feed back)
+    # the glide is dynamically stable: no growing mode (heading is neutral: one eigenvalue ~0)
+    assert np.max(lam.real) < 1e-6
+    # every mode inside RK4's stability region at the default step: |R(lambda dt)| <= 1 with
+    # R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24; the fastest mode is ~-5 /s, |lambda dt| ~ 1.2
+    z = lam * veh.dt_s
+    growth = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+    assert np.max(growth) <= 1.0 + 1e-9
+    assert np.max(np.abs(lam)) < 8.0  # and the model is not stiff (the issue's probe had 21 /s)
