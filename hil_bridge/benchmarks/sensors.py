@@ -11,6 +11,8 @@ Figures (``hil-bridge bench --only sensors``):
   ten minutes each cycle. Blocks of ``sensors_block_s`` (60 s: a batch run; a flight computer in the
   loop uses shorter ones). Samples come back as batches (every value computed, the objects built
   when a consumer asks).
+* ``rtf_6dof_sensors_cpu``: the same run's simulated seconds per second of this process's CPU time
+  (less sensitive to other load on a shared machine than the wall-clock figure).
 * ``rtf_6dof_sensors_materialised``: the same with every sample object built in the timed loop.
 * ``rtf_6dof_sensors_block10s``: the same as the headline figure in 10 s blocks.
 * ``sensors_samples_per_sim_s``: samples delivered per simulated second.
@@ -106,26 +108,28 @@ def build_world(block_s: float = 60.0, seed: int = 0) -> tuple[Any, _YoYo]:
     return world, _YoYo("glider", min(depth - 20.0, 150.0))
 
 
-def _rtf(sim_s: float, block_s: float, materialise: bool) -> tuple[float, float]:
+def _rtf(sim_s: float, block_s: float, materialise: bool) -> tuple[float, float, float]:
+    """(wall-clock RTF, process-CPU RTF, samples per simulated second) of one run."""
     world, yoyo = build_world(block_s)
     world.advance(120.0, on_block=yoyo)  # numba kernels loaded, caches warm, outside the timing
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     step = world.advance(sim_s, on_block=yoyo)
     if materialise:
         for b in step.batches.values():
             b.materialise()
-    wall = time.perf_counter() - t0
-    return sim_s / wall, step.count() / sim_s
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return sim_s / wall, sim_s / cpu, step.count() / sim_s
 
 
 def run(quick: bool) -> dict[str, Any]:
     sim_s = 1800.0 if quick else 4 * 3600.0
     reps = 1 if quick else 3
-    rtf, per_s = max(_rtf(sim_s, 60.0, False) for _ in range(reps))
-    rtf_mat, _ = max(_rtf(sim_s, 60.0, True) for _ in range(reps))
-    rtf_10, _ = max(_rtf(sim_s / 2, 10.0, False) for _ in range(reps))
+    rtf, rtf_cpu, per_s = max(_rtf(sim_s, 60.0, False) for _ in range(reps))
+    rtf_mat = max(_rtf(sim_s, 60.0, True)[0] for _ in range(reps))
+    rtf_10 = max(_rtf(sim_s / 2, 10.0, False)[0] for _ in range(reps))
     return {
         "rtf_6dof_sensors": round(rtf, 1),
+        "rtf_6dof_sensors_cpu": round(rtf_cpu, 1),
         "rtf_6dof_sensors_materialised": round(rtf_mat, 1),
         "rtf_6dof_sensors_block10s": round(rtf_10, 1),
         "sensors_block_s": 60.0,

@@ -78,8 +78,8 @@ class SampleBatch(Sequence[T], Generic[T]):
     def __iter__(self) -> Iterator[T]:
         return iter(self.materialise())
 
-    def take(self, index: npt.NDArray[Any]) -> SampleBatch[T]:
-        """A batch of the samples selected by an index or boolean mask."""
+    def take(self, index: npt.NDArray[Any] | slice) -> SampleBatch[T]:
+        """A batch of the samples selected by an index, a boolean mask or a slice (views, no copy)."""
         cols = [c[index] if isinstance(c, np.ndarray) else np.asarray(c, dtype=object)[index] for c in self.columns]
         return SampleBatch(self.vehicle, self.sensor, self.t_ns[index], self.deliver_ns[index], cols, self.factory)
 
@@ -102,9 +102,8 @@ class SampleBatch(Sequence[T], Generic[T]):
         """(delivered at or before ``t_end_ns``, delivered later)."""
         k = int(np.searchsorted(self.deliver_ns, t_end_ns, side="right"))
         if k == len(self):
-            return self, self.take(np.zeros(0, dtype=np.int64))
-        idx = np.arange(len(self))
-        return self.take(idx[:k]), self.take(idx[k:])
+            return self, self.take(slice(0, 0))
+        return self.take(slice(0, k)), self.take(slice(k, None))
 
     def __repr__(self) -> str:
         return f"SampleBatch({self.vehicle!r}, {self.sensor!r}, n={len(self)})"

@@ -91,6 +91,9 @@ class GpsSensor(Sensor[GpsConfig, GpsSample]):
     def _surfacing_times(self, view: BlockView) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.int64]]:
         """Per row: antenna out of the water, and since when (the start of that surfacing)."""
         up = view.eta[:, 2] <= self.config.max_depth_m
+        if not up.any():  # submerged all block (the usual case): nothing to track
+            self._surfaced_since_ns = None
+            return up, np.zeros(up.shape[0], dtype=np.int64)
         n = up.shape[0]
         starts = up.copy()
         starts[1:] &= ~up[:-1]
