@@ -999,9 +999,14 @@ def _field(f: Field, a: tuple[str, ...]) -> Any:
 
 
 def _interpret(s: RawSentence) -> NmeaMessage | RawSentence:
-    if s.start != "$" or s.address.startswith("P") or len(s.address) != 5:
-        return s
-    kind = s.address[2:]
+    a = s.address
+    if a[0] == "P" and len(a) >= 4 and a.isupper():
+        return s  # proprietary: P + vendor code (PGRME, PUBX, PSIMSSB)
+    if len(a) != 5 or not (a.isupper() and a[:2].isalpha()):
+        # a ',' flipped into '$' starts a candidate at a field value ('$M,,*4D' checks out by chance):
+        # a real address is talker + type, five uppercase characters
+        raise DecodeError("bad address field")
+    kind = a[2:]
     layout = LAYOUTS.get(kind)
     if layout is None:
         return s
@@ -1029,13 +1034,14 @@ class NmeaParser(PushParser[NmeaMessage | RawSentence]):
     def __init__(self, options: Options | None = None) -> None:
         super().__init__()
         self.options = options or _DEFAULT
+        self._hex_case = "lower" if self.options.lowercase_checksum else "upper"
 
     def _next(self, buf: bytearray, pos: int) -> Step[NmeaMessage | RawSentence]:
         consumed, line, error = next_line(buf, pos, b"$")
         if line is None:
             return Step(consumed, error=error)
         try:
-            return Step(consumed, _interpret(split_sentence(line, starts=b"$")))
+            return Step(consumed, _interpret(split_sentence(line, starts=b"$", hex_case=self._hex_case)))
         except DecodeError as exc:
             reason = str(exc)
             # count by reason class, not by the exact field text (bounded Counter under fuzzing)
@@ -1046,13 +1052,17 @@ _DEFAULT = Options()
 
 
 def make_parser(options: Options | None = None) -> NmeaParser:
-    """A fresh push parser (the options do not change what it accepts; they are kept for symmetry)."""
+    """A fresh push parser. Of the options only ``lowercase_checksum`` matters: the checksum digits must be
+    in the case the device writes (uppercase by default), so that a bit flip of the case is caught."""
     return NmeaParser(options)
 
 
 def decode(data: bytes, options: Options | None = None) -> NmeaMessage | RawSentence:
-    """Strictly decode exactly one sentence (its CR LF or LF optional). Raises :class:`DecodeError`."""
+    """Strictly decode exactly one sentence (its CR LF or LF optional). Raises :class:`DecodeError`.
+
+    Checksum digits must be uppercase, or lowercase with ``options.lowercase_checksum``."""
     body = data[:-2] if data.endswith(b"\r\n") else data[:-1] if data.endswith(b"\n") else data
     if b"\n" in body or b"\r" in body:
         raise DecodeError("more than one line")
-    return _interpret(split_sentence(body, starts=b"$"))
+    hex_case = "lower" if options is not None and options.lowercase_checksum else "upper"
+    return _interpret(split_sentence(body, starts=b"$", hex_case=hex_case))

@@ -24,6 +24,7 @@ __all__ = [
 ]
 
 _HEX = b"0123456789ABCDEFabcdef"
+_HEX_CASE = {"any": _HEX, "upper": b"0123456789ABCDEF", "lower": b"0123456789abcdef"}
 MAX_SENTENCE = 256  # far above any real sentence (93 bytes seen); bounds resynchronisation
 
 HEX_UPPER: tuple[bytes, ...] = tuple(b"%02X" % i for i in range(256))
@@ -83,8 +84,15 @@ class RawSentence:
         return self.address if self.address.startswith("P") else self.address[2:]
 
 
-def split_sentence(line: bytes, *, require_checksum: bool = True, starts: bytes = b"$!") -> RawSentence:
-    """Verify and split one sentence (with or without its line ending). Raises :class:`DecodeError`."""
+def split_sentence(
+    line: bytes, *, require_checksum: bool = True, starts: bytes = b"$!", hex_case: str = "any"
+) -> RawSentence:
+    """Verify and split one sentence (with or without its line ending). Raises :class:`DecodeError`.
+
+    ``hex_case`` ``"upper"`` (or ``"lower"``) accepts only that case of checksum digits: with ``"any"``
+    a single bit flip turning ``A`` into ``a`` goes unnoticed, as both read as the same checksum.
+    """
+    digits = _HEX_CASE[hex_case]
     line = line.rstrip(b"\r\n")
     if len(line) < 2 or line[0] not in starts:
         raise DecodeError("no sentence start")
@@ -95,7 +103,7 @@ def split_sentence(line: bytes, *, require_checksum: bool = True, starts: bytes 
         body = line[1:]
     else:
         ck = line[star + 1 :]
-        if len(ck) != 2 or ck[0] not in _HEX or ck[1] not in _HEX:
+        if len(ck) != 2 or ck[0] not in digits or ck[1] not in digits:
             raise DecodeError("malformed checksum")
         body = line[1:star]
         if int(ck, 16) != checksum(body):
@@ -118,14 +126,21 @@ def next_line(buf: bytearray, pos: int, starts: bytes) -> tuple[int, bytes | Non
     Returns ``(consumed, line, error)``: ``consumed == 0`` means wait for more bytes; ``line`` is one
     candidate sentence with its LF; ``error`` names a rejected candidate; neither is skipped garbage.
     """
+    one = starts[0] if len(starts) == 1 else -1  # the common case, without the generator overhead
     if buf[pos] not in starts:
         # skip to the next candidate start
-        nxt = min((i for i in (buf.find(s, pos) for s in starts) if i >= 0), default=-1)
+        if one >= 0:
+            nxt = buf.find(one, pos)
+        else:
+            nxt = min((i for i in (buf.find(s, pos) for s in starts) if i >= 0), default=-1)
         return (len(buf) - pos if nxt < 0 else nxt - pos), None, None
     end = buf.find(b"\n", pos)
     # a new start before the line ends means the previous sentence was cut off
     stop = end if end >= 0 else len(buf)
-    restart = min((i for i in (buf.find(s, pos + 1, stop) for s in starts) if i >= 0), default=-1)
+    if one >= 0:
+        restart = buf.find(one, pos + 1, stop)
+    else:
+        restart = min((i for i in (buf.find(s, pos + 1, stop) for s in starts) if i >= 0), default=-1)
     if restart >= 0:
         return restart - pos, None, "truncated sentence"
     if end < 0:
@@ -138,10 +153,11 @@ def next_line(buf: bytearray, pos: int, starts: bytes) -> tuple[int, bytes | Non
 class SentenceParser(PushParser[RawSentence]):
     """Push parser for ``$``-framed sentences, ending at LF (CR LF or LF alone)."""
 
-    def __init__(self, *, require_checksum: bool = True, starts: bytes = b"$!") -> None:
+    def __init__(self, *, require_checksum: bool = True, starts: bytes = b"$!", hex_case: str = "any") -> None:
         super().__init__()
         self.require_checksum = require_checksum
         self.starts = starts
+        self.hex_case = hex_case
 
     def _next(self, buf: bytearray, pos: int) -> Step[RawSentence]:
         consumed, line, error = next_line(buf, pos, self.starts)
@@ -153,4 +169,6 @@ class SentenceParser(PushParser[RawSentence]):
             return Step(consumed, error=str(exc))
 
     def _decode(self, line: bytes) -> RawSentence:
-        return split_sentence(line, require_checksum=self.require_checksum, starts=self.starts)
+        return split_sentence(
+            line, require_checksum=self.require_checksum, starts=self.starts, hex_case=self.hex_case
+        )

@@ -598,10 +598,15 @@ def test_too_long_a_sentence_is_a_config_error_not_a_silent_overrun() -> None:
 
 
 def test_lowercase_checksum_option() -> None:
-    line = nm.encode_hdt(HeadingSample(0, 10.0, NAN), nm.Options(lowercase_checksum=True, talker="HE"))
-    ck = line[-4:-2]
-    assert ck == ck.lower() and int(ck, 16) == xor_checksum(line)
-    assert nm.decode(line).heading_true_deg == 10.0
+    o = nm.Options(lowercase_checksum=True, talker="HE")
+    line = nm.encode_hdt(HeadingSample(0, 10.0, NAN), o)
+    assert line == b"$HEHDT,10.0,T*1e\r\n"  # XOR of "HEHDT,10.0,T" is 0x1E
+    assert nm.decode(line, o).heading_true_deg == 10.0
+    # the case is part of what a device sends: the other case is a corruption (a flip of bit 5)
+    with pytest.raises(DecodeError, match="malformed checksum"):
+        nm.decode(line)
+    with pytest.raises(DecodeError, match="malformed checksum"):
+        nm.decode(line[:-4] + b"1E\r\n", o)
 
 
 @pytest.mark.parametrize(

@@ -351,8 +351,8 @@ def test_the_generated_lines_cover_every_sentence_and_option_value() -> None:
 @pytest.mark.parametrize("lib", ["pynmea2", "pynmeagps"])
 def test_independent_parser_reads_our_values(lib: str) -> None:
     checked = Counter()
-    for name, line, _o in LINES:
-        ours = nm.decode(line)
+    for name, line, o in LINES:
+        ours = nm.decode(line, o)
         if lib == "pynmea2":
             theirs = pynmea2_values(name, pynmea2.parse(line.decode().strip(), check=True))
         else:

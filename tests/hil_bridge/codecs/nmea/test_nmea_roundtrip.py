@@ -60,7 +60,7 @@ def encoded(name: str, sample: Any, o: nm.Options) -> Any:
     assert line.startswith(b"$" + o.talker.encode() + name.encode() + b",")
     assert int(line[-4:-2], 16) == xor_checksum(line)
     assert (line[-4:-2] == line[-4:-2].lower()) if o.lowercase_checksum else (line[-4:-2] == line[-4:-2].upper())
-    msg = nm.decode(line)
+    msg = nm.decode(line, o)
     assert type(msg).__name__.upper() == name and msg.talker == o.talker
     return msg
 
