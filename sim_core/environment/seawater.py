@@ -88,6 +88,7 @@ class WaterColumn:
                 text = Path(source).read_text()
             except OSError as exc:
                 raise ProfileError(name, "file", "a readable file", exc.strerror) from exc
+        text = text.removeprefix("\ufeff")  # spreadsheet exports often start with a byte-order mark
         lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         if not lines or [h.strip() for h in lines[0].split(",")] != ["depth_m", "temperature_c", "salinity_psu"]:
             raise ProfileError(name, "header", "'depth_m,temperature_c,salinity_psu'", lines[0] if lines else "")
