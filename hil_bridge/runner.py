@@ -49,6 +49,7 @@ from hil_bridge.rig import InstrumentSpec, Rig
 from hil_bridge.timing import LockstepPacer, Mode, Pacer, make_pacer
 from hil_bridge.transports import open_transport
 from hil_bridge.transports.base import Transport
+from hil_bridge.transports.can_bus import CanFrame
 from hil_bridge.transports.pty import PtyTransport
 from hil_bridge.transports.tap import Tap
 from sim_core.vehicles.base import ACTUATOR_FIELDS, ActuatorSetpoints
@@ -96,6 +97,10 @@ class _Instrument:
     sensor: str
     vehicle: str
     latest: dict[type, Any] = field(default_factory=dict)
+
+
+class _FlightComputerGoneError(Exception):
+    """The loopback flight computer exited while the bridge waited for it."""
 
 
 class _Stop:
@@ -216,6 +221,14 @@ class Bridge:
             self.link = make_actuator_link(lt, fc.profile, self.mode, t0_ns=self.world.t_ns)
             if lockstep:
                 self.pacer = attach_lockstep(self.link, timeout_s=self.opt.lockstep_timeout_s)
+                link, pacer = self.link, self.pacer
+
+                def poll(timeout: float) -> None:
+                    link.poll(min(timeout, 0.05), pacer.t_sim_ns)
+                    if self.fc_proc is not None and self.fc_proc.poll() is not None:
+                        raise _FlightComputerGoneError
+
+                pacer._poll = poll
             elif self.mode is Mode.MAX:
                 # never waited on: it only records which cycle the latest command answered
                 self._acks = LockstepPacer(self.period_ns, lambda timeout: None)
@@ -298,6 +311,10 @@ class Bridge:
     def _write(self, inst: _Instrument, data: Any) -> None:
         t = inst.transport
         inner = _inner(t)
+        if isinstance(data, list):  # a CAN codec's frames (python-can Messages)
+            for m in data:
+                t.send(CanFrame(int(m.arbitration_id), bytes(m.data), bool(m.is_extended_id)))
+            return
         if self.mode is Mode.MAX and isinstance(inner, PtyTransport) and inner.peer_open:
             self._flow_control(inner)
         t.send(data)
@@ -423,6 +440,10 @@ class Bridge:
                         break
                     self._cycle()
                     advance(self.world.t_ns - t0, time.perf_counter() - wall0)
+        except _FlightComputerGoneError:
+            self.stop.reason = "flight computer finished" if self._fc_done() else "flight computer exited"
+            if not self._fc_done():
+                error = f"the loopback flight computer exited mid-run (see {self.run_dir / 'fc.log'})"
         except LinkTimeoutError as exc:
             error = str(exc)
         finally:

@@ -257,7 +257,18 @@ class FlightComputer:
         if self.controller.phase is not before:
             self.write_status()
         if self.controller.phase is Phase.DONE:
+            self._linger()
             self.stop = True
+
+    def _linger(self, wall_s: float = 0.5) -> None:
+        """The mission is over: read what the bridge still sends for a moment, so that nothing is left unread."""
+        deadline = time.monotonic() + wall_s
+        while (left := deadline - time.monotonic()) > 0:
+            fds = [p.fd for p in self.ports.values() if p.fd >= 0]
+            r, _, _ = select.select(fds, [], [], left)
+            for p in self.ports.values():
+                if p.fd in r:
+                    self.read_port(p)
 
     def _maybe_reopen(self, t_s: float) -> None:
         r = self.reopen
