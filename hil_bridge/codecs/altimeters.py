@@ -168,15 +168,21 @@ class LineParser(PushParser[M], Generic[M]):
 
     def _next(self, buf: bytearray, pos: int) -> Step[M]:
         n = len(buf)
-        if self._sync and buf[pos] not in self._sync:
-            starts = [i for i in (buf.find(s, pos) for s in self._sync) if i >= 0]
+        sync = self._sync
+        if sync and buf[pos] not in sync:
+            starts = [i for i in (buf.find(s, pos) for s in sync) if i >= 0]
             return Step((min(starts) if starts else n) - pos)
         end = buf.find(self._end, pos)
         if self._restart:
             stop = end if end >= 0 else n
-            restarts = [i for i in (buf.find(s, pos + 1, stop) for s in self._sync) if i >= 0]
-            if restarts:
-                return Step(min(restarts) - pos, error="truncated sentence")
+            if len(sync) == 1:  # the common case, without building a list
+                restart = buf.find(sync, pos + 1, stop)
+                if restart >= 0:
+                    return Step(restart - pos, error="truncated sentence")
+            else:
+                restarts = [i for i in (buf.find(s, pos + 1, stop) for s in sync) if i >= 0]
+                if restarts:
+                    return Step(min(restarts) - pos, error="truncated sentence")
         if end < 0:
             if n - pos > self._max_line:
                 return Step(n - pos, error="overlong line")
