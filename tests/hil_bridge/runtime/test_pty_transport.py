@@ -208,3 +208,39 @@ def test_wall_paced_output_is_never_ahead_of_the_baud(tmp_path: Path, peer_facto
     assert 0 < t.written_bytes <= allowed
     assert peer.read(t.written_bytes) == b"w" * t.written_bytes
     t.close()
+
+
+def test_one_peer_reopening_costs_the_other_ports_nothing(tmp_path: Path, peer_factory: Any) -> None:
+    gps = opened(tmp_path, "pty://ttyGPS")
+    dvl = opened(tmp_path, "pty://ttyDVL")
+    for t in (gps, dvl):
+        t.set_pacing(None)
+    gps_peer, dvl_peer = peer_factory(gps.link), peer_factory(dvl.link)
+    gps_peer.cmd("open 4800")
+    dvl_peer.cmd("open 115200")
+    pump_until(gps, lambda: gps.peer_open, "the GPS peer")
+    pump_until(dvl, lambda: dvl.peer_open, "the DVL peer")
+    dvl_sent = b""
+    for k in range(30):
+        if k == 10:
+            gps_peer.cmd("close")
+            pump_until(gps, lambda: not gps.peer_open, "the GPS peer to close")
+        if k == 20:
+            gps_peer.cmd("open 4800")
+            pump_until(gps, lambda: gps.peer_open, "the GPS peer to reopen")
+        line = f"$PD0,{k:03d}\r\n".encode()
+        assert dvl.send(line)
+        dvl_sent += line
+        ok = gps.send(f"$GPGGA,{k:03d}\r\n".encode())
+        assert ok == (k < 10 or k >= 20), f"GPS message {k}: accepted {ok}"
+        if k < 10:
+            assert gps_peer.read(12) == f"$GPGGA,{k:03d}\r\n".encode()
+    # every DVL byte arrived, in order, none dropped, while the GPS peer was away
+    assert dvl_peer.read(len(dvl_sent)) == dvl_sent
+    assert dvl.stats.dropped_messages == 0
+    # the GPS stream resumed at message 20 with nothing stale before it
+    assert gps_peer.read(120) == b"".join(f"$GPGGA,{k:03d}\r\n".encode() for k in range(20, 30))
+    assert gps_peer.cmd("quiet")["waiting"] == 0
+    assert gps.stats.drop_reasons["peer closed"] == 10
+    gps.close()
+    dvl.close()
