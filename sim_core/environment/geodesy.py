@@ -7,9 +7,10 @@ range: never Web-Mercator metres, which are stretched by ``1/cos(lat)`` (47 % at
 the published simulator).
 
 ``down`` is measured from the tangent PLANE, not the ellipsoid: a point on the sea surface 10 km away
-has ``d`` about +7.8 m (the Earth curves away). Vehicles in this project report depth from their own
-NED ``d``, which is right within a few km of the origin; :meth:`LocalFrame.to_geodetic` is the way to
-get a true height above the ellipsoid.
+has ``d`` about +7.8 m (the Earth curves away). This project treats a vehicle's NED ``d`` as its depth
+below the local sea surface (a flat sea within the rig's area, as the DEM tiles do); converting
+``(n, e, depth)`` to lat/lon that way errs horizontally by about ``(r^2 / 2R) (r / R)``: 1 cm at 10 km,
+10 cm at 20 km. :meth:`LocalFrame.to_geodetic` is the way to get a true height above the ellipsoid.
 
 Scalar calls cost a few microseconds each (pyproj overhead); convert blocks with the array methods.
 """
