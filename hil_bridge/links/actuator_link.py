@@ -80,9 +80,11 @@ class ActuatorLink(ABC):
         self.transport.pump()
         self.service(t_sim_ns)
 
-    def _accepted(self, cmd: ActuatorCommand, t_sim_ns: int) -> Verdict:
+    def _handle(self, cmd: ActuatorCommand, t_sim_ns: int) -> Verdict:
         v = self.input.apply(cmd, t_sim_ns)
-        if v.status.value != "R" and self.pacer is not None and cmd.t_ms is not None:
+        if self.pacer is not None and cmd.t_ms is not None:
+            # the flight computer answered this cycle, even if its values were rejected: lockstep
+            # moves on (with the previous setpoints) rather than stalling into a timeout
             self.pacer.command_received(cmd.t_ms * NS_PER_MS)
         return v
 
@@ -108,7 +110,7 @@ class LineActuatorLink(ActuatorLink):
         while (data := self.transport.recv()) is not None:
             for msg in self.parser.feed(data):
                 if isinstance(msg, ActuatorCommand):
-                    v = self._accepted(msg, t_sim_ns)
+                    v = self._handle(msg, t_sim_ns)
                     out.append(v)
                     if self.ack:
                         self.transport.send(encode(CommandAck(msg.seq, v.status)))
@@ -149,7 +151,7 @@ class CanActuatorLink(ActuatorLink):
             except DecodeError as exc:
                 self.input.reject(str(exc))
                 continue
-            out.append(self._accepted(cmd, t_sim_ns))
+            out.append(self._handle(cmd, t_sim_ns))
         return out
 
 

@@ -2,7 +2,7 @@
 
 ``open_transport("pty://GPS", run_dir=run)`` parses the URL, checks its options against the
 transport's table (one-line :class:`~hil_bridge.errors.ConfigError` on anything wrong) and returns
-the opened transport. Schemes: ``pty``, ``serial``, ``udp``, ``tcp``, ``can`` (see each module).
+the opened transport. Schemes: ``pty``, ``serial``, ``udp``, ``tcp``, ``can`` and ``loop`` (see each module).
 New transports register in :data:`TRANSPORTS`.
 """
 
@@ -15,6 +15,7 @@ from typing import Any
 from hil_bridge.errors import ConfigError
 from hil_bridge.transports.base import Option, ParsedUrl, Transport, TransportStats, parse_url
 from hil_bridge.transports.can_bus import CanFrame, CanTransport
+from hil_bridge.transports.loop import LoopTransport
 from hil_bridge.transports.net import TcpTransport, UdpTransport
 from hil_bridge.transports.pty import PtyTransport
 from hil_bridge.transports.serial_port import SerialTransport
@@ -72,7 +73,7 @@ class TransportRegistry:
 
 
 TRANSPORTS = TransportRegistry()
-for _cls in (PtyTransport, SerialTransport, UdpTransport, TcpTransport, CanTransport):
+for _cls in (PtyTransport, SerialTransport, UdpTransport, TcpTransport, CanTransport, LoopTransport):
     TRANSPORTS.register(_cls)
 
 

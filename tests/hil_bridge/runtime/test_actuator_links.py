@@ -19,7 +19,7 @@ from hil_bridge.codecs.nmea_framing import frame
 from hil_bridge.errors import DecodeError
 from hil_bridge.links.actuator_link import CanActuatorLink, LineActuatorLink, attach_lockstep, make_actuator_link
 from hil_bridge.links.can_actuators import CanActuatorCodec
-from hil_bridge.links.line_protocol import AckStatus, ActuatorCommand, CommandAck, LineProtocolParser, encode
+from hil_bridge.links.line_protocol import AckStatus, ActuatorCommand, CommandAck, LineProtocolParser, TimeTick, encode
 from hil_bridge.links.profile import load_flight_computer
 from hil_bridge.timing import Mode
 from hil_bridge.transports import CanFrame, open_transport
@@ -194,3 +194,23 @@ def test_lockstep_against_a_separate_process(tmp_path: Path) -> None:
         if proc.poll() is None:
             proc.kill()
         t.close()
+
+
+def test_lockstep_moves_on_when_the_answer_is_rejected(tmp_path: Path) -> None:
+    """A command for the cycle whose values are rejected still answers the cycle (no stall)."""
+    from hil_bridge.transports.loop import LoopTransport
+
+    loop = open_transport("loop://act?echo=0", run_dir=tmp_path)
+    assert isinstance(loop, LoopTransport)
+    link = make_actuator_link(loop, load_flight_computer("generic-line"), Mode.LOCKSTEP)
+    pacer = attach_lockstep(link, timeout_s=5.0)
+    pacer.start(0)
+    assert link.send_tick(0)
+    assert loop.sent == [encode(TimeTick(0, "L"))]
+    loop.inject(encode(ActuatorCommand(1, 0, 10.0)))
+    pacer.wait_until(S)
+    loop.inject(encode(ActuatorCommand(1, 1000, 20.0)))  # a duplicate seq: rejected, but it answers t=1 s
+    pacer.wait_until(2 * S)
+    assert pacer.acked_ns == S and link.input.counts.rejected == 1
+    assert link.setpoints.pump_cc == 10.0, "the rejected values were not applied"
+    assert loop.sent[-1] == encode(CommandAck(1, AckStatus.REJECTED))
