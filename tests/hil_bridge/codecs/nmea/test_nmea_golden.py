@@ -673,3 +673,25 @@ def test_decode_rejects_bad_fields_even_with_a_good_checksum(body: bytes) -> Non
     line = b"$" + body + b"*" + HEX_UPPER[xor_checksum(b"$" + body + b"*")]
     with pytest.raises(DecodeError, match=body[2:5].decode()):
         nm.decode(line)
+
+
+def test_checksum_fold_equals_the_plain_xor_for_every_length() -> None:
+    import numpy as np
+
+    from hil_bridge.codecs.nmea_framing import checksum
+
+    rng = np.random.default_rng(7)
+    for n in range(300):  # across the 128-byte switch between the integer fold and the loop
+        body = rng.integers(0, 256, n, dtype=np.uint8).tobytes()
+        assert checksum(body) == xor_checksum(b"$" + body + b"*")
+
+
+def test_other_sentences_pass_through_as_raw_sentences() -> None:
+    from hil_bridge.codecs.nmea_framing import RawSentence
+
+    gsv = b"$GPGSV,3,3,11,06,01,064,00,13,09,132,00,15,10,164,00*41\r\n"  # garmin15x.log
+    pgrme = b"$PGRME,7.6,M,41.7,M,42.4,M*2F\r\n"  # Garmin proprietary
+    for line in (gsv, pgrme):
+        m = nm.decode(line)
+        assert isinstance(m, RawSentence) and m.raw == line.rstrip()
+    assert nm.decode(gsv).kind == "GSV" and nm.decode(pgrme).address == "PGRME"
