@@ -159,9 +159,15 @@ def test_serial_over_a_real_pty(tmp_path: Path) -> None:
         os.close(slave)
 
 
-def test_can_virtual_bus_both_ways(tmp_path: Path) -> None:
-    a = open_transport("can://virtual/hb-test-1", run_dir=tmp_path)
-    b = open_transport("can://virtual/hb-test-1", run_dir=tmp_path)
+# the same test on a real SocketCAN interface where a rig has one (HIL_SOCKETCAN=vcan0), as python-can does
+_SOCKETCAN = os.environ.get("HIL_SOCKETCAN")
+_BUSES = ["virtual/hb-test-1"] + ([f"socketcan/{_SOCKETCAN}"] if _SOCKETCAN else [])
+
+
+@pytest.mark.parametrize("bus", _BUSES)
+def test_can_bus_both_ways(tmp_path: Path, bus: str) -> None:
+    a = open_transport(f"can://{bus}", run_dir=tmp_path)
+    b = open_transport(f"can://{bus}", run_dir=tmp_path)
     assert a.send(CanFrame(0x09F80102, b"\x01\x02\x03\x04\x05\x06\x07\x08", True))
     assert recv_one(b) == CanFrame(0x09F80102, b"\x01\x02\x03\x04\x05\x06\x07\x08", True)
     assert b.send(CanFrame(0x210, b"\xaa", False))
