@@ -263,9 +263,9 @@ class TiledBathymetry:
         tj = fj - j
         a = i - r0
         b = j - c0
-        return float(
-            (1 - ti) * ((1 - tj) * z[a, b] + tj * z[a, b + 1]) + ti * ((1 - tj) * z[a + 1, b] + tj * z[a + 1, b + 1])
-        )
+        item = z.item  # Python floats: scalar arithmetic on numpy scalars is several times slower
+        z00, z01, z10, z11 = item(a, b), item(a, b + 1), item(a + 1, b), item(a + 1, b + 1)
+        return (1 - ti) * ((1 - tj) * z00 + tj * z01) + ti * ((1 - tj) * z10 + tj * z11)
 
     def depth_many(self, north_m: npt.ArrayLike, east_m: npt.ArrayLike) -> FloatArray:
         """Vectorised :meth:`depth` over arrays of points (grouped by tile)."""
