@@ -21,6 +21,28 @@ it calls ``pacer.wait_until(t_sim_ns)``; the pacer decides when that may happen:
 :meth:`Pacer.pacing_clock` is what paced transports (``pty://``) use: the running estimate of
 simulation time in the wall-locked modes (so byte pacing scales with the speed), ``None`` where
 pacing is off (max speed, lockstep).
+
+How a run loop puts the pieces together (blocks of ``block_ns``, control cycles of ``period_ns``)::
+
+    ports = {name: open_transport(url, run_dir=run) for name, url in rig_ports.items()}
+    link = make_actuator_link(open_transport(fc_url, run_dir=run), profile, mode)
+    pacer = attach_lockstep(link) if mode is Mode.LOCKSTEP else make_pacer(mode, speed=k)
+    for p in ports.values():                      # PtyTransport: pace on simulation time
+        if isinstance(p, PtyTransport):
+            p.set_pacing(pacer.pacing_clock())
+    if isinstance(pacer, WallPacer):
+        pacer.set_idle(lambda: [p.pump() for p in ports.values()])
+    pacer.start(0)
+    while t < t_end:
+        if t % period_ns == 0:
+            link.send_tick(t)
+        pacer.wait_until(t + block_ns)             # lockstep: until the command for t arrived
+        link.service(t)
+        link.check_watchdog(t)
+        vehicle.set_setpoints(link.setpoints)
+        vehicle.advance(...); t += block_ns
+        for name, p in ports.items():
+            p.pump(); p.send(encoded bytes of the samples due in the block)
 """
 
 from __future__ import annotations
