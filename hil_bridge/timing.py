@@ -261,6 +261,11 @@ class LockstepPacer(Pacer):
         super().start(t_sim_ns)
         self._t0 = t_sim_ns
 
+    def set_poll(self, poll: Callable[[float], None]) -> None:
+        """Replace the poll callback (e.g. to also check that the flight-computer process is alive;
+        an exception it raises propagates out of :meth:`wait_until`)."""
+        self._poll = poll
+
     def command_received(self, t_cycle_ns: int) -> None:
         """The flight computer's command for the cycle at ``t_cycle_ns`` arrived."""
         if self.acked_ns is None or t_cycle_ns > self.acked_ns:

@@ -176,3 +176,15 @@ def test_idle_callback_runs_through_a_long_wait() -> None:
     assert len(calls) == 50
     assert all(b - a <= 2_000_000 + 2_000 for a, b in itertools.pairwise(calls))
     assert 0 <= late <= 1_000 and w.now - w0 >= 100_000_000
+
+
+def test_lockstep_poll_can_be_replaced_and_its_errors_propagate() -> None:
+    p = LockstepPacer(10, lambda s: None, timeout_s=60.0)
+    p.start(0)
+
+    def gone(timeout_s: float) -> None:
+        raise ChildProcessError("flight computer exited")
+
+    p.set_poll(gone)
+    with pytest.raises(ChildProcessError):
+        p.wait_until(20)
