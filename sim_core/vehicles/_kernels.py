@@ -803,12 +803,22 @@ def run_kinematic(  # type: ignore[no-untyped-def]
         z = x[2]
         depth_p = rho * g0 * (z if z > 0.0 else 0.0)
         net = rho * g0 * (P[P_V_HULL] * (1.0 - P[P_COMPRESSIBILITY] * depth_p)) - (m0 - rho * act[0] * _CC) * g0
-        thrust, p_el = _thrust(P, act[5], x[6], direct)
+        vc0, vc1, vc2, _, _, _ = _current(z, cd, cn, ce, cv, off)
+        thrust, p_el = _thrust(P, act[5], 0.0, direct)
         if direct:
             # an imposed force: the power it delivers in level flight, T U with T = 1/2 rho S C_d0 U^2
             shaft = thrust * math.sqrt(2.0 * thrust / (rho * P[P_KIN_S] * P[P_KIN_CD0])) if thrust > 0.0 else 0.0
-        else:
+        elif p_el > 0.0:
+            # the useful power is T(U) U with the 6-DOF's actuator-disk thrust at the speed through the
+            # water, so both modes lose the same to the propeller: a few fixed-point passes on U,
+            # starting from the loss-free speed (converges in ~4: T(U) U varies slowly with U)
             shaft = P[P_THR_ETA] * p_el
+            for _ in range(6):
+                u_try, a_try = steady_glide(P, theta, net, shaft, st)
+                thrust, p_el = _thrust(P, act[5], u_try * math.cos(a_try), direct)
+                shaft = abs(thrust) * u_try * math.cos(a_try)
+        else:
+            shaft = 0.0
         speed, alpha = steady_glide(P, theta, net, shaft, st)
         surfaced = P[P_SURFACE_ON] != 0.0 and net >= 0.0 and z <= P[P_KIN_FLOAT_Z]
         if surfaced:
@@ -828,7 +838,6 @@ def run_kinematic(  # type: ignore[no-untyped-def]
         sth = math.sin(theta)
         cps = math.cos(psi)
         sps = math.sin(psi)
-        vc0, vc1, vc2, _, _, _ = _current(z, cd, cn, ce, cv, off)
         # NED velocity through the water: R(0, theta, psi) [ur, 0, wr]
         hn = cth * ur + sth * wr
         vn = cps * hn + vc0

@@ -89,15 +89,30 @@ def test_thrust_speed_is_a_velocity() -> None:
     # imposed force: level flight where T = 1/2 rho S cd0 U^2
     k = SLOCUM.kinematic
     assert u == pytest.approx(math.sqrt(2 * 2.0 / (1025.0 * k.area_m2 * k.cd0)), rel=1e-6)
-    # power command: doubling the shaft power raises the speed by 2^(1/3), not 2 or sqrt(2)
+    # power command: the speed is the power balance v = (2 P_useful / (rho S C_D))^(1/3) (a velocity),
+    # with P_useful = T U, T the actuator-disk thrust at that speed (fixed point converged to 1e-3)
     speeds = []
     for cmd in (0.5, 1.0):
         veh = build_vehicle(SLOCUM, mode="kinematic", initial=InitialState(depth_m=100.0))
         veh.set_setpoints(ActuatorSetpoints(thruster=cmd))
         veh.advance(5)
-        speeds.append((veh.nu[0], veh.actuators[4]))
-    (u1, p1), (u2, p2) = speeds
-    assert u2 / u1 == pytest.approx((p2 / p1) ** (1 / 3), rel=1e-6)
+        u, thrust = veh.nu[0], veh.actuators[3]
+        assert u == pytest.approx((2.0 * thrust * u / (1025.0 * k.area_m2 * k.cd0)) ** (1 / 3), rel=1e-3)
+        speeds.append(u)
+    assert speeds[1] > speeds[0] > 0.3
+
+
+def test_thrust_speed_agrees_between_modes() -> None:
+    # neutral glider at full thrust (15 W electrical): both modes use the same actuator-disk thruster
+    # and the same drag at zero attack angle, so the cruise speeds agree within 2 % (measured 0.01 %)
+    speeds = []
+    for mode in ("6dof", "kinematic"):
+        veh = build_vehicle(SLOCUM, mode=mode, initial=InitialState(depth_m=100.0))  # type: ignore[arg-type]
+        veh.set_setpoints(ActuatorSetpoints(thruster=1.0))
+        veh.advance(3000)
+        speeds.append(float(np.linalg.norm(veh.nu[:3])))
+    assert speeds[1] == pytest.approx(speeds[0], rel=0.02)
+    assert 0.5 < speeds[0] < 1.5  # a few newtons on a 1.5 m hull: under a metre per second
 
 
 def test_lamb_added_mass_and_wing_slope_match_the_spec() -> None:
