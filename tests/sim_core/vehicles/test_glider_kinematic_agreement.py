@@ -107,7 +107,7 @@ def test_thrust_speed_agrees_between_modes() -> None:
     # and the same drag at zero attack angle, so the cruise speeds agree within 2 % (measured 0.01 %)
     speeds = []
     for mode in ("6dof", "kinematic"):
-        veh = build_vehicle(SLOCUM, mode=mode, initial=InitialState(depth_m=100.0))  # type: ignore[arg-type]
+        veh = build_vehicle(SLOCUM, mode=mode, initial=InitialState(depth_m=100.0))
         veh.set_setpoints(ActuatorSetpoints(thruster=1.0))
         veh.advance(3000)
         speeds.append(float(np.linalg.norm(veh.nu[:3])))
