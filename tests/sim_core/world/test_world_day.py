@@ -56,7 +56,7 @@ def build_world(seed: int = 5, block_s: float = 60.0) -> World:
     currents = {"a": CurrentModel(StratifiedProfile.uniform(*CURRENT_A)),
                 "b": CurrentModel(StratifiedProfile.uniform(*CURRENT_B))}
     for name in ("a", "b"):
-        v = glider.build_vehicle("choi2022-verification", mode="6dof", dt_s=0.1,
+        v = glider.build_vehicle("slocum-hybrid", mode="6dof", dt_s=0.1,
                                  initial=glider.InitialState(depth_m=0.5))
         world.add_vehicle(v, currents[name], DeadReckoningConfig(), name=name)
         world.add_sensor(name, "gps", {"acquisition_s": 60.0})
@@ -159,8 +159,14 @@ def test_dead_reckoning_error_follows_the_current(day: tuple[World, Any]) -> Non
     assert worst["b"] > 10.0  # and neither is exact: the current is invisible to it
 
 
-def test_samples_merge_in_delivery_order(day: tuple[World, Any]) -> None:
-    _, step = day
-    times = [t for t, _, _, _ in step.samples()]
-    assert len(times) == step.count()
+def test_samples_merge_in_delivery_order() -> None:
+    # a fresh two-hour world (building every object of the day would only take time)
+    world = build_world(seed=9)
+    step = world.advance(7200.0, on_block=YoYo(["a", "b"]))
+    got = list(step.samples())
+    times = [t for t, _, _, _ in got]
+    assert len(times) == step.count() > 50_000
     assert all(a <= b for a, b in itertools.pairwise(times))
+    # every (vehicle, sensor) stream is there, each sample under its own name
+    assert {(v, s) for _, v, s, _ in got} == set(step.batches)
+    assert all(x.t_ns <= t for t, _, _, x in got)
