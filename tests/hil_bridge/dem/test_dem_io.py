@@ -288,3 +288,19 @@ def test_cut_dem_with_extent_reads_a_window_and_matches_the_in_memory_resampling
     want = TiledBathymetry(ref.tile_source()).depth_many(n, e)
     # the windowed read interpolates the same DEM nodes: identical depths (float64 tiles)
     assert np.max(np.abs(tiled.depth_many(n, e) - want)) < 1e-9
+
+
+def test_ray_casts_agree_between_tile_directory_and_memory(tmp_path: Path) -> None:
+    frame = LocalFrame(47.5, -53.0)
+    local = resample_to_local(read_dem(SHIPPED), frame, 50.0, (-3000.0, 3000.0, -3000.0, 3000.0))
+    write_tiles(local, tmp_path / "t", dtype="float64")
+    on_disk = open_seabed(tmp_path / "t", frame, max_tiles=2)  # fewer tiles than a beam batch touches
+    in_memory = TiledBathymetry(local.tile_source())
+    rng = np.random.default_rng(5)
+    o = np.column_stack([rng.uniform(-2500, 2500, 400), rng.uniform(-2500, 2500, 400), rng.uniform(0, 20, 400)])
+    d = np.column_stack([rng.normal(0, 0.5, 400), rng.normal(0, 0.5, 400), np.ones(400)])
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    a = on_disk.raycast_many(o, d, 200.0)
+    b = in_memory.raycast_many(o, d, 200.0)
+    assert np.sum(~np.isnan(a)) > 300
+    assert np.array_equal(a, b, equal_nan=True)

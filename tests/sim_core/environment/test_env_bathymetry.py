@@ -49,7 +49,7 @@ def test_depth_exact_at_every_grid_node() -> None:
     ii, jj = np.meshgrid(np.arange(90), np.arange(70), indexing="ij")
     got = b.depth_many(_node_n(ii), _node_e(jj))
     assert np.array_equal(got, z)
-    # the scalar path too, including nodes on tile edges (every 20 rows / 10 columns here)
+    # the scalar path too, including nodes on tile edges (tiles of 10 x 10 cells here)
     for i, j in [(0, 0), (20, 10), (40, 30), (89, 69), (19, 9), (21, 11), (60, 50)]:
         assert b.depth(float(_node_n(i)), float(_node_e(j))) == z[i, j]
 
@@ -184,7 +184,7 @@ def test_raycast_passes_through_no_data_holes() -> None:
 
 def test_local_grid_matches_depth_across_tile_boundaries() -> None:
     z = _rough(90, 70)
-    b = _bathy(z, tile_m=500.0, overlap_m=25.0)  # tiles of 10 columns / 20 rows, thin overlap
+    b = _bathy(z, tile_m=500.0, overlap_m=25.0)  # tiles of 10 x 10 cells (250 m x 500 m), one-node overlap
     for centre in [(0.0, 0.0), (float(_node_n(20)), float(_node_e(10))), (float(_node_n(40)) + 3.0, 17.0)]:
         g = b.local_grid(centre[0], centre[1], 300.0)
         assert isinstance(g, SeabedGrid)
@@ -293,3 +293,14 @@ def test_property_raycast_equals_the_plane_intersection(  # noqa: PLR0917 (hypot
     else:
         # relative 1e-9 of the range plus 1e-7 m: exact up to rounding
         assert abs(got - want) <= 1e-7 + 1e-9 * want
+
+
+def test_prefetch_loads_the_tiles_around_a_vehicle() -> None:
+    b = _bathy(_rough(90, 70), tile_m=500.0, overlap_m=25.0, max_tiles=20)  # tiles of 10 x 10 cells
+    b.prefetch(float(_node_n(30)), float(_node_e(30)), 300.0)
+    # +-300 m spans rows 18..43 (tile rows 1..4) and columns 24..37 (tile columns 2..3): 4 x 2 tiles
+    assert b.tiles_in_memory == 8
+    loads = b.stats.tile_loads
+    b.depth(float(_node_n(30)), float(_node_e(30)))
+    b.local_grid(float(_node_n(30)), float(_node_e(30)), 200.0)
+    assert b.stats.tile_loads == loads  # everything near the vehicle was already in memory
