@@ -133,6 +133,8 @@ class KongsbergOptions:
     """Transponder code letter before the two-digit number (``B01``)."""
     error_code: str = "E"
     """Printed in the error-code field when the fix is invalid."""
+    time_decimals: int = choice(3, (2, 3))
+    """Decimals of the UTC field (a HiPAP line seen in a public parser's tests: ``083733.036``)."""
 
 
 def encode_psimssb(s: UsblSample, opt: KongsbergOptions) -> bytes:
@@ -146,7 +148,7 @@ def encode_psimssb(s: UsblSample, opt: KongsbergOptions) -> bytes:
         x, y, dec = s.relative_ned_m[1], s.relative_ned_m[0], 2
     fields = [
         "PSIMSSB",
-        _hms(s.utc_ns, 2),
+        _hms(s.utc_ns, opt.time_decimals),
         f"{opt.code_prefix}{s.target_id:02d}",
         "A" if ok else "V",
         "" if ok else opt.error_code,

@@ -47,7 +47,7 @@ GOLDEN = [
         KONG, {}, "PSIMSSB",
         nmea(
             b"PSIMSSB,"
-            b"120304.57,"  # UTC hhmmss.ss
+            b"120304.567,"  # UTC hhmmss.sss
             b"B03,"  # transponder code
             b"A,"  # status OK
             b","  # error code: none
@@ -58,7 +58,10 @@ GOLDEN = [
             b"N,,"  # no additional information, two empty values
         ),
     ),
-    (KONG, {"orientation": "H"}, "PSIMSSB", nmea(b"PSIMSSB,120304.57,B03,A,,C,H,F,-10.00,50.00,86.60,0.35,N,,")),
+    (
+        KONG, {"orientation": "H", "time_decimals": 2}, "PSIMSSB",
+        nmea(b"PSIMSSB,120304.57,B03,A,,C,H,F,-10.00,50.00,86.60,0.35,N,,"),  # X stbd, Y fwd; hhmmss.ss
+    ),
     (
         IX, {}, "PTSAG",
         nmea(
@@ -123,7 +126,7 @@ def test_golden_decoded_values() -> None:
     o = KONG.Options()
     k = KONG.decode(GOLDEN[0][3], o)
     assert (k.target, k.east_m, k.north_m, k.depth_m, k.accuracy_m) == ("B03", 35.36, 35.36, 86.6, 0.35)
-    assert k.time_of_day_s == pytest.approx(12 * 3600 + 3 * 60 + 4.57)
+    assert k.time_of_day_s == pytest.approx(12 * 3600 + 3 * 60 + 4.567)
     h = KONG.decode(GOLDEN[1][3], KONG.options_from_dict({"orientation": "H"}, "t"))
     assert (h.x_m, h.y_m) == (50.0, -10.0)
     g = IX.decode(GOLDEN[2][3])
@@ -150,7 +153,7 @@ def test_logged_evologics_notification() -> None:
 
 def test_invalid_fixes() -> None:
     bad = usbl(valid=False)
-    assert KONG.ENCODERS["PSIMSSB"](bad, KONG.Options()).startswith(b"$PSIMSSB,120304.57,B03,V,E,C,N,F,,,,,N,,*")
+    assert KONG.ENCODERS["PSIMSSB"](bad, KONG.Options()).startswith(b"$PSIMSSB,120304.567,B03,V,E,C,N,F,,,,,N,,*")
     assert not KONG.decode(KONG.ENCODERS["PSIMSSB"](bad, KONG.Options())).valid
     assert not IX.decode(IX.ENCODERS["PTSAG"](bad, IX.Options())).valid
     s = SON.decode(SON.ENCODERS["PSONLLD"](bad, SON.Options()))
@@ -183,7 +186,7 @@ def test_position_round_trips(lat: float, lon: float, depth: float, tid: int, ut
     k = KONG.decode(KONG.ENCODERS["PSIMSSB"](s, r), r)
     assert abs(k.lat_deg - lat) <= math.degrees(0.51e-9) and abs(k.lon_deg - lon) <= math.degrees(0.51e-9)
     tod = (utc % 86_400_000_000_000) / 1e9
-    assert abs(((k.time_of_day_s - tod + 43200) % 86400) - 43200) <= 0.0051  # modulo the day boundary
+    assert abs(((k.time_of_day_s - tod + 43200) % 86400) - 43200) <= 0.00051  # modulo the day boundary
 
 
 @given(
