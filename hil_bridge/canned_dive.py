@@ -43,8 +43,9 @@ FloatArray = npt.NDArray[np.float64]
 class DiveSpec:
     """The canned dive's parameters (distances m, speeds m/s, times s, angles deg)."""
 
-    origin_lat_deg: float = 36.80
-    origin_lon_deg: float = -121.90
+    origin_lat_deg: float = 47.50
+    origin_lon_deg: float = -53.00
+    """Off Conception Bay South, Newfoundland, about 47 m deep on the shipped (synthetic) DEM."""
     start_utc_ns: int = 1_780_315_200 * NS_PER_S
     """2026-06-01T12:00:00Z."""
     surface_s: float = 180.0
@@ -62,15 +63,32 @@ class DiveSpec:
     vessel_draft_m: float = 2.0
     dt_s: float = 0.1
     declination_deg: float = 13.1
+    dem: str = "conception_bay_shelf.nc"
+    """The DEM under ``device_profiles/bathymetry/`` flown over; empty: the plane seabed below."""
     vehicle: str = "slocum-hybrid"
     """The vehicle profile flown by :mod:`sim_core.vehicles` (kinematic mode); empty: scripted kinematics."""
     min_altitude_m: float = 8.0
+    battery_m: float = 0.012
+    """Battery offset while gliding (forward to dive, aft to climb): about 27 deg of pitch on a Slocum."""
     """The glider turns up at ``bottom_m`` or this far above the seabed, whichever comes first."""
     max_duration_s: float = 7200.0
 
     @property
     def seabed(self) -> PlaneSeabed:
+        """The analytic seabed (used without a DEM): a gentle plane ``seabed_depth_m`` deep at the start."""
         return PlaneSeabed(self.seabed_depth_m, *self.seabed_slope_ne)
+
+    def load_seabed(self) -> Any:
+        """The DEM resampled onto the dive's local frame, or the plane when ``dem`` is empty or absent."""
+        from hil_bridge.paths import PROFILES_DIR
+
+        path = PROFILES_DIR / "bathymetry" / self.dem
+        if not self.dem or not path.is_file():
+            return self.seabed
+        from hil_bridge.dem import open_seabed
+        from sim_core.environment.geodesy import LocalFrame
+
+        return open_seabed(path, LocalFrame(self.origin_lat_deg, self.origin_lon_deg))
 
     def duration_s(self) -> float:
         """The scripted dive's whole length, surface minutes included (a flown dive ends when it ends)."""
@@ -176,7 +194,7 @@ def dive_truth(spec: DiveSpec | None = None, duration_s: float | None = None) ->
         except ImportError:
             build_vehicle = None  # type: ignore[assignment,unused-ignore]
         if build_vehicle is not None:
-            return flown_truth(spec, duration_s)
+            return flown_truth(spec, duration_s, spec.load_seabed())
     return scripted_truth(spec, duration_s)
 
 
@@ -281,8 +299,9 @@ def flown_truth(spec: DiveSpec | None = None, duration_s: float | None = None, s
         if diving:
             down = leg % 2 == 0 and leg < len(legs) - 1
             rudder = max(-0.45, min(0.45, 1.5 * _wrap_pi(hdg - float(eta[5]))))
+            batt = min(spec.battery_m, lim_batt)
             sp = ActuatorSetpoints(pump_cc=-lim_pump if down else lim_pump,
-                                   battery_m=lim_batt if down else -lim_batt, rudder_rad=rudder)
+                                   battery_m=batt if down else -batt, rudder_rad=rudder)
         else:
             sp = ActuatorSetpoints(pump_cc=lim_pump, battery_m=0.0)
         if surfaced_at is not None and t >= surfaced_at + spec.surface_s and duration_s is None:
