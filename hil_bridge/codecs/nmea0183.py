@@ -949,7 +949,7 @@ def _decode_fields(kind: str, layout: tuple[Field, ...], args: tuple[str, ...]) 
                 # an older version's sentence: the remaining trailing fields are absent
                 values[f.name] = _absent(f)
                 continue
-            raise DecodeError(f"{kind}: {n} fields, too few")
+            raise DecodeError(f"{kind}: too few fields ({n})")
         a = args[i : i + nw]
         i += nw
         try:
@@ -957,7 +957,7 @@ def _decode_fields(kind: str, layout: tuple[Field, ...], args: tuple[str, ...]) 
         except (ValueError, OverflowError) as exc:
             raise DecodeError(f"{kind}: bad {f.name} field {','.join(a)!r}") from exc
     if i != n:
-        raise DecodeError(f"{kind}: {n} fields, too many")
+        raise DecodeError(f"{kind}: too many fields ({n})")
     return values
 
 
@@ -1020,7 +1020,7 @@ def _interpret(s: RawSentence) -> NmeaMessage | RawSentence:
         try:
             msg.date  # noqa: B018 (validates day/month/year together)
         except (ValueError, TypeError) as exc:
-            raise DecodeError(f"ZDA: bad date {msg.day},{msg.month},{msg.year}") from exc
+            raise DecodeError(f"ZDA: bad date ({msg.day},{msg.month},{msg.year})") from exc
     return msg
 
 
@@ -1043,9 +1043,9 @@ class NmeaParser(PushParser[NmeaMessage | RawSentence]):
         try:
             return Step(consumed, _interpret(split_sentence(line, starts=b"$", hex_case=self._hex_case)))
         except DecodeError as exc:
-            reason = str(exc)
-            # count by reason class, not by the exact field text (bounded Counter under fuzzing)
-            return Step(consumed, error=reason.split(" field ", maxsplit=1)[0])
+            # count by reason class, without the field text or count (a bounded Counter under fuzzing)
+            reason = str(exc).split(" field ", maxsplit=1)[0].split(" (", maxsplit=1)[0]
+            return Step(consumed, error=reason)
 
 
 _DEFAULT = Options()

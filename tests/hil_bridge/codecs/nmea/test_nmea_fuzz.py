@@ -41,15 +41,19 @@ def test_push_parser_never_raises_on_100k_mutated_inputs(real_data: Path) -> Non
     report = fuzz_parser(make, corpus(real_data), N, seed=4)
     (p,) = parsers
     assert report.inputs == N
-    # most mutations are rejected, yet many inputs (unmutated runs, splices) still hold good sentences
-    assert report.messages > 1000 and report.errors > 10_000, report
+    # nearly every mutation breaks its sentence (90,383 errors with this seed), yet untouched sentences of
+    # multi-sentence entries and lucky splices still parse (1,860): the loop really exercised both paths
+    assert report.messages > 1000 and report.errors > 50_000, report
     assert p.stats.bytes_in > N * 10
-    # the error reasons are a small fixed vocabulary (no field text in them: a bounded Counter)
-    assert len(p.stats.errors) < 100, sorted(p.stats.errors)
+    # the error reasons are a fixed vocabulary: framing reasons plus "<type>: bad <field>" / "too few
+    # fields" per sentence type, never the field text, so the Counter stays bounded (~12 x 15 at most)
+    assert len(p.stats.errors) < 200, sorted(p.stats.errors)
+    assert all(len(reason) < 40 for reason in p.stats.errors), sorted(p.stats.errors)
 
 
 def test_strict_decode_raises_only_decode_error_on_100k_mutated_inputs(real_data: Path) -> None:
     report = fuzz_decoder(nm.decode, corpus(real_data), N, seed=5)
+    # 99,409 rejected and 591 decoded with this seed: both outcomes occur in volume
     assert report.inputs == N and report.errors > N // 2 and report.messages > 100, report
 
 
