@@ -1070,6 +1070,12 @@ def utc_fields(utc_ns: int) -> tuple[int, int, int, int, int, int, int]:
     return year, month, day, hour, minute, second, hund
 
 
+_VL_ZEROS = (0,) * 15  # pre-ping wait (3), attitude standard deviations (3), ADC channels (8), error status
+_HEALTH = bytes(12)
+_VL_TAIL = {46: 0, 60: 7, 65: 12, 77: 13}
+"""How many of the fields after the error status each variable-leader length carries."""
+
+
 def _vl_values(s: DvlSample, o: Options, length: int) -> list[Any]:
     """Variable-leader wire values in :data:`VARIABLE_LEADER` order, for a leader of ``length`` bytes.
 
@@ -1078,31 +1084,32 @@ def _vl_values(s: DvlSample, o: Options, length: int) -> list[Any]:
     """
     year, month, day, hour, minute, second, hund = utc_fields(s.utc_ns)
     ens = s.ensemble & 0xFFFFFF
-    h = s.heading_deg
-    p = o.pitch_sign * s.pitch_deg * 100.0
-    r = o.roll_sign * s.roll_deg * 100.0
-    d = s.depth_m * 10.0
-    c = s.sound_speed_m_s
-    t = s.temperature_c * 100.0
-    sal = s.salinity_psu
+    # saturating conversions written as comparisons: builtin calls (min/max) dominate this function
+    h = s.heading_deg * 100.0
+    p = round(o.pitch_sign * s.pitch_deg * 100.0) if s.pitch_deg == s.pitch_deg else 0
+    r = round(o.roll_sign * s.roll_deg * 100.0) if s.roll_deg == s.roll_deg else 0
+    d = round(s.depth_m * 10.0) if s.depth_m > 0 else 0
+    c = round(s.sound_speed_m_s) if s.sound_speed_m_s > 0 else 1500
+    t = round(s.temperature_c * 100.0) if s.temperature_c == s.temperature_c else 0
+    sal = round(s.salinity_psu) if s.salinity_psu > 0 else 0
     vals: list[Any] = [
         ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
         0,  # BIT: all tests passed
-        min(round(c), 65535) if c > 0 else 1500,
-        min(round(d), 65535) if d > 0 else 0,
-        round(h * 100.0) % 36000 if h == h else 0,  # noqa: PLR0124 - nan test without a call
-        max(min(round(p), 32767), -32767) if p == p else 0,  # noqa: PLR0124
-        max(min(round(r), 32767), -32767) if r == r else 0,  # noqa: PLR0124
-        min(round(sal), 65535) if sal > 0 else 0,
-        max(min(round(t), 32767), -32768) if t == t else 0,  # noqa: PLR0124
-        0, 0, 0, 0, 0, 0,  # pre-ping wait, attitude standard deviations
-        0, 0, 0, 0, 0, 0, 0, 0,  # ADC channels
-        0,  # error status   (end of the 46-byte leader)
+        c if c < 65535 else 65535,
+        d if d < 65535 else 65535,
+        round(h) % 36000 if h == h else 0,  # noqa: PLR0124 - nan test without a call
+        p if -32767 <= p <= 32767 else (32767 if p > 0 else -32767),
+        r if -32767 <= r <= 32767 else (32767 if r > 0 else -32767),
+        sal if sal < 65535 else 65535,
+        t if -32768 <= t <= 32767 else (32767 if t > 0 else -32768),
+        *_VL_ZEROS,  # (end of the 46-byte leader)
     ]
-    if length > 46:
-        press = _wire(s.pressure_dbar, 0.001, -(2**31), 2**31 - 1, 0)
-        tail = [0, press, 0, 0, year // 100, year % 100, month, day, hour, minute, second, hund, bytes(12)]
-        vals += tail[: {60: 7, 65: 12, 77: 13}[length]]
+    n = _VL_TAIL[length]
+    if n:
+        x = s.pressure_dbar * 1000.0  # daPa
+        press = max(min(round(x), 2**31 - 1), -(2**31)) if x == x else 0  # noqa: PLR0124
+        tail = (0, press, 0, 0, year // 100, year % 100, month, day, hour, minute, second, hund, _HEALTH)
+        vals += tail[:n]
     return vals
 
 
