@@ -658,6 +658,11 @@ class BottomTrack:
         """Slant range per beam in metres, nan where the beam has no bottom."""
         return tuple(c * 0.01 if c else math.nan for c in self.range_cm)
 
+    @property
+    def vehicle_velocity_m_s(self) -> tuple[float, ...]:
+        """The vehicle's motion over the bottom (the wire's bottom velocity negated; nan stays nan)."""
+        return tuple(-v for v in self.velocity_m_s)
+
 
 Cells4 = tuple[tuple[int, int, int, int], ...]
 

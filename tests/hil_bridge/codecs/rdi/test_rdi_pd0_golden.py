@@ -187,6 +187,7 @@ def test_decoder_reads_the_golden_bytes() -> None:
     assert e.percent_good == ((0, 0, 0, 100), (0, 0, 100, 0)) and e.status == ((0,) * 4,) * 2
     assert bt.range_m == pytest.approx((30.0, 31.0, 29.5, 700.0), abs=1e-9) and bt.range_msb == (0, 0, 0, 1)
     assert bt.velocity_m_s == pytest.approx((-0.5, 0.25, -0.01, -0.002), abs=1e-12)  # bottom relative to DVL
+    assert bt.vehicle_velocity_m_s == pytest.approx(SAMPLE.bt_vel_earth, abs=1e-12)
     assert math.isnan(bt.ref_velocity_m_s[0]) and bt.reserved_tail == bytes(4)
     assert e.reserved == b"\x00\x00" and e.raw == GOLDEN
     assert rdi_pd0.encode_ensemble(e) == GOLDEN
