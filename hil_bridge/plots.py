@@ -15,7 +15,7 @@ __all__ = ["run_plots"]
 
 
 def run_plots(out: Path, truth_rows: Sequence[Sequence[float]], actuator_rows: Sequence[Sequence[float]],
-              waypoints: Sequence[tuple[float, float]], frame: Any) -> list[Path]:
+              waypoints: Sequence[tuple[float, float]], frame: Any, *, seabed: Any = None) -> list[Path]:
     """Write ``depth.png``, ``track.png`` and ``actuators.png`` into ``out``; the paths written."""
     import matplotlib
 
@@ -48,8 +48,14 @@ def run_plots(out: Path, truth_rows: Sequence[Sequence[float]], actuator_rows: S
     fig, ax = plt.subplots(figsize=(7, 7))
     n, e = tr[:, 3], tr[:, 4]
     pad = 500.0
-    if frame is not None and hasattr(frame, "to_geodetic"):
-        ax.plot(e, n, lw=1.2, color="k", label="true track")
+    if seabed is not None:
+        gn = np.linspace(n.min() - pad, n.max() + pad, 80)
+        ge = np.linspace(e.min() - pad, e.max() + pad, 80)
+        z = np.array([[seabed.depth(float(a), float(b)) for b in ge] for a in gn])
+        if np.isfinite(z).any():
+            cs = ax.contourf(ge, gn, z, levels=12, cmap="Blues")
+            fig.colorbar(cs, ax=ax, shrink=0.8, label="seabed depth (m)")
+    ax.plot(e, n, lw=1.2, color="k", label="true track")
     wp = [tuple(float(x) for x in frame.ned_of(la, lo, 0.0)[:2]) for la, lo in waypoints] if waypoints else []
     if wp:
         w = np.asarray(wp)

@@ -135,7 +135,7 @@ class Bridge:
         self.fc_unresponsive = False
         self._acks: LockstepPacer | None = None
         self.run_dir = options.run_dir.resolve()
-        self._capture_files: dict[str, TextIO] = {}
+        self._sample_csv: _SampleCsv | None = None
         self._build_world()
 
     # ------------------------------------------------------------------------------------ building
@@ -204,6 +204,7 @@ class Bridge:
         cap = self.opt.capture_dir
         if cap is not None:
             cap.mkdir(parents=True, exist_ok=True)
+            self._sample_csv = _SampleCsv(cap)
         for inst in self.instruments:
             t: Transport[Any] = open_transport(inst.spec.port, run_dir=self.run_dir)
             if cap is not None:
@@ -303,10 +304,13 @@ class Bridge:
         raise HilBridgeError("the loopback flight computer did not open its ports within 20 s")
 
     # ------------------------------------------------------------------------------------ running
-    def _deliver(self, inst: _Instrument, t_ns: int, sample: Any) -> None:
+    def _deliver(self, inst: _Instrument, t_ns: int, sample: Any, batch: dict[int, bytearray] | None) -> None:
         inst.latest[type(sample)] = sample
         for e in inst.stream.on_sample(t_ns, inst.latest):
-            self._write(inst, e.data)
+            if batch is not None and isinstance(e.data, bytes):
+                batch.setdefault(id(inst), bytearray()).extend(e.data)
+            else:
+                self._write(inst, e.data)
 
     def _write(self, inst: _Instrument, data: Any) -> None:
         t = inst.transport
@@ -367,6 +371,8 @@ class Bridge:
         step = world.advance(self.period_ns / NS)
         by_sensor = {(i.vehicle, i.sensor): i for i in self.instruments}
         wall_paced = self.mode in (Mode.REALTIME, Mode.SPEED)
+        # unpaced, a cycle's messages for one port go out in one write (one syscall, one wake-up)
+        batch: dict[int, bytearray] | None = None if wall_paced else {}
         for t_ns, veh, sen, sample in step.samples():
             inst = by_sensor.get((veh, sen))
             if inst is None:
@@ -374,7 +380,15 @@ class Bridge:
             if wall_paced:
                 self.pacer.wait_until(t_ns)
                 self._pump()
-            self._deliver(inst, t_ns, sample)
+                self._answer_polls()
+            if self._sample_csv is not None:
+                self._sample_csv.write(inst.spec.name, t_ns, sample)
+            self._deliver(inst, t_ns, sample, batch)
+        if batch:
+            for inst in self.instruments:
+                data = batch.get(id(inst))
+                if data:
+                    self._write(inst, bytes(data))
         t_end = world.t_ns
         if wall_paced:
             self.pacer.wait_until(t_end)
@@ -498,6 +512,8 @@ class Bridge:
                 t.close()
         if getattr(self, "fc_log", None) is not None:
             self.fc_log.close()
+        if self._sample_csv is not None:
+            self._sample_csv.close()
 
     # ------------------------------------------------------------------------------------ results
     def _truth_at(self, t_s: float) -> tuple[float, ...]:
@@ -598,7 +614,48 @@ class Bridge:
         from hil_bridge.plots import run_plots
 
         run_plots(out, self.truth_rows, self.actuator_rows, self.rig.mission.waypoints if self.rig.mission else (),
-                  self.frame)
+                  self.frame, seabed=self.seabed)
+
+
+class _SampleCsv:
+    """``samples_<instrument>.csv``: every sensor sample an instrument encoded, one row each, flat columns."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self._files: dict[str, tuple[TextIO, Any]] = {}
+
+    def write(self, name: str, t_ns: int, sample: Any) -> None:
+        row = {"deliver_t_s": t_ns / NS}
+        for f in dataclasses.fields(sample):
+            v = getattr(sample, f.name)
+            if isinstance(v, tuple):
+                flat = _flatten(v)
+                for i, x in enumerate(flat):
+                    row[f"{f.name}_{i}"] = x
+            else:
+                row[f.name] = v
+        entry = self._files.get(name)
+        if entry is None:
+            fh = open(self.folder / f"samples_{name}.csv", "w", newline="")  # noqa: SIM115 (closed in close())
+            w = csv.DictWriter(fh, fieldnames=list(row), extrasaction="ignore")
+            w.writeheader()
+            entry = self._files[name] = (fh, w)
+        entry[1].writerow(row)
+
+    def close(self) -> None:
+        for fh, _ in self._files.values():
+            fh.close()
+        self._files.clear()
+
+
+def _flatten(v: tuple[Any, ...]) -> list[Any]:
+    out: list[Any] = []
+    for x in v:
+        if isinstance(x, tuple):
+            out.extend(_flatten(x))
+        else:
+            out.append(x)
+    return out
 
 
 def _inner(t: Transport[Any]) -> Transport[Any]:
