@@ -313,7 +313,7 @@ LAYOUTS: dict[str, tuple[Field, ...]] = {
     "HDT": (_F("heading_true_deg", "f", "heading_decimals"), _F("unit", "lit", "T")),
     "HDM": (_F("heading_mag_deg", "f", "heading_decimals"), _F("unit", "lit", "M")),
     "HDG": (
-        _F("heading_mag_deg", "f", "heading_decimals"),
+        _F("heading_sensor_deg", "f", "heading_decimals"),
         _F("deviation_deg", "ew", "heading_decimals"),
         _F("variation_deg", "ew", "heading_decimals"),
     ),
@@ -626,9 +626,15 @@ def encode_hdm(s: HeadingSample, o: Options) -> bytes:
 
 
 def encode_hdg(s: HeadingSample, o: Options) -> bytes:
-    """HDG: magnetic sensor heading, deviation and variation (east positive)."""
+    """HDG: magnetic sensor heading, deviation and variation (east positive).
+
+    The sensor heading is the magnetic heading less the deviation (sensor + deviation = magnetic,
+    magnetic + variation = true), so that a reader applying both corrections gets the sample's headings.
+    """
     d = o.heading_decimals
-    vals = (_wrap(s.heading_mag_deg, d), *_ew(s.deviation_deg, d), *_ew(s.variation_deg, d))
+    dev = s.deviation_deg
+    sensor = s.heading_mag_deg - (0.0 if _isnan(dev) else dev)
+    vals = (_wrap(sensor, d), *_ew(dev, d), *_ew(s.variation_deg, d))
     return _emit("HDG", vals, o)
 
 
@@ -833,10 +839,21 @@ class Hdg:
     """HDG: magnetic sensor heading, deviation and variation (east positive), degrees."""
 
     talker: str
-    heading_mag_deg: float
+    heading_sensor_deg: float
     deviation_deg: float
     variation_deg: float
     raw: bytes
+
+    @property
+    def heading_mag_deg(self) -> float:
+        """Magnetic heading: sensor heading + deviation (an empty deviation counts as none)."""
+        dev = 0.0 if _isnan(self.deviation_deg) else self.deviation_deg
+        return (self.heading_sensor_deg + dev) % 360.0
+
+    @property
+    def heading_true_deg(self) -> float:
+        """True heading: magnetic heading + variation (nan when the variation is empty)."""
+        return (self.heading_mag_deg + self.variation_deg) % 360.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -401,6 +401,17 @@ GOLDEN: list[Golden] = [
         dict(heading_mag_deg=98.3, deviation_deg=0.0, variation_deg=-12.6),
     ),
     Golden(
+        "HDG",  # with deviation: the sensor heading is the magnetic heading less the deviation
+        b"$HCHDG,"
+        b"98.5,"  # sensor heading: magnetic 100.0 - deviation 1.5
+        b"1.5,E,"  # deviation 1.5 deg east
+        b"3.2,W"  # variation 3.2 deg west
+        b"*61\r\n",
+        HeadingSample(t_ns=0, heading_true_deg=96.8, heading_mag_deg=100.0, deviation_deg=1.5, variation_deg=-3.2),
+        nm.Options(talker="HC"),
+        dict(heading_sensor_deg=98.5, heading_mag_deg=100.0, heading_true_deg=96.8, deviation_deg=1.5),
+    ),
+    Golden(
         "HDM",
         b"$HCHDM,"
         b"238.5,M"  # magnetic heading

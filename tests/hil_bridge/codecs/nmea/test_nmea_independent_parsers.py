@@ -208,7 +208,7 @@ def pynmea2_values(kind: str, p: Any) -> dict[str, Any]:
         return dict(heading_mag_deg=num(p.heading))
     if kind == "HDG":
         return dict(
-            heading_mag_deg=num(p.heading),
+            heading_sensor_deg=num(p.heading),
             deviation_deg=signed(p.deviation, p.dev_dir, "W"),
             variation_deg=signed(p.variation, p.var_dir, "W"),
         )
@@ -298,7 +298,7 @@ def pynmeagps_values(kind: str, g: Any) -> dict[str, Any]:
         return dict(heading_mag_deg=num(g.headingM))
     if kind == "HDG":
         return dict(
-            heading_mag_deg=num(g.headingM),
+            heading_sensor_deg=num(g.headingM),
             deviation_deg=signed(g.deviation, g.deviationEW, "W"),
             variation_deg=signed(g.variation, g.variationEW, "W"),
         )

@@ -222,11 +222,23 @@ def test_headings(s: Any, o: nm.Options, name: str) -> None:
     d = o.heading_decimals
     if name == "HDT":
         near_angle(m.heading_true_deg, s.heading_true_deg, d)
-    else:
+    elif name == "HDM":
         near_angle(m.heading_mag_deg, s.heading_mag_deg, d)
-    if name == "HDG":
+    else:
         near(m.deviation_deg, s.deviation_deg, d)
         near(m.variation_deg, s.variation_deg, d)
+        if math.isnan(s.heading_mag_deg):
+            assert math.isnan(m.heading_sensor_deg)
+            return
+        dev = 0.0 if math.isnan(s.deviation_deg) else s.deviation_deg
+        near_angle(m.heading_sensor_deg, s.heading_mag_deg - dev, d)
+        # magnetic = sensor + deviation: two printed fields, so up to two half-units off
+        err = (m.heading_mag_deg - s.heading_mag_deg + 180.0) % 360.0 - 180.0
+        assert abs(err) <= 2 * half(d), (m, s)
+        if not math.isnan(s.variation_deg):
+            true = (s.heading_mag_deg + s.variation_deg) % 360.0
+            err = (m.heading_true_deg - true + 180.0) % 360.0 - 180.0
+            assert abs(err) <= 3 * half(d), (m, s)  # three printed fields
 
 
 @EXAMPLES
