@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from sim_core.samples import AltimeterSample
 from sim_core.sensors.base import BlockView, Rows, Sensor, Times, noisy
-from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.batch import SampleBatch, slot_builder
 from sim_core.sensors.config import SensorConfig, check_positive
 from sim_core.sensors.raycast import raycast_many
 
@@ -49,8 +49,11 @@ class AltimeterConfig(SensorConfig):
         return np.array([np.sin(t), 0.0, np.cos(t)])
 
 
+_new_alt = slot_builder(AltimeterSample)
+
+
 def _alt(t: int, r: float, valid: bool, depth: float) -> AltimeterSample:
-    return AltimeterSample(t, r, valid, depth)
+    return _new_alt(t, r, valid, depth)
 
 
 class AltimeterSensor(Sensor[AltimeterConfig, AltimeterSample]):

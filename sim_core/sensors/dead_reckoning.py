@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim_core.sensors.base import BlockView
-from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.batch import SampleBatch, slot_builder
 from sim_core.sensors.config import SensorConfig, check_positive
 from sim_core.sensors.gps import GpsFixes
 
@@ -47,6 +47,9 @@ class DeadReckoningSample:
     def error_m(self) -> float:
         """Horizontal distance between the dead-reckoned and the true position."""
         return float(np.hypot(self.north_m - self.true_north_m, self.east_m - self.true_east_m))
+
+
+_new_dr = slot_builder(DeadReckoningSample)
 
 
 @dataclass(frozen=True, slots=True)
@@ -117,4 +120,4 @@ class DeadReckoner:
         m = north.shape[0]
         lat, lon, tlat, tlon = lat2[:m], lon2[:m], lat2[m:], lon2[m:]
         cols = [t, lat, lon, north, east, tlat, tlon, eta[:, 0], eta[:, 1], speed]
-        return SampleBatch(view.vehicle, self.name, t, t, cols, DeadReckoningSample)
+        return SampleBatch(view.vehicle, self.name, t, t, cols, _new_dr)

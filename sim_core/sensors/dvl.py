@@ -28,9 +28,9 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_core.errors import ProfileError
-from sim_core.samples import DvlSample
+from sim_core.samples import NAN, DvlSample
 from sim_core.sensors.base import BlockView, Rows, Sensor, Times, rotation_body_to_ned
-from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.batch import SampleBatch, slot_builder
 from sim_core.sensors.config import SensorConfig, check_positive
 from sim_core.sensors.raycast import raycast_many
 
@@ -113,6 +113,9 @@ class DvlConfig(SensorConfig):
         return ry @ BODY_FROM_SHIP @ self.ship_from_instrument()
 
 
+_new_dvl = slot_builder(DvlSample)
+
+
 def _dvl(  # noqa: PLR0917 (a SampleBatch factory takes one row's columns positionally)
     t: int, utc: int, ens: int, bv: bool, r1: float, r2: float, r3: float, r4: float,
     bb1: float, bb2: float, bb3: float, bb4: float,
@@ -126,11 +129,10 @@ def _dvl(  # noqa: PLR0917 (a SampleBatch factory takes one row's columns positi
     hdg: float, pitch: float, roll: float, depth: float, temp: float, sal: float, ss: float, alt: float,
     tsb: float, de: float, dn: float, du: float,
 ) -> DvlSample:
-    return DvlSample(
+    return _new_dvl(
         t, utc, ens, bv, (r1, r2, r3, r4), (bb1, bb2, bb3, bb4), (bi1, bi2, bi3, bi4), (bs1, bs2, bs3, bs4),
         (be1, be2, be3, be4), wv, (wi1, wi2, wi3, wi4), (ws1, ws2, ws3, ws4), (we1, we2, we3, we4),
-        heading_deg=hdg, pitch_deg=pitch, roll_deg=roll, depth_m=depth, temperature_c=temp, salinity_psu=sal,
-        sound_speed_m_s=ss, altitude_m=alt, time_since_bottom_s=tsb, distance_made_good_earth_m=(de, dn, du),
+        "earth", (), hdg, pitch, roll, depth, temp, sal, ss, NAN, alt, tsb, (de, dn, du),
     )
 
 
@@ -158,27 +160,6 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         """Unit beam directions [m, 4, 3] in NED for attitudes [m, 3]."""
         r = rotation_body_to_ned(att) @ self._body_inst  # NED from instrument, [m, 3, 3]
         return np.einsum("mij,bj->mbi", r, self._b_inst)
-
-    def _frames(
-        self, v_inst: FloatArray, r_ni: FloatArray, std: float
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Beam, instrument, ship and earth 4-vectors [m, 4] from the true instrument-frame velocity."""
-        m = v_inst.shape[0]
-        c = self.config
-        beam = -(v_inst @ self._b_inst.T)
-        if std > 0:
-            beam = beam + std * self.rng.standard_normal((m, 4))
-        beam = beam + c.velocity_bias_m_s
-        if c.velocity_resolution_m_s > 0:
-            beam = np.round(beam / c.velocity_resolution_m_s) * c.velocity_resolution_m_s
-        inst = beam @ self._b2i.T
-        ship = np.empty_like(inst)
-        ship[:, :3] = inst[:, :3] @ self._ship_inst.T
-        ship[:, 3] = inst[:, 3]
-        earth = np.empty_like(inst)
-        earth[:, :3] = np.einsum("ij,mjk,mk->mi", BODY_FROM_SHIP, r_ni, inst[:, :3])
-        earth[:, 3] = inst[:, 3]
-        return beam, inst, ship, earth
 
     def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[DvlSample]:
         from sim_core.sensors import _kernels as k

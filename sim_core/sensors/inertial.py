@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from sim_core.samples import HeadingSample, ImuSample
 from sim_core.sensors.base import GRAVITY_M_S2, BlockView, Rows, Sensor, Times, noisy, wrap_deg
-from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.batch import SampleBatch, slot_builder
 from sim_core.sensors.config import SensorConfig, check_positive
 
 __all__ = ["CompassConfig", "CompassSensor", "ImuConfig", "ImuSensor", "specific_force_body"]
@@ -59,10 +59,13 @@ class ImuConfig(SensorConfig):
             check_positive(source, f"sensor.{k}", getattr(self, k), allow_zero=True)
 
 
+_new_imu = slot_builder(ImuSample)
+
+
 def _imu(  # noqa: PLR0917 (a SampleBatch factory takes one row's columns positionally)
     t: int, r: float, p: float, h: float, hm: float, gx: float, gy: float, gz: float, fx: float, fy: float, fz: float
 ) -> ImuSample:
-    return ImuSample(t, r, p, h, hm, (gx, gy, gz), (fx, fy, fz))
+    return _new_imu(t, r, p, h, hm, (gx, gy, gz), (fx, fy, fz))
 
 
 class ImuSensor(Sensor[ImuConfig, ImuSample]):

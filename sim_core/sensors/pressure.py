@@ -16,10 +16,12 @@ import numpy.typing as npt
 
 from sim_core.samples import PressureSample
 from sim_core.sensors.base import BlockView, Rows, Sensor, Times, noisy
-from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.batch import SampleBatch, slot_builder
 from sim_core.sensors.config import SensorConfig, check_positive
 
 __all__ = ["PressureConfig", "PressureSensor"]
+
+_new_pressure = slot_builder(PressureSample)
 
 # gsw's public p_from_z first checks its input through numpy.ma (tens of microseconds a call, more
 # than the conversion); the ufunc behind it is the same TEOS-10 code. Public functions if it moves.
@@ -77,4 +79,4 @@ class PressureSensor(Sensor[PressureConfig, PressureSample]):
         depth_meas = -z_from_p(p, lat)
         temp = c.temperature_c + c.temperature_std_c * g.standard_normal(m)
         cols = [t_ns, p, depth_meas, temp, np.full(m, c.atmosphere_dbar)]
-        return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, PressureSample)
+        return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _new_pressure)

@@ -10,7 +10,7 @@ import numpy.typing as npt
 
 from sim_core.samples import VehicleTruth
 from sim_core.sensors.base import BlockView, Rows, Sensor, Times
-from sim_core.sensors.batch import SampleBatch
+from sim_core.sensors.batch import SampleBatch, slot_builder
 from sim_core.sensors.config import SensorConfig
 from sim_core.sensors.inertial import specific_force_body
 
@@ -24,13 +24,16 @@ class TruthConfig(SensorConfig):
     rate_hz: float = 1.0
 
 
+_new_truth = slot_builder(VehicleTruth)
+
+
 def _truth(  # noqa: PLR0917 (a SampleBatch factory takes one row's columns positionally)
     t: int, lat: float, lon: float, n: float, e: float, d: float, r: float, p: float, y: float,
     u: float, v: float, w: float, ur: float, vr: float, wr: float, vn: float, ve: float, vd: float,
     pp: float, q: float, rr: float, fx: float, fy: float, fz: float, cn: float, ce: float, cd: float,
     pump: float, batt: float, rud: float, thr: float, thw: float, seabed: float, contact: bool,
 ) -> VehicleTruth:
-    return VehicleTruth(
+    return _new_truth(
         t, lat, lon, (n, e, d), (r, p, y), (u, v, w), (ur, vr, wr), (vn, ve, vd), (pp, q, rr), (fx, fy, fz),
         (cn, ce, cd), pump, batt, rud, thr, thw, seabed, contact,
     )
