@@ -43,7 +43,7 @@ import numpy as np
 
 from hil_bridge.errors import ConfigError, HilBridgeError, LinkTimeoutError
 from hil_bridge.instruments import InstrumentStream, sensor_config_class
-from hil_bridge.links.actuator_link import ActuatorLink, attach_lockstep, make_actuator_link
+from hil_bridge.links.actuator_link import ActuatorLink, LineActuatorLink, attach_lockstep, make_actuator_link
 from hil_bridge.loopback.process import encode_sync
 from hil_bridge.rig import InstrumentSpec, Rig
 from hil_bridge.timing import LockstepPacer, Mode, Pacer, make_pacer
@@ -395,8 +395,9 @@ class Bridge:
         self._answer_polls()
         self._record(t_end)
         if self.link is not None and self.link_transport is not None:
-            counts = [(i.spec.name, _delivered(i.transport)) for i in self.instruments]
-            self.link_transport.send(encode_sync(t_end // 1_000_000, counts))
+            if isinstance(self.link, LineActuatorLink):  # $HBSYN is a line sentence: not for a CAN link
+                counts = [(i.spec.name, _delivered(i.transport)) for i in self.instruments]
+                self.link_transport.send(encode_sync(t_end // 1_000_000, counts))
             self.link.send_tick(t_end)
         self._pump()
         if isinstance(self.pacer, LockstepPacer):
