@@ -11,8 +11,8 @@ Thresholds:
 
 from __future__ import annotations
 
+import itertools
 import json
-import math
 import os
 import signal
 import subprocess
@@ -89,7 +89,7 @@ def test_capture_and_plots_written(mission: tuple[dict[str, Any], Path]) -> None
 
     recs = list(read_tap(tmp / "cap" / "gps.tap"))
     sent = [r for r in recs if r.direction == Direction.SENT]
-    assert sent and all(a.t_sim_ns <= b.t_sim_ns for a, b in zip(sent, sent[1:], strict=False))
+    assert sent and all(a.t_sim_ns <= b.t_sim_ns for a, b in itertools.pairwise(sent))
     assert b"".join(r.payload for r in sent[:20]).count(b"$GN") >= 5
     for name in ("depth.png", "track.png", "actuators.png"):
         assert (tmp / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -143,7 +143,7 @@ def test_killing_the_flight_computer_fires_the_failsafe(tmp_path: Path) -> None:
     _wait_for(status)  # written when the glider first changes phase, i.e. mid-run
     pid = json.loads(status.read_text())["pid"]
     os.kill(pid, signal.SIGKILL)
-    out, err = proc.communicate(timeout=900)
+    _out, err = proc.communicate(timeout=900)
     assert proc.returncode == 0, err[-3000:]
     s = json.loads((tmp_path / "summary.json").read_text())
     ev = s["watchdog_events"]
@@ -174,7 +174,7 @@ def test_garbage_on_the_actuator_link_is_counted_and_ignored(tmp_path: Path) -> 
     clamp = encode(ActuatorCommand(3, None, 5000.0, 10.0, 5.0, 0.0))  # pump far beyond 300 cc
     for line in [good[0], *bad, good[1], clamp, good[2]]:
         os.write(fd, line)
-    out, err = proc.communicate(timeout=300)
+    _out, err = proc.communicate(timeout=300)
     os.close(fd)
     assert proc.returncode == 0, err[-3000:]
     cmds = json.loads((tmp_path / "summary.json").read_text())["actuator_commands"]
@@ -195,7 +195,7 @@ def test_realtime_runs_in_order_and_stops_on_ctrl_c(tmp_path: Path) -> None:
     _wait_for(tmp_path / "run" / "fc_status.json", timeout=120)
     time.sleep(2.0)
     proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
+    _out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-3000:]
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["mode"] == "realtime" and s["ended_by"] == "SIGINT"
@@ -205,7 +205,7 @@ def test_realtime_runs_in_order_and_stops_on_ctrl_c(tmp_path: Path) -> None:
     for name in ("gps", "dvl", "altimeter", "pressure"):
         recs = [r for r in read_tap(tmp_path / "cap" / f"{name}.tap") if r.direction == Direction.SENT]
         assert recs, name
-        assert all(a.t_sim_ns <= b.t_sim_ns and a.t_wall_ns <= b.t_wall_ns for a, b in zip(recs, recs[1:], strict=False))
+        assert all(a.t_sim_ns <= b.t_sim_ns and a.t_wall_ns <= b.t_wall_ns for a, b in itertools.pairwise(recs))
         assert s["streams"][name]["decode_errors"] == 0
 
 
