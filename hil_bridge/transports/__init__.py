@@ -24,6 +24,7 @@ from hil_bridge.transports.tap import Tap, read_tap
 __all__ = [
     "TRANSPORTS",
     "CanFrame",
+    "LoopTransport",
     "Option",
     "ParsedUrl",
     "Tap",

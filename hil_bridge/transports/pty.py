@@ -264,13 +264,17 @@ class PtyTransport(Transport[bytes]):
         elif self.link.exists():
             raise TransportError(f"{self.url}: {self.link} exists and is not a symlink")
         master, slave = make_raw_pty()
-        os.set_blocking(master, False)
         self._master, self._slave = master, slave
-        self._tty = os.ttyname(slave)
-        self._watch = _OpenWatch(self._tty)
+        try:
+            os.set_blocking(master, False)
+            self._tty = os.ttyname(slave)
+            self._watch = _OpenWatch(self._tty)
+            os.symlink(self._tty, self.link)
+        except OSError:
+            self._close()
+            raise
         if not self._watch.available:
             self.warn("cannot watch the port for opens and closes (no inotify): output is never dropped for it")
-        os.symlink(self._tty, self.link)
         self._baud = baud_of(master)
         self._restart_schedule()
 

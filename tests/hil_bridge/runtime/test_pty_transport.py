@@ -244,3 +244,18 @@ def test_one_peer_reopening_costs_the_other_ports_nothing(tmp_path: Path, peer_f
     assert gps.stats.drop_reasons["peer closed"] == 10
     gps.close()
     dvl.close()
+
+
+def test_a_file_in_the_way_is_an_error_without_leaks(tmp_path: Path) -> None:
+    import os
+
+    import pytest
+
+    from hil_bridge.errors import TransportError
+
+    (tmp_path / "ttyBUSY").write_text("not a port")
+    before = len(os.listdir("/proc/self/fd"))
+    with pytest.raises(TransportError, match="exists and is not a symlink"):
+        open_transport("pty://ttyBUSY", run_dir=tmp_path)
+    assert len(os.listdir("/proc/self/fd")) == before
+    assert (tmp_path / "ttyBUSY").read_text() == "not a port"
