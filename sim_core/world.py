@@ -128,14 +128,18 @@ def _stable_key(text: str) -> int:
 
 
 def _concat_batches(parts: list[SampleBatch[Any]]) -> SampleBatch[Any]:
+    """One batch of a sensor's parts, in delivery order (parts are each sorted; late ones may overlap)."""
     parts = [p for p in parts if len(p)] or parts[:1]
     if len(parts) == 1:
         return parts[0]
     first = parts[0]
-    cols = [np.concatenate([np.asarray(p.columns[i]) for p in parts]) for i in range(len(first.columns))]
+    cols = [np.concatenate([p.columns[i] for p in parts]) for i in range(len(first.columns))]
     t = np.concatenate([p.t_ns for p in parts])
     d = np.concatenate([p.deliver_ns for p in parts])
-    return SampleBatch(first.vehicle, first.sensor, t, d, cols, first.factory)
+    out = SampleBatch(first.vehicle, first.sensor, t, d, cols, first.factory)
+    if np.any(d[1:] < d[:-1]):
+        out = out.take(np.argsort(d, kind="stable"))
+    return out
 
 
 class World:
@@ -301,7 +305,7 @@ class World:
             contact=tr.contact[:n], declination_deg=declination, water=self.water, lat0_deg=lat, lon0_deg=lon,
         )
 
-    def _block(self, n_ns: int) -> dict[tuple[str, str], SampleBatch[Any]]:
+    def _block(self, n_ns: int) -> dict[tuple[str, str], list[SampleBatch[Any]]]:
         t0 = self.t_ns
         views: dict[str, BlockView] = {}
         for name, slot in self._slots.items():
@@ -327,22 +331,28 @@ class World:
         for view in views.values():
             view.others = views
         t1 = t0 + n_ns
-        out: dict[tuple[str, str], SampleBatch[Any]] = {}
+        out: dict[tuple[str, str], list[SampleBatch[Any]]] = {}
         for name, slot in self._slots.items():
             view = views[name]
             for sensor in slot.sensors:
                 batch = sensor.sample_block(view)
+                parts: list[SampleBatch[Any]] = []
+                later: SampleBatch[Any] | None = None
                 pend = slot.pending.pop(sensor.name, None)
-                if pend is not None:
-                    batch = pend.concat(batch)
+                if pend is not None:  # delivered late from earlier blocks: those due now go first
+                    ready, later = pend.split(t1)
+                    parts.append(ready)
                 if len(batch) and int(batch.deliver_ns[-1]) > t1:
-                    batch, later = batch.split(t1)
+                    batch, new_later = batch.split(t1)
+                    later = new_later if later is None or not len(later) else later.concat(new_later)
+                if later is not None and len(later):
                     slot.pending[sensor.name] = later
-                out[(name, sensor.name)] = batch
+                parts.append(batch)
+                out[(name, sensor.name)] = parts
             if slot.dead_reckoner is not None:
                 fixes = slot.gps.last_fixes if slot.gps is not None else GpsFixes(
                     np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))
-                out[(name, slot.dead_reckoner.name)] = slot.dead_reckoner.update(view, fixes)
+                out[(name, slot.dead_reckoner.name)] = [slot.dead_reckoner.update(view, fixes)]
         for slot in self._slots.values():
             tr = slot.traj
             last = tr.length - 1
@@ -368,7 +378,7 @@ class World:
             if on_block is not None:
                 on_block(self)
             for key, b in self._block(n_ns).items():
-                parts.setdefault(key, []).append(b)
+                parts.setdefault(key, []).extend(b)
             done += n_ns
         batches = {k: _concat_batches(v) for k, v in parts.items()}
         return WorldStep(t_start, self.t_ns, batches, {k: s.contacts for k, s in self._slots.items()})
