@@ -341,7 +341,9 @@ class PtyTransport(Transport[bytes]):
 
     # ------------------------------------------------------------------ internals
     def _release_ns(self, k: int) -> int:
-        return self._origin_ns + (k * _TEN_S_NS) // self._baud
+        # rounded up, so that a byte's slot is never earlier than the exact 10 bits / baud allows
+        # (and agrees with the due count in _write_paced: byte k is due iff k * 10 s / baud <= now - origin)
+        return self._origin_ns - (-(k * _TEN_S_NS) // self._baud)
 
     def _restart_schedule(self) -> None:
         now = self._clock() if self._clock is not None else 0

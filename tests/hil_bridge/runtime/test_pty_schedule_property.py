@@ -26,7 +26,7 @@ steps = st.lists(
 )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=150, deadline=None)
 @given(steps)
 def test_schedule_never_ahead_and_work_conserving(ops: list[tuple[str, int]]) -> None:
     run = Path(tempfile.mkdtemp(prefix="hbprop-"))

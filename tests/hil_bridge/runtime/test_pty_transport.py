@@ -63,7 +63,7 @@ def test_paced_at_the_peer_baud_in_bytes(tmp_path: Path, peer_factory: Any) -> N
     assert t.written_bytes == 97
     assert t.pending_bytes == len(msg) - 97
     # the next byte is due exactly at byte 97's slot on the absolute schedule
-    assert t.next_due_ns() == 1_000_000_000 + 97 * 10 * 1_000_000_000 // 9600
+    assert t.next_due_ns() == 1_000_000_000 - (-97 * 10 * 1_000_000_000 // 9600)  # rounded up to whole ns
     assert peer.read(97) == msg[:97]
     assert peer.cmd("quiet")["waiting"] == 0, "the peer received bytes faster than its baud rate allows"
     # a late pump catches up on the absolute schedule instead of drifting: at 1.0 s, 961 bytes in all
