@@ -15,6 +15,22 @@ before it. Sensor random streams are seeded from the world's seed and the vehicl
 
 Between blocks a caller (a flight-computer link, a test's yo-yo controller) may change setpoints:
 ``advance(duration, on_block=...)`` calls ``on_block(world)`` before each block.
+
+Usage::
+
+    world = World(LocalFrame(47.5, -53.0), start_utc_ns=..., seabed=tiled_dem, declination=DipoleDeclination())
+    world.add_vehicle(build_vehicle("slocum-hybrid"), CurrentModel(profile, tide=tide), DeadReckoningConfig(),
+                      name="glider")
+    world.add_sensor("glider", "dvl", profile.sensor_config)     # or a [sensor] table (dict), or None
+    world.add_vehicle(SurfaceVessel("ship", north_m=200.0), CurrentModel(profile, tide=tide))
+    world.add_usbl("ship", {"glider": 1})
+    step = world.advance(600.0)
+    step[("glider", "dvl")]            # SampleBatch: len() free, objects built on first access
+    for deliver_ns, vehicle, sensor, sample in step.samples(): ...
+
+Cost: about 16 samples per simulated second for a glider with the full suite; the sensors' per-block
+work is mostly fixed (numpy and kernel call overheads), so longer blocks are cheaper per simulated
+second (see ``hil-bridge bench --only sensors``).
 """
 
 from __future__ import annotations
@@ -101,7 +117,7 @@ class WorldStep:
     t_end_ns: int
     batches: dict[tuple[str, str], SampleBatch[Any]]
     contacts: dict[str, int] = field(default_factory=dict)
-    """Steps spent touching the seabed, per vehicle."""
+    """Steps spent touching the seabed since the world started, per vehicle (seabed contact events)."""
 
     def __getitem__(self, key: tuple[str, str]) -> SampleBatch[Any]:
         return self.batches[key]
