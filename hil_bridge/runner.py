@@ -126,13 +126,15 @@ class Bridge:
         self.link_transport: Transport[Any] | None = None
         self.fc_proc: subprocess.Popen[bytes] | None = None
         self.pacer: Pacer | None = None
-        self.truth_rows: list[tuple[float, ...]] = []
+        self._raw_truth: list[tuple[float, ...]] = []
+        self._truth_table: list[tuple[float, ...]] | None = None
         self.actuator_rows: list[tuple[float, ...]] = []
         self.watchdog_events: list[dict[str, Any]] = []
         self.stop = _Stop()
         self.flow_waits = 0
         self.lag_waits = 0
         self.fc_unresponsive = False
+        self._anchored = False
         self._acks: LockstepPacer | None = None
         self.run_dir = options.run_dir.resolve()
         self._sample_csv: _SampleCsv | None = None
@@ -142,7 +144,6 @@ class Bridge:
     def _build_world(self) -> None:
         from hil_bridge.dem import open_profile_seabed
         from sim_core.environment.profile import load_environment
-        from sim_core.sensors import DeadReckoningConfig
         from sim_core.sensors.usbl import UsblConfig
         from sim_core.vehicles.glider import InitialState, build_vehicle
         from sim_core.vessel import SurfaceVessel
@@ -167,7 +168,8 @@ class Bridge:
                                     initial=InitialState(north_m=float(n), east_m=float(e), depth_m=rig.start.depth_m,
                                                          heading_rad=math.radians(rig.start.heading_deg)))
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0xC0FFEE]))
-        self.world.add_vehicle(self.glider, env.current_model(rng, start), DeadReckoningConfig(), name=GLIDER)
+        # no world-side dead reckoning: the flight computer keeps its own (and is judged against the truth)
+        self.world.add_vehicle(self.glider, env.current_model(rng, start), name=GLIDER)
         usbl_specs = [s for s in rig.instruments if s.profile.sensor_kind == "usbl"]
         if rig.vessel is not None:
             vn, ve, _ = self.frame.ned_of(rig.vessel.start.lat_deg, rig.vessel.start.lon_deg, 0.0)
@@ -368,9 +370,15 @@ class Bridge:
     def _cycle(self) -> None:
         world = self.world
         assert self.pacer is not None
+        t_start = world.t_ns
         step = world.advance(self.period_ns / NS)
-        by_sensor = {(i.vehicle, i.sensor): i for i in self.instruments}
         wall_paced = self.mode in (Mode.REALTIME, Mode.SPEED)
+        if wall_paced and not self._anchored:
+            # the first block pays one-off costs (numba compilation, tiles: up to a second): anchor the
+            # wall schedule after them, or the first seconds of simulation go out late in a burst
+            self.pacer.start(t_start)
+            self._anchored = True
+        by_sensor = {(i.vehicle, i.sensor): i for i in self.instruments}
         # unpaced, a cycle's messages for one port go out in one write (one syscall, one wake-up)
         batch: dict[int, bytearray] | None = None if wall_paced else {}
         for t_ns, veh, sen, sample in step.samples():
@@ -378,7 +386,8 @@ class Bridge:
             if inst is None:
                 continue
             if wall_paced:
-                self.pacer.wait_until(t_ns)
+                if t_ns > self.pacer.t_sim_ns:  # samples of one instant: one wait (a second one is no overrun)
+                    self.pacer.wait_until(t_ns)
                 self._pump()
                 self._answer_polls()
             if self._sample_csv is not None:
@@ -390,7 +399,7 @@ class Bridge:
                 if data:
                     self._write(inst, bytes(data))
         t_end = world.t_ns
-        if wall_paced:
+        if wall_paced and t_end > self.pacer.t_sim_ns:
             self.pacer.wait_until(t_end)
         self._answer_polls()
         self._record(t_end)
@@ -419,10 +428,8 @@ class Bridge:
             t.pump()
 
     def _record(self, t_ns: int) -> None:
-        tr = self.world.truth(GLIDER)
-        n, e, d = tr.position_ned_m
-        self.truth_rows.append((t_ns / NS, tr.lat_deg, tr.lon_deg, n, e, d, *(math.degrees(a) for a in
-                                tr.attitude_rad), *tr.velocity_ned_m_s, tr.seabed_depth_m))
+        # cheap per cycle: the state arrays; lat/lon, NED velocity and seabed are computed once, at the end
+        self._raw_truth.append((t_ns / NS, *self.glider.eta.tolist(), *self.glider.nu[:3].tolist()))
         sp = self.link.setpoints if self.link is not None else ActuatorSetpoints()
         self.actuator_rows.append((t_ns / NS, sp.pump_cc, sp.battery_m, sp.rudder_rad, sp.thruster,
                                    *(float(x) for x in self.glider.actuators)))
@@ -517,6 +524,30 @@ class Bridge:
             self._sample_csv.close()
 
     # ------------------------------------------------------------------------------------ results
+    @property
+    def truth_rows(self) -> list[tuple[float, ...]]:
+        """Per cycle: t_s, lat, lon, north, east, depth, roll, pitch, heading (deg), vn, ve, vd, seabed depth."""
+        if self._truth_table is not None and len(self._truth_table) == len(self._raw_truth):
+            return self._truth_table
+        raw = np.asarray(self._raw_truth, dtype=float).reshape(-1, 10)
+        t, n, e, d = raw[:, 0], raw[:, 1], raw[:, 2], raw[:, 3]
+        phi, th, psi = raw[:, 4], raw[:, 5], raw[:, 6]
+        u, v, w = raw[:, 7], raw[:, 8], raw[:, 9]
+        lat, lon, _ = self.frame.to_geodetic(n, e, np.zeros_like(n))
+        cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi), np.sin(psi)
+        # Fossen (2.18): body to NED, zyx Euler angles
+        vn = cp * ct * u + (cp * st * sf - sp * cf) * v + (cp * st * cf + sp * sf) * w
+        ve = sp * ct * u + (sp * st * sf + cp * cf) * v + (sp * st * cf - cp * sf) * w
+        vd = -st * u + ct * sf * v + ct * cf * w
+        if self.seabed is not None and len(n):
+            sea = np.asarray(self.seabed.depth_many(n, e), dtype=float)
+        else:
+            sea = np.full_like(n, math.nan)
+        table = np.column_stack([t, lat, lon, n, e, d, np.degrees(phi), np.degrees(th), np.degrees(psi) % 360.0,
+                                 vn, ve, vd, sea])
+        self._truth_table = [tuple(r) for r in table.tolist()]
+        return self._truth_table
+
     def _truth_at(self, t_s: float) -> tuple[float, ...]:
         rows = self.truth_rows
         if not rows:
