@@ -316,6 +316,8 @@ VARIANTS: Mapping[str, Variant] = {
     "explorer_dvl_fw19": Variant(59, 46, 81, 0, "workhorse", (19, 13)),
     "pathfinder": Variant(58, 77, 81, 0, "pathfinder", (10, 16)),
 }
+"""Firmware numbers other than 34.12 and 19.13 (seen in the real files) and 51.41 are placeholders:
+a profile that cares sets ``Options.firmware``."""
 
 EZ_LAYOUTS: Mapping[str, Mapping[str, int]] = {
     # bit per sensor in EZ / sensors-available. Workhorse EZcdhprst one bit lower than the Pathfinder guide.
@@ -392,8 +394,7 @@ class Options:
         for name in ("cell_size_m", "blank_m"):
             v = getattr(self, name)
             _check(0 <= v <= 655.35, name, "0..655.35 m", v)
-        _check(self.beam_angle_deg in (15, 20, 25, 30) or 0 < self.beam_angle_deg < 90, "beam_angle_deg",
-               "an angle in degrees", self.beam_angle_deg)
+        _check(0 < self.beam_angle_deg < 90, "beam_angle_deg", "1..89 deg", self.beam_angle_deg)
         _check(self.frequency_khz in _FREQ_CODES, "frequency_khz", f"one of {sorted(_FREQ_CODES)}",
                self.frequency_khz)
         _check(0 <= self.serial_number < 2**32, "serial_number", "a u32", self.serial_number)
