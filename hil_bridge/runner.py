@@ -13,8 +13,9 @@ Per control cycle (the flight-computer profile's ``control_period_s``; 1 s by de
    computer's command for this one has arrived.
 
 In ``max`` mode nothing waits for the wall clock, but the bridge never outruns a reader: before it
-writes to a virtual serial port whose reader has fallen more than a few kB behind, it gives the reader
-time to catch up (flow control; the FC's commands apply when they arrive). Polled instruments answer
+writes what a virtual serial port would have to drop (its reader too far behind), it gives the reader
+time to catch up (flow control), and it keeps the flight computer's commands within two control
+cycles (they apply when they arrive). Polled instruments answer
 the requests their port receives.
 
 The run ends when the loopback flight computer finishes its mission (it exits), at ``--duration``,
@@ -59,8 +60,8 @@ __all__ = ["Bridge", "RunOptions"]
 NS = 1_000_000_000
 GLIDER = "glider"
 VESSEL = "ship"
-FLOW_LIMIT_BYTES = 2048
-"""In max mode, a reader this far behind is given time to catch up before more is written."""
+FLOW_MARGIN_BYTES = 256
+"""In max mode, a write that would leave less than this of the port's backlog allowance waits for the reader."""
 FLOW_WAIT_S = 5.0
 MAX_LAG_CYCLES = 2
 """In max mode, the flight computer's commands may trail the simulation by at most this many cycles."""
@@ -322,20 +323,22 @@ class Bridge:
                 t.send(CanFrame(int(m.arbitration_id), bytes(m.data), bool(m.is_extended_id)))
             return
         if self.mode is Mode.MAX and isinstance(inner, PtyTransport) and inner.peer_open:
-            self._flow_control(inner)
+            self._flow_control(inner, len(data))
         t.send(data)
 
-    def _flow_control(self, pty: PtyTransport) -> None:
-        if _unread(pty) <= FLOW_LIMIT_BYTES:
+    def _flow_control(self, pty: PtyTransport, nbytes: int) -> None:
+        """Max mode: never write what the port would drop; give its reader the time to make room."""
+        room = pty.max_backlog - FLOW_MARGIN_BYTES - nbytes
+        if _unread(pty) <= room:
             return
         self.flow_waits += 1
         deadline = time.monotonic() + FLOW_WAIT_S
-        while _unread(pty) > FLOW_LIMIT_BYTES // 2 and time.monotonic() < deadline:
-            if self.link is not None:
-                self.link.service(self.world.t_ns)
+        while _unread(pty) > room and time.monotonic() < deadline:
             if self.fc_proc is not None and self.fc_proc.poll() is not None:
                 return
-            time.sleep(0.0002)
+            pty.pump()
+            if self.link is not None:
+                self.link.poll(0.0005, self.world.t_ns)
 
     def _bound_lag(self, t_end: int) -> None:
         """Max mode: keep the flight computer's commands within MAX_LAG_CYCLES of the simulation."""
