@@ -369,6 +369,12 @@ class Bridge:
                 reply = inst.stream.answer(bytes(req), inst.latest)
                 if reply is not None:
                     self._write(inst, reply)
+                    continue
+                # polls sent back to back ("ZZ") arrive in one read: answer each of them
+                for one in _split_polls(bytes(req), inst.spec.profile.poll_commands):
+                    reply = inst.stream.answer(one, inst.latest)
+                    if reply is not None:
+                        self._write(inst, reply)
 
     def _cycle(self) -> None:
         world = self.world
@@ -690,6 +696,20 @@ def _flatten(v: tuple[Any, ...]) -> list[Any]:
             out.extend(_flatten(x))
         else:
             out.append(x)
+    return out
+
+
+def _split_polls(data: bytes, commands: tuple[bytes, ...]) -> list[bytes]:
+    """The profile's poll commands found in ``data``, in order (line ends are the codecs' to tolerate)."""
+    cores = sorted({c.rstrip(b"\r\n") for c in commands if c.rstrip(b"\r\n")}, key=len, reverse=True)
+    out, i = [], 0
+    while cores and i < len(data):
+        hit = next((c for c in cores if data.startswith(c, i)), None)
+        if hit is None:
+            i += 1
+            continue
+        out.append(hit)
+        i += len(hit)
     return out
 
 
