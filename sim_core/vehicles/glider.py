@@ -47,6 +47,7 @@ __all__ = [
     "InitialState",
     "KinematicGlider",
     "Mode",
+    "NuFrame",
     "build_vehicle",
 ]
 
@@ -60,9 +61,23 @@ Mode = Literal["6dof", "kinematic"]
 FloatArray = npt.NDArray[np.float64]
 
 
+NuFrame = Literal["water", "ground"]
+
+
 @dataclass(frozen=True)
 class InitialState:
-    """Where a run starts: position (NED m), attitude (rad), body velocity over ground, actuators."""
+    """Where a run starts: position (NED m), attitude (rad), body velocity (m/s, rad/s), actuators.
+
+    ``nu`` is the body velocity THROUGH THE WATER by default (``nu_frame="water"``): a glider in the
+    sea moves with the water around it, so at rest means at rest in the water, drifting with the
+    current at its start depth, and a run in a uniform steady current is then exactly the still-water
+    run carried along by current x time (Galilean invariance, Fossen 2011 Property 8.1). The current
+    is the one in force at the first :meth:`GliderBase.advance`, so ``set_environment`` may come after
+    the build. ``nu_frame="ground"`` takes ``nu`` over ground instead (e.g. a restart from a recorded
+    state); at rest over ground in a current is an impulsive start: the water then streams past the
+    hull at the current's speed and the fin weathervanes it into the current (in a 0.1 m/s cross
+    current, about 3 deg of heading and 100 m of through-water track after 2 h).
+    """
 
     north_m: float = 0.0
     east_m: float = 0.0
@@ -74,6 +89,7 @@ class InitialState:
     pump_cc: float = 0.0
     battery_m: float = 0.0
     rudder_rad: float = 0.0
+    nu_frame: NuFrame = "water"
 
 
 def _kernels() -> ModuleType:
@@ -110,6 +126,9 @@ class GliderBase(Vehicle):
         )
         self._act = np.array([ini.pump_cc, ini.battery_m, ini.rudder_rad, 0.0, 0.0, 0.0])
         self._sp = np.array([ini.pump_cc, ini.battery_m, ini.rudder_rad, 0.0])
+        if ini.nu_frame not in ("water", "ground"):
+            raise SimCoreError(f"InitialState.nu_frame must be 'water' or 'ground', got {ini.nu_frame!r}")
+        self._nu_in_water = ini.nu_frame == "water"  # add the current's body velocity at the first advance
         self._direct = False
         self._st = np.zeros(4)
         self._t_ns = 0
@@ -174,9 +193,30 @@ class GliderBase(Vehicle):
             self._sb_z = seabed.depth_m
 
     def set_state(self, eta: npt.ArrayLike, nu: npt.ArrayLike) -> None:
-        """Overwrite position/attitude and body velocity (m, rad, m/s, rad/s), e.g. to restart a run."""
+        """Overwrite position/attitude and body velocity OVER GROUND (m, rad, m/s, rad/s), e.g. to
+        restart a run from a recorded row (``Trajectory.nu`` is over ground)."""
         self._x[:6] = np.asarray(eta, dtype=np.float64)
         self._x[6:] = np.asarray(nu, dtype=np.float64)
+        self._nu_in_water = False
+
+    def _carry_with_the_water(self) -> None:
+        """nu over ground = nu through the water + [R^T v_c(z), 0] (Fossen 2011 eq. 10.1: nu_r = nu - nu_c)."""
+        cd, cn, ce, cv, off = self._cur
+        z = float(self._x[2])
+        vc = np.array([np.interp(z, cd, cn), np.interp(z, cd, ce), np.interp(z, cd, cv)]) + off
+        phi, th, psi = (float(a) for a in self._x[3:6])
+        cph, sph, cth, sth, cps, sps = (
+            math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
+        )
+        rot = np.array(  # J1, zyx body -> NED (Fossen 2011 eq. 2.18)
+            [
+                [cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
+                [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
+                [-sth, cth * sph, cth * cph],
+            ]
+        )
+        self._x[6:9] += rot.T @ vc
+        self._nu_in_water = False
 
     # ---- stepping
     def _run(self) -> object:
@@ -187,6 +227,8 @@ class GliderBase(Vehicle):
             raise SimCoreError(f"n_steps must be >= 0, got {n_steps}")
         if n_steps == 0:
             return
+        if self._nu_in_water:
+            self._carry_with_the_water()
         if out is not None:
             i0 = out.length
             if i0 + n_steps > out.capacity:

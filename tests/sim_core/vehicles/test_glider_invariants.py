@@ -184,7 +184,10 @@ def test_seabed_stops_the_glider_and_contact_is_recorded(mode: str) -> None:
 
 @pytest.mark.parametrize("mode", ["6dof", "kinematic"])
 def test_current_carries_a_neutral_glider(mode: str) -> None:
-    veh = build_vehicle(SLOCUM, mode=mode, initial=InitialState(depth_m=100.0))  # type: ignore[arg-type]
+    # at rest OVER GROUND at first (the default start is at rest in the water, already drifting): the
+    # water must drag the hull along
+    ini = InitialState(depth_m=100.0, nu_frame="ground")
+    veh = build_vehicle(SLOCUM, mode=mode, initial=ini)  # type: ignore[arg-type]
     veh.set_environment(CurrentProfile.uniform(0.2, -0.1))
     out = Trajectory(18000)
     veh.advance(18000, out)
