@@ -7,10 +7,9 @@ insertions, deletions, truncations, splices and random bytes; it is fed in rando
 
 from __future__ import annotations
 
+import random
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-
-import numpy as np
 
 from hil_bridge.codecs.base import PushParser
 from hil_bridge.errors import DecodeError
@@ -19,36 +18,39 @@ __all__ = ["FuzzReport", "fuzz_decoder", "fuzz_parser", "mutations"]
 
 
 def mutations(corpus: Sequence[bytes], n: int, seed: int) -> Iterator[bytes]:
-    """``n`` inputs mutated from ``corpus`` (reproducible for a seed)."""
-    rng = np.random.default_rng(seed)
+    """``n`` inputs mutated from ``corpus`` (reproducible for a seed).
+
+    ``random.Random`` rather than numpy: the loop draws a handful of small integers per input, where
+    numpy's per-call overhead (about a microsecond) would cost more than the parsers under test.
+    """
+    rng = random.Random(seed)
+    rand = rng.randrange
+    k = len(corpus)
+    special = (0x00, 0xFF, 0x7F, 0x80, ord("$"), ord("*"), ord(","), 0x0A)
     for _ in range(n):
-        base = bytearray(corpus[int(rng.integers(len(corpus)))])
-        op = int(rng.integers(8))
-        for _ in range(1 + int(rng.integers(3))):
+        base = bytearray(corpus[rand(k)])
+        op = rand(8)
+        for _ in range(1 + rand(3)):
             ln = len(base)
             if op == 0 and ln:  # flip one bit
-                i = int(rng.integers(ln))
-                base[i] ^= 1 << int(rng.integers(8))
+                base[rand(ln)] ^= 1 << rand(8)
             elif op == 1 and ln:  # replace a byte
-                base[int(rng.integers(ln))] = int(rng.integers(256))
+                base[rand(ln)] = rand(256)
             elif op == 2:  # insert bytes
-                i = int(rng.integers(ln + 1))
-                base[i:i] = rng.integers(0, 256, int(rng.integers(1, 8)), dtype=np.uint8).tobytes()
+                i = rand(ln + 1)
+                base[i:i] = rng.randbytes(1 + rand(7))
             elif op == 3 and ln:  # delete a run
-                i = int(rng.integers(ln))
-                del base[i : i + int(rng.integers(1, 8))]
+                i = rand(ln)
+                del base[i : i + 1 + rand(7)]
             elif op == 4 and ln:  # truncate
-                del base[int(rng.integers(ln)) :]
+                del base[rand(ln) :]
             elif op == 5:  # splice with another corpus entry
-                other = corpus[int(rng.integers(len(corpus)))]
-                i = int(rng.integers(len(base) + 1))
-                j = int(rng.integers(len(other) + 1))
-                base = base[:i] + bytearray(other[j:])
+                other = corpus[rand(k)]
+                base = base[: rand(len(base) + 1)] + bytearray(other[rand(len(other) + 1) :])
             elif op == 6:  # pure random bytes
-                base = bytearray(rng.integers(0, 256, int(rng.integers(0, 128)), dtype=np.uint8).tobytes())
+                base = bytearray(rng.randbytes(rand(128)))
             elif ln:  # interesting values at a random place
-                i = int(rng.integers(ln))
-                base[i] = (0x00, 0xFF, 0x7F, 0x80, ord("$"), ord("*"), ord(","), 0x0A)[int(rng.integers(8))]
+                base[rand(ln)] = special[rand(8)]
         yield bytes(base)
 
 
@@ -66,13 +68,13 @@ def fuzz_parser(
 
     Any exception escaping ``feed`` propagates: push parsers must never raise on bad bytes.
     """
-    rng = np.random.default_rng(seed + 1)
+    rand = random.Random(seed + 1).randrange
     parser = make_parser()
     msgs = 0
     for data in mutations(corpus, n, seed):
         i = 0
         while i < len(data):
-            k = 1 + int(rng.integers(64))
+            k = 1 + rand(64)
             msgs += len(parser.feed(data[i : i + k]))
             i += k
     return FuzzReport(n, msgs, parser.stats.error_count)

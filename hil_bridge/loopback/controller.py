@@ -13,7 +13,10 @@ It flies like simple glider flight software does (Slocum's ``yo``, ``goto_list``
   (DVL bottom-track velocity over ground when the DVL has the bottom; otherwise speed through the
   water from the depth rate and pitch with an assumed attack angle, plus the estimated current);
   a waypoint is reached when the dead-reckoned position comes within ``waypoint_radius_m``.
-* **Heading**: a PD rudder law on the heading error towards the line-following course.
+* **Heading**: a PD rudder law on the heading error towards the line-following course. Its gains
+  are low enough to stay stable with the commands two 4 s control cycles late (max mode lets the
+  flight computer trail by that much): 1.2 and 3.0 flew the box in lockstep but zig-zagged with one
+  cycle of delay.
 
 Every input is in SI units and radians (headings true, clockwise from north; pitch positive nose-up);
 the process around it (:mod:`hil_bridge.loopback.process`) turns instrument bytes into these.
@@ -60,8 +63,8 @@ class Mission:
     climb_battery_m: float = -0.012
     thruster: float = 0.0
     assumed_attack_deg: float = 3.0
-    heading_gain: float = 1.2
-    heading_rate_gain: float = 3.0
+    heading_gain: float = 0.4
+    heading_rate_gain: float = 1.0
     rudder_limit_rad: float = 0.45
     line_gain_per_m: float = 1.0 / 60.0
     finish_at_surface: bool = True
