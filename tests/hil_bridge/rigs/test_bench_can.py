@@ -47,6 +47,7 @@ GROUP = "239.74.163.2"
 START_UTC = datetime(2024, 6, 1, 12, 0, 0, tzinfo=UTC)  # the environment's start (summary checks it)
 SURFACE_PUMP_CC, DIVE_PUMP_CC, DIVE_BATTERY_MM = 200.0, -200.0, 10.0
 DURATION_S = 120.0
+LATENCY_S = 4.0  # cycles of 1 s from a tick to the setpoints in actuators.csv, with one of margin
 
 
 def _free_udp_port() -> int:
@@ -189,13 +190,14 @@ def test_the_glider_obeys_the_dive_command(bench: tuple[dict[str, Any], FlightCo
     truth, act = _rows(cap / "truth.csv"), _rows(cap / "actuators.csv")
     before = [r for r in truth if r["t_s"] < fc.dive_at_s]
     assert max(r["depth_m"] for r in before) < 0.5  # held at the surface by +200 cc: that is why GNSS fixed
-    # the command applies from the cycle after it arrives; the pump moves at 32 cc/s (profile)
+    # the bridge services the link at the end of each cycle and a row records the setpoints before that
+    # cycle's service: the answer to the tick at t shows from the row at t + 2 or t + 3
     for r in act:
-        if r["t_s"] >= fc.dive_at_s + 2.0:
+        if r["t_s"] >= fc.dive_at_s + LATENCY_S:
             assert r["cmd_pump_cc"] == DIVE_PUMP_CC and r["cmd_battery_m"] == pytest.approx(DIVE_BATTERY_MM / 1000)
-        elif 3.0 <= r["t_s"] < fc.dive_at_s:
+        elif 1.0 + LATENCY_S <= r["t_s"] < fc.dive_at_s:  # the first tick is at 1 s
             assert r["cmd_pump_cc"] == SURFACE_PUMP_CC
-    assert act[-1]["achieved_pump_cc"] == pytest.approx(DIVE_PUMP_CC, abs=1.0)  # 400 cc of travel in ~13 s
+    assert act[-1]["achieved_pump_cc"] == pytest.approx(DIVE_PUMP_CC, abs=1.0)  # 32 cc/s: 400 cc in ~13 s
     # it dived: several metres in the 80 s after the command (a Slocum sinks at 0.1-0.3 m/s)
     assert truth[-1]["depth_m"] > 4.0, truth[-1]
     assert truth[-1]["pitch_deg"] < -10.0  # nose down, as pump and battery ask

@@ -4,7 +4,7 @@
 serial ports by their symlinks with pyserial at the profiles' baud rates (9600 for the Tritech
 PA500 and the Digiquartz), polls the altimeter (``Z``) and the pressure sensor (``*0100P3``) once
 per simulated second, decodes the replies with the project's parsers, and on the actuator port
-answers every ``$HBTIM`` with a ``$HBACT``: pump +200 cc for the first 10 s, then a dive (pump
+answers every ``$HBTIM`` with a ``$HBACT``: pump +200 cc for its first 10 s, then a dive (pump
 -200 cc, battery 10 mm forward). Every command must come back acknowledged (``$HBACK``).
 
 Thresholds (reasons):
@@ -47,7 +47,8 @@ from hil_bridge.links.line_protocol import (
 
 REPO = Path(__file__).resolve().parents[3]
 DURATION_S = 60.0
-DIVE_AT_S = 10.0
+SURFACE_FOR_S = 10.0
+LATENCY_S = 4.0  # cycles of 1 s from a tick to the setpoints in actuators.csv, with one of margin
 SURFACE_PUMP_CC, DIVE_PUMP_CC, DIVE_BATTERY_MM = 200.0, -200.0, 10.0
 DBAR_PER_M = 1.005
 PA500_RANGE_M = 50.0
@@ -74,6 +75,7 @@ class FlightSoftware:
         self.fc_parser = LineProtocolParser()
         self.t_s = 0.0
         self.ticks = 0
+        self.first_tick_s: float | None = None
         self.polled_at = -1.0
         self.seq = 0
         self.sent: dict[int, float] = {}  # seq -> commanded pump
@@ -95,7 +97,9 @@ class FlightSoftware:
     def _tick(self, tick: TimeTick) -> None:
         self.t_s = tick.t_ms / 1000.0
         self.ticks += 1
-        diving = self.t_s >= DIVE_AT_S
+        if self.first_tick_s is None:  # the ports open while the bridge already runs: start from here
+            self.first_tick_s = self.t_s
+        diving = self.t_s >= self.first_tick_s + SURFACE_FOR_S
         self.seq += 1
         pump = DIVE_PUMP_CC if diving else SURFACE_PUMP_CC
         self.fc.write(encode(ActuatorCommand(self.seq, tick.t_ms, pump, DIVE_BATTERY_MM if diving else 0.0, 0.0, 0.0)))
@@ -186,13 +190,17 @@ def test_polled_instruments_answer_with_the_truth(bench: tuple[dict[str, Any], F
 
 
 def test_the_glider_obeys(bench: tuple[dict[str, Any], FlightSoftware, Path]) -> None:
-    _, _, cap = bench
+    _, fs, cap = bench
+    assert fs.first_tick_s is not None and fs.first_tick_s < 20.0  # opened within 2 s wall of the ports
+    start, dive = fs.first_tick_s, fs.first_tick_s + SURFACE_FOR_S
     truth, act = _rows(cap / "truth.csv"), _rows(cap / "actuators.csv")
-    for r in act:  # a command applies from the end of the cycle it arrives in
-        if r["t_s"] >= DIVE_AT_S + 2.0:
+    # the bridge services the link at the end of each cycle and a row records the setpoints before that
+    # cycle's service: the answer to the tick at t shows from the row at t + 2 or t + 3 (seen: 3)
+    for r in act:
+        if r["t_s"] >= dive + LATENCY_S:
             assert r["cmd_pump_cc"] == DIVE_PUMP_CC and r["cmd_battery_m"] == pytest.approx(DIVE_BATTERY_MM / 1000)
-        elif 3.0 <= r["t_s"] < DIVE_AT_S:
+        elif start + LATENCY_S <= r["t_s"] < dive:
             assert r["cmd_pump_cc"] == SURFACE_PUMP_CC
     assert act[-1]["achieved_pump_cc"] == pytest.approx(DIVE_PUMP_CC, abs=1.0)  # 32 cc/s: there in ~13 s
-    assert max(r["depth_m"] for r in truth if r["t_s"] < DIVE_AT_S) < 0.5  # held at the surface
+    assert max(r["depth_m"] for r in truth if r["t_s"] < dive) < 0.5  # held at the surface
     assert truth[-1]["depth_m"] > 3.0 and truth[-1]["pitch_deg"] < -10.0  # then dived, nose down
