@@ -50,8 +50,8 @@ class DiveSpec:
     """2026-06-01T12:00:00Z."""
     surface_s: float = 180.0
     yos: int = 3
-    top_m: float = 5.0
-    bottom_m: float = 28.0
+    top_m: float = 10.0
+    bottom_m: float = 40.0
     vertical_speed_m_s: float = 0.12
     glide_deg: float = 25.0
     heading_deg: float = 45.0

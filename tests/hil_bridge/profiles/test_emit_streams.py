@@ -15,6 +15,7 @@ import csv
 import math
 import subprocess
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,7 +40,20 @@ class Emitted:
 
 
 _CACHE: dict[str, Emitted] = {}
+_RUNNING: dict[str, tuple[subprocess.Popen[str], Path, Path]] = {}
 _DIVE: list[Any] = []
+PARALLEL = 2
+"""Emit processes run at once (the CI machine has 2 cores): the whole-dive emits dominate this file's time."""
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _reap_emits() -> Iterator[None]:
+    """Emits started ahead but never used (a test run cut short) are stopped, not left behind."""
+    yield
+    for proc, _, _ in _RUNNING.values():
+        proc.kill()
+        proc.wait()
+    _RUNNING.clear()
 
 
 def dive() -> Any:
@@ -49,23 +63,40 @@ def dive() -> Any:
     return _DIVE[0]
 
 
+def _start(key: str, name: str, extra: tuple[str, ...], tmp_path_factory: pytest.TempPathFactory) -> None:
+    d = tmp_path_factory.mktemp(name)
+    suffix = ".asc" if "--asc" in extra else ".log" if load_instrument(name).is_can else ".bin"
+    args = tuple(e for e in extra if e != "--asc")
+    out, truth = d / f"stream{suffix}", d / "truth.csv"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hil_bridge.cli", "emit", name, "--out", str(out), "--truth", str(truth),
+         "--seed", "7", *args],
+        cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    _RUNNING[key] = (proc, out, truth)
+
+
 def emit(name: str, tmp_path_factory: pytest.TempPathFactory, *extra: str) -> Emitted:
-    """Run ``hil-bridge emit NAME`` as a subprocess (once per name and arguments)."""
+    """Run ``hil-bridge emit NAME`` as a subprocess (once per name and arguments).
+
+    The first call also starts the other shipped profiles' emits in the background, ``PARALLEL`` at a
+    time, so that the later tests find their streams ready.
+    """
     key = " ".join((name, *extra))
-    if key not in _CACHE:
-        d = tmp_path_factory.mktemp(name)
-        suffix = ".asc" if "--asc" in extra else ".log" if load_instrument(name).is_can else ".bin"
-        extra = tuple(e for e in extra if e != "--asc")
-        out, truth = d / f"stream{suffix}", d / "truth.csv"
-        proc = subprocess.run(
-            [sys.executable, "-m", "hil_bridge.cli", "emit", name, "--out", str(out), "--truth", str(truth),
-             "--seed", "7", *extra],
-            cwd=REPO, capture_output=True, text=True, timeout=300,
-        )
-        assert proc.returncode == 0, proc.stderr
-        with truth.open(newline="") as f:
-            rows = list(csv.DictReader(f))
-        _CACHE[key] = Emitted(load_instrument(name), out.read_bytes(), rows, out)
+    if key in _CACHE:
+        return _CACHE[key]
+    if key not in _RUNNING:
+        _start(key, name, extra, tmp_path_factory)
+    queue = [p.stem for p in shipped_instrument_paths() if p.stem not in _RUNNING and p.stem not in _CACHE]
+    while queue and sum(1 for p, _, _ in _RUNNING.values() if p.poll() is None) < PARALLEL:
+        nxt = queue.pop(0)
+        _start(nxt, nxt, (), tmp_path_factory)
+    proc, out, truth = _RUNNING.pop(key)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    with truth.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    _CACHE[key] = Emitted(load_instrument(name), out.read_bytes(), rows, out)
     return _CACHE[key]
 
 
@@ -108,7 +139,11 @@ def test_every_profile_emits_a_stream_its_parser_reads_without_error(
     assert len(msgs) == len(em.truth) > 0, "one truth row per message"
     t = [float(r["t_s"]) for r in em.truth]
     assert t == sorted(t), "messages in time order"
-    assert t[-1] >= dive().duration_s - 1.0 / em.profile.rate_hz - 1e-6, "the whole dive by default"
+    end = dive().duration_s
+    if em.profile.sensor_kind == "usbl":
+        # the vessel hears the transponder only while the glider is under water: until it surfaces
+        end = max(float(t) for t, d in zip(dive().t_s, dive().ned_m[:, 2], strict=True) if d >= 0.5)
+    assert t[-1] >= end - 1.0 / em.profile.rate_hz - 1e-6, "the whole dive by default"
     if isinstance(em.profile.link, SerialLink):
         # the instrument's real baud rate must carry its stream (8N1: 10 bits a byte), with 10 % spare
         rate = len(em.data) / max(t[-1], 1.0)
@@ -432,3 +467,59 @@ def test_pd6_stream_agrees_with_truth(tmp_path_factory: pytest.TempPathFactory) 
         elif msg.kind == "BS" and msg.valid:
             assert v["longitudinal_mm_s"] / 1000 == pytest.approx(f(row, "vel_fwd_m_s"), abs=tol_v)
             assert v["transverse_mm_s"] / 1000 == pytest.approx(f(row, "vel_stbd_m_s"), abs=tol_v)
+
+
+# ---------------------------------------------------------------- other DVLs and USBL
+
+
+@pytest.mark.parametrize("name", ["waterlinked-a50", "waterlinked-a50-tcp", "nortek-dvl1000"])
+def test_body_frame_dvl_streams_agree_with_truth(name: str, tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit(name, tmp_path_factory)
+    ours = parse_all(em)
+    cfg = em.profile.sensor_config
+    # Janus solution: horizontal noise sqrt(2) / (2 sin(beam angle)) times the per-beam noise (the vertical
+    # is less); plus the sensor's resolution and 1 mm on the wire
+    horiz = math.sqrt(2.0) / (2.0 * math.sin(math.radians(cfg.beam_angle_deg)))
+    tol = SIX * horiz * cfg.velocity_std_m_s + cfg.velocity_resolution_m_s + 0.0005
+    locked = 0
+    for msg, row in zip(ours, em.truth, strict=True):
+        fwd, stbd, down = f(row, "vel_fwd_m_s"), f(row, "vel_stbd_m_s"), f(row, "vel_body_down_m_s")
+        if name == "nortek-dvl1000":
+            if math.isnan(msg.velocity_m_s[0]):
+                continue
+            got = msg.velocity_m_s  # instrument X (beam 1 to 2: starboard), Y (forward), Z (up)
+            want = (stbd, fwd, -down)
+        else:
+            if not msg.valid:
+                continue
+            got = (msg.vx, msg.vy, msg.vz)  # Water Linked body frame: forward, starboard, down
+            want = (fwd, stbd, down)
+        locked += 1
+        for g, w in zip(got, want, strict=True):
+            assert g == pytest.approx(w, abs=tol), (row["t_s"], got, want)
+    assert locked / len(ours) > 0.5, "bottom lock for most of the dive"
+
+
+@pytest.mark.parametrize("name", ["kongsberg-hipap", "ixblue-gaps", "sonardyne-ranger2", "evologics-s2cr-usbl"])
+def test_usbl_streams_agree_with_truth(name: str, tmp_path_factory: pytest.TempPathFactory) -> None:
+    em = emit(name, tmp_path_factory)
+    ours = parse_all(em)
+    cfg = em.profile.sensor_config
+    vessel_n, vessel_e = DiveSpec().vessel_ne_m
+    assert ours, "the vessel sees the glider while it is submerged"
+    for msg, row in zip(ours, em.truth, strict=True):
+        assert msg.valid
+        sigma = cfg.sigma_base_m + cfg.sigma_range_fraction * f(row, "usbl_range_m")
+        tol = SIX * sigma + 0.01  # centimetres (or 1e-5 minutes, 2 cm) on the wire
+        rel_n, rel_e = f(row, "north_m") - vessel_n, f(row, "east_m") - vessel_e
+        if name == "kongsberg-hipap":  # north-up Cartesian: X east, Y north of the transceiver
+            assert msg.east_m == pytest.approx(rel_e, abs=tol) and msg.north_m == pytest.approx(rel_n, abs=tol)
+            assert msg.depth_m == pytest.approx(f(row, "depth_m"), abs=tol)
+        elif name == "evologics-s2cr-usbl":  # E, N, U from the transceiver (at its draft)
+            assert msg.east_m == pytest.approx(rel_e, abs=tol) and msg.north_m == pytest.approx(rel_n, abs=tol)
+            assert -msg.up_m == pytest.approx(f(row, "depth_m") - cfg.draft_m, abs=tol)
+        else:
+            dn = (msg.lat_deg - f(row, "lat_deg")) * M_PER_DEG_LAT
+            de = (msg.lon_deg - f(row, "lon_deg")) * M_PER_DEG_LAT * math.cos(math.radians(msg.lat_deg))
+            assert abs(dn) < tol + 0.01 and abs(de) < tol + 0.01, (dn, de)
+            assert msg.depth_m == pytest.approx(f(row, "depth_m"), abs=tol)
