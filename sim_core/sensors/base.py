@@ -68,6 +68,12 @@ class WaterProfile(Protocol):
         ...
 
 
+_NO_ROWS: Rows = np.zeros(0, dtype=np.intp)
+_NO_TIMES: IntArray = np.zeros(0, dtype=np.int64)
+_SCALAR_GEODESY_MAX = 8
+"""Up to this many points, :meth:`BlockView.geodetic` converts them one by one (faster than pyproj's arrays)."""
+
+
 @dataclass
 class BlockView:
     """One vehicle's states over one block, as the sensors see them (arrays share the Trajectory's memory).
@@ -122,13 +128,22 @@ class BlockView:
 
     def rows_at(self, t_ns: IntArray) -> npt.NDArray[np.intp]:
         """Row holding the state at each instant (the last row at or before it)."""
-        rows = np.searchsorted(self.t_ns, t_ns, side="right") - 1
+        if not t_ns.shape[0]:
+            return _NO_ROWS
+        rows = self.t_ns.searchsorted(t_ns, "right") - 1  # the method: no numpy dispatch wrapper
         return np.maximum(rows, 0)  # searchsorted - 1 is never past the last row
 
     def geodetic(self, north_m: FloatArray, east_m: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(lat, lon) degrees of local NED points at the surface."""
-        if north_m.shape[0] == 0:
+        m = north_m.shape[0]
+        if m == 0:
             return np.zeros(0), np.zeros(0)
+        one = getattr(self.frame, "geodetic_of", None)
+        if one is not None and m <= _SCALAR_GEODESY_MAX:
+            # pyproj's array path costs ~80 us a call in buffer handling, a scalar call ~9 us; both
+            # run the same PROJ transform per point, so the values are identical (tested)
+            pts = [one(n, e, 0.0) for n, e in zip(north_m.tolist(), east_m.tolist(), strict=True)]
+            return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
         lat, lon, _ = self.frame.to_geodetic(north_m, east_m, 0.0)
         return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
 
@@ -193,13 +208,15 @@ class Sensor(ABC, Generic[C, T]):
         """Sample instants up to and including ``t_end_ns`` not yet taken (and mark them taken)."""
         if self._next_ns is None:
             raise RuntimeError(f"sensor {self.name!r} used before start()")
+        nxt = self._next_ns
+        if nxt > t_end_ns:
+            return _NO_TIMES
         period = self.config.period_ns
-        if self._next_ns > t_end_ns:
-            return np.zeros(0, dtype=np.int64)
-        n = (t_end_ns - self._next_ns) // period + 1
-        t = self._next_ns + period * np.arange(n, dtype=np.int64)
-        self._next_ns += n * period
-        return t
+        n = (t_end_ns - nxt) // period + 1
+        self._next_ns = nxt + n * period
+        if n == 1:  # the usual case in short blocks: no arange
+            return np.array([nxt], dtype=np.int64)
+        return nxt + period * np.arange(n, dtype=np.int64)
 
     @abstractmethod
     def measure(self, view: BlockView, t_ns: IntArray, rows: npt.NDArray[np.intp]) -> SampleBatch[T]:

@@ -86,7 +86,9 @@ class GpsSensor(Sensor[GpsConfig, GpsSample]):
         super().__init__(name, config, rng)
         self._surfaced_since_ns: int | None = None
         empty = np.zeros(0)
-        self.last_fixes = GpsFixes(np.zeros(0, dtype=np.int64), empty, empty)
+        self._no_fixes = GpsFixes(np.zeros(0, dtype=np.int64), empty, empty)
+        self.last_fixes = self._no_fixes
+        self._acquisition_ns = round(config.acquisition_s * 1e9)
 
     def _surfacing_times(self, view: BlockView) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.int64]]:
         """Per row: antenna out of the water, and since when (the start of that surfacing)."""
@@ -106,43 +108,48 @@ class GpsSensor(Sensor[GpsConfig, GpsSample]):
         return up, since
 
     def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[GpsSample]:
-        c, g = self.config, self.rng
+        c = self.config
         up_rows, since_rows = self._surfacing_times(view)
         up = up_rows[rows]
-        fix = up & (t_ns - since_rows[rows] >= round(c.acquisition_s * 1e9))
         if not c.report_submerged:
             if not up.any():  # submerged all block: the receiver is silent (the usual case)
-                self.last_fixes = GpsFixes(t_ns[:0], np.zeros(0), np.zeros(0))
+                self.last_fixes = self._no_fixes
                 return SampleBatch.empty(view.vehicle, self.name, _gps, 12)
-            t, rows, fix = t_ns[up], rows[up], fix[up]
-        else:
-            t = t_ns
-        m = t.shape[0]
+            if not up.all():
+                t_ns, rows, up = t_ns[up], rows[up], up[up]
+        m = t_ns.shape[0]
+        if m == 0:
+            self.last_fixes = self._no_fixes
+            return SampleBatch.empty(view.vehicle, self.name, _gps, 12)
+        fix = up & (t_ns - since_rows[rows] >= self._acquisition_ns)
+        # one draw for the six noise terms: the same stream as six draws of m in this order
+        z = self.rng.standard_normal((6, m))
+        decl = np.full(m, view.declination_deg)
+        if not fix.any():  # submerged or still acquiring: epochs without a fix, no geometry needed
+            self.last_fixes = self._no_fixes
+            nan, zero = np.full(m, np.nan), np.zeros(m, dtype=np.int64)
+            cols = [t_ns, t_ns + view.utc0_ns, nan, nan, nan, zero, zero, nan, nan, nan, decl, nan]
+            return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _gps)
         eta, nu = view.eta[rows], view.nu[rows]
-        n_meas = eta[:, 0] + c.horizontal_bias_n_m + c.horizontal_std_m * g.standard_normal(m)
-        e_meas = eta[:, 1] + c.horizontal_bias_e_m + c.horizontal_std_m * g.standard_normal(m)
-        lat, lon = view.geodetic(n_meas, e_meas)
+        n_meas = eta[:, 0] + c.horizontal_bias_n_m + c.horizontal_std_m * z[0]
+        e_meas = eta[:, 1] + c.horizontal_bias_e_m + c.horizontal_std_m * z[1]
         v_ned = np.einsum("kij,kj->ki", view.rotation(rows), nu[:, 0:3])
-        vn = v_ned[:, 0] + c.speed_std_m_s * g.standard_normal(m)
-        ve = v_ned[:, 1] + c.speed_std_m_s * g.standard_normal(m)
+        vn = v_ned[:, 0] + c.speed_std_m_s * z[2]
+        ve = v_ned[:, 1] + c.speed_std_m_s * z[3]
         sog = np.hypot(vn, ve)
         cog = np.where(sog >= c.cog_min_speed_m_s, np.mod(np.degrees(np.arctan2(ve, vn)), 360.0), np.nan)
-        alt = -eta[:, 2] + c.vertical_std_m * g.standard_normal(m)
-        hdop = np.maximum(0.5, c.hdop + c.hdop_std * g.standard_normal(m))
-        nan = np.full(m, np.nan)
-        cols = [
-            t,
-            t + view.utc0_ns,
-            np.where(fix, lat, nan),
-            np.where(fix, lon, nan),
-            np.where(fix, alt, nan),
-            np.where(fix, c.fix_quality, 0),
-            np.where(fix, c.num_sats, 0),
-            np.where(fix, np.round(hdop, 1), nan),
-            np.where(fix, sog, nan),
-            np.where(fix, cog, nan),
-            np.full(m, view.declination_deg),
-            np.where(fix, c.horizontal_std_m, nan),
-        ]
-        self.last_fixes = GpsFixes(t[fix], n_meas[fix], e_meas[fix])
-        return SampleBatch(view.vehicle, self.name, t, self.deliver(t), cols, _gps)
+        alt = -eta[:, 2] + c.vertical_std_m * z[4]
+        hdop = np.round(np.maximum(0.5, c.hdop + c.hdop_std * z[5]), 1)
+        if fix.all():  # the usual case at the surface: no masking, only the fixes converted
+            lat, lon = view.geodetic(n_meas, e_meas)
+            q, ns = np.full(m, c.fix_quality), np.full(m, c.num_sats)
+            sig = np.full(m, c.horizontal_std_m)
+        else:
+            lat, lon = np.full(m, np.nan), np.full(m, np.nan)
+            lat[fix], lon[fix] = view.geodetic(n_meas[fix], e_meas[fix])
+            alt, hdop, sog, cog = (np.where(fix, a, np.nan) for a in (alt, hdop, sog, cog))
+            q, ns = np.where(fix, c.fix_quality, 0), np.where(fix, c.num_sats, 0)
+            sig = np.where(fix, c.horizontal_std_m, np.nan)
+        cols = [t_ns, t_ns + view.utc0_ns, lat, lon, alt, q, ns, hdop, sog, cog, decl, sig]
+        self.last_fixes = GpsFixes(t_ns[fix], n_meas[fix], e_meas[fix])
+        return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _gps)
