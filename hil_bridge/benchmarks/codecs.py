@@ -4,7 +4,7 @@ Figures (medians of timeit-style repeats, microseconds per message):
 
 * ``codec_us``: ``{"<protocol>.<message>": {"encode": us, "parse": us}}`` with the codec's default
   options on a representative sample (the canned dive's); ``parse`` is the strict ``decode`` of the
-  encoded bytes.
+  encoded bytes (CAN codecs: of the frames), or a fresh push parser fed a multi-message burst.
 * ``pd0_encode_us_bt_20cells``: one PD0 ensemble with bottom track and 20 cells (goal < 20 us).
 * ``nmea_encode_speedup_vs_pynmeagps``: the same GGA + RMC pair from one GPS sample, encoded by ours
   and by pynmeagps ``NMEAMessage(...).serialize()`` (building the message from the sample included on
@@ -43,24 +43,32 @@ def _codec_us(quick: bool) -> dict[str, dict[str, float]]:
             sample = samples.get(codec.sample_types[message])
             if sample is not None:
                 key = f"{codec.name}.{message}"
-                out[key] = _one_message(enc, codec.decode, sample, options, number=number, repeat=repeat)
+                out[key] = _one_message(enc, codec, sample, options, number=number, repeat=repeat)
     return out
 
 
 def _one_message(
-    enc: Callable[[Any, Any], Any], dec: Callable[..., Any], sample: Any, options: Any, *, number: int, repeat: int
+    enc: Callable[[Any, Any], Any], codec: Any, sample: Any, options: Any, *, number: int, repeat: int
 ) -> dict[str, float]:
+    from hil_bridge.errors import DecodeError
+
     def encode() -> object:
         return enc(sample, options)
 
     data = encode()
     figures = {"encode": round(median_us(encode, number=number, repeat=repeat), 3)}
-    if isinstance(data, bytes | bytearray):  # CAN codecs hand back frames: timed on encode only
 
+    def parse() -> object:
+        return codec.decode(data, options)
+
+    try:
+        parse()
+    except DecodeError:
+        # a burst of several messages (PD6 "PD6"): the push parser takes it, the strict decode does not
         def parse() -> object:
-            return dec(data, options)
+            return codec.make_parser(options).feed(data)
 
-        figures["parse"] = round(median_us(parse, number=number, repeat=repeat), 3)
+    figures["parse"] = round(median_us(parse, number=number, repeat=repeat), 3)
     return figures
 
 
