@@ -304,3 +304,15 @@ def test_emit_bad_duration_is_a_one_line_error_exit_2() -> None:
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.strip() == ("hil-bridge emit: --duration: expected a duration like 60s, 10m, 2h or 1h30m, "
                                    "got 'ten minutes'")
+
+
+def test_emit_takes_a_path_and_names_an_unknown_profile_in_one_line(tmp_path: Path) -> None:
+    path = _write(tmp_path, GOOD)
+    out = tmp_path / "x.bin"
+    proc = _cli("emit", str(path), "--duration", "5s", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    lines = out.read_bytes().split(b"\r\n")
+    assert len(lines) == 2 * 5 + 1 + 1 and lines[-1] == b"", "2 Hz for 5 s, both ends included"
+    proc = _cli("emit", "no-such-altimeter")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "no such instrument profile (shipped: " in proc.stderr and "tritech-pa500" in proc.stderr
