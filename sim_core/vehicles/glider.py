@@ -36,6 +36,7 @@ import numpy.typing as npt
 from sim_core.clock import s_to_ns
 from sim_core.errors import SimCoreError
 from sim_core.fields import CurrentProfile, SeabedGrid
+from sim_core.vehicles import _layout
 from sim_core.vehicles.base import ACTUATOR_FIELDS, ActuatorSetpoints, Trajectory, Vehicle
 from sim_core.vehicles.params import ModelOptions, actuator_limits, pack
 from sim_core.vehicles.profile import VehicleProfile, load_vehicle_profile
@@ -129,11 +130,14 @@ class GliderBase(Vehicle):
         if ini.nu_frame not in ("water", "ground"):
             raise SimCoreError(f"InitialState.nu_frame must be 'water' or 'ground', got {ini.nu_frame!r}")
         self._nu_in_water = ini.nu_frame == "water"  # add the current's body velocity at the first advance
+        self._fresh = True  # no step since the build or set_state: set_environment sets up, it does not kick
         self._direct = False
         self._st = np.zeros(4)
         self._t_ns = 0
-        self.set_environment(CurrentProfile.still(), None)
         self._k = _kernels()
+        still = CurrentProfile.still()
+        self._cur = (still.depth_m, still.north_m_s, still.east_m_s, still.down_m_s, still.offset_ned_m_s)
+        self.set_environment(still, None)
 
     # ---- state
     @property
@@ -183,8 +187,24 @@ class GliderBase(Vehicle):
         self._sp[:] = (pump_cc, battery_m, rudder_rad, thrust_n)
 
     def set_environment(self, current: CurrentProfile, seabed: SeabedGrid | None = None) -> None:
+        """The current and seabed from the next step on.
+
+        A current that changes between blocks (tide, Gauss-Markov noise) is a water that accelerated
+        in between. In 6-DOF the change acts on the hull as the impulse of the force the accelerating
+        water exerts, (m_f + M_A) dv_c, pressure gradient (Froude-Krylov) on the displaced mass m_f
+        plus added mass, both through the CB (Auton, Hunt & Prud'homme 1988, J. Fluid Mech. 197;
+        Fossen 2011 eq. 10.1 for the M_A part): a neutral glider is carried with the water instead of
+        being left behind and weathervaned by it at every block. An unchanged current changes nothing,
+        and neither does any current set before the first step (or after :meth:`set_state`): that sets
+        up the water the initial state is given in.
+        """
         c = current
+        old = self._current_at(float(self._x[2]))
         self._cur = (c.depth_m, c.north_m_s, c.east_m_s, c.down_m_s, c.offset_ned_m_s)
+        if self._water_impulse and not self._fresh:
+            dv = self._current_at(float(self._x[2])) - old
+            if dv.any():
+                self._water_kick(dv)
         if seabed is None:
             self._sb_geo = np.zeros(5)
             self._sb_z = np.full((2, 2), np.nan)
@@ -198,25 +218,50 @@ class GliderBase(Vehicle):
         self._x[:6] = np.asarray(eta, dtype=np.float64)
         self._x[6:] = np.asarray(nu, dtype=np.float64)
         self._nu_in_water = False
+        self._fresh = True
 
-    def _carry_with_the_water(self) -> None:
-        """nu over ground = nu through the water + [R^T v_c(z), 0] (Fossen 2011 eq. 10.1: nu_r = nu - nu_c)."""
+    _k_layout = _layout
+    _water_impulse = False  # the 6-DOF model feels a change of the current as an impulse; see set_environment
+
+    def _current_at(self, z: float) -> FloatArray:
+        """Water velocity (NED m/s) at depth z, as the kernels interpolate it."""
         cd, cn, ce, cv, off = self._cur
-        z = float(self._x[2])
-        vc = np.array([np.interp(z, cd, cn), np.interp(z, cd, ce), np.interp(z, cd, cv)]) + off
+        return np.array([np.interp(z, cd, cn), np.interp(z, cd, ce), np.interp(z, cd, cv)]) + off
+
+    def _rotation(self) -> FloatArray:
+        """J1(eta2): zyx rotation body -> NED (Fossen 2011 eq. 2.18)."""
         phi, th, psi = (float(a) for a in self._x[3:6])
         cph, sph, cth, sth, cps, sps = (
             math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
         )
-        rot = np.array(  # J1, zyx body -> NED (Fossen 2011 eq. 2.18)
+        return np.array(
             [
                 [cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
                 [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
                 [-sth, cth * sph, cth * cph],
             ]
         )
-        self._x[6:9] += rot.T @ vc
+
+    def _carry_with_the_water(self) -> None:
+        """nu over ground = nu through the water + [R^T v_c(z), 0] (Fossen 2011 eq. 10.1: nu_r = nu - nu_c)."""
+        self._x[6:9] += self._rotation().T @ self._current_at(float(self._x[2]))
         self._nu_in_water = False
+
+    def _water_kick(self, dv_ned: FloatArray) -> None:
+        """Velocity change from the impulse (m_f I + A11) R^T dv_c through the CB: M dnu = [J, 0]."""
+        P = self._P
+        lay = self._k_layout
+        z = float(self._x[2])
+        depth_p = P[lay.P_RHO] * P[lay.P_G] * max(z, 0.0)
+        frac = float(self._k.submerged_fraction(z, P[lay.P_B])) if P[lay.P_SURFACE_ON] != 0.0 else 1.0
+        m_f = P[lay.P_RHO] * P[lay.P_V_HULL] * (1.0 - P[lay.P_COMPRESSIBILITY] * depth_p) * frac
+        minv = np.empty((6, 6))
+        mp = np.empty(9)
+        self._k.mass_props(P, self._act[0], self._act[1], self._act[2], minv, mp)
+        dnu_c = self._rotation().T @ dv_ned
+        impulse = np.zeros(6)
+        impulse[:3] = (m_f + P[[lay.P_A_U, lay.P_A_V, lay.P_A_W]]) * dnu_c
+        self._x[6:] += minv @ impulse
 
     # ---- stepping
     def _run(self) -> object:
@@ -229,6 +274,7 @@ class GliderBase(Vehicle):
             return
         if self._nu_in_water:
             self._carry_with_the_water()
+        self._fresh = False
         if out is not None:
             i0 = out.length
             if i0 + n_steps > out.capacity:
@@ -289,6 +335,7 @@ class Glider6DOF(GliderBase):
     """The full 6-DOF hybrid glider (see :func:`sim_core.vehicles._kernels.run_6dof`)."""
 
     mode: Mode = "6dof"
+    _water_impulse = True
 
     def _run(self) -> object:
         return self._k.run_6dof

@@ -197,3 +197,66 @@ def test_sheared_current_stays_sensible() -> None:
     carried = np.sum(out.current_ned[:, :2], axis=0) * 0.2
     assert np.linalg.norm(carried) > 100.0
     assert np.linalg.norm(drift - carried) < 0.5
+
+
+def test_a_current_that_starts_carries_a_neutral_glider_with_the_water() -> None:
+    """A current switched on between blocks is water that accelerated: the pressure gradient on the
+    displaced mass and the added mass push the hull along (the impulse (m_f + M_A) dv_c)."""
+    veh = build_vehicle(PROFILE, initial=InitialState(depth_m=100.0))  # neutral, at rest in still water
+    veh.advance(10)
+    veh.set_environment(CurrentProfile.uniform(*CURRENT_NED))
+    out = Trajectory(1)
+    veh.advance(1, out)
+    # trimmed neutral: m_f = m except for the hull's compression at 100 m (~0.02 kg of 65 kg), so it
+    # keeps ~0 speed through the water (observed 4e-5 m/s); left behind, it would see 0.11 m/s
+    assert np.linalg.norm(_relative_velocity(out)[0]) < 1e-3
+    # the push acts at the CB, above the CG: a small pendulum kick in roll and pitch, nothing more
+    assert np.max(np.abs(out.nu[0, 3:])) < 0.05
+
+
+def test_a_current_switched_on_mid_flight_only_displaces_the_rest_of_it() -> None:
+    still = _schedule("6dof", CurrentProfile.still())
+    veh = build_vehicle(PROFILE, initial=START)
+    out = Trajectory(HOURS_2)
+    rudders = (0.0, 0.2, -0.15, 0.0, 0.3, -0.3)
+    switch = 3
+    for i in range(HOURS_2 // SEGMENT):
+        if i == switch:
+            veh.set_environment(CurrentProfile.uniform(*CURRENT_NED))
+        dive = i % 2 == 0
+        veh.set_setpoints(
+            ActuatorSetpoints(
+                pump_cc=-200.0 if dive else 200.0,
+                battery_m=0.01 if dive else -0.01,
+                rudder_rad=rudders[i % len(rudders)],
+                thruster=0.6 if i == 5 else 0.0,
+            )
+        )
+        veh.advance(SEGMENT, out)
+    t_s = still.t_ns / 1e9
+    carried = np.clip(t_s - switch * SEGMENT * 0.2, 0.0, None)
+    through_water = out.eta[:, :3] - CURRENT_NED[None, :] * carried[:, None]
+    # what separates the two: 200 cc pumped makes m differ from m_f by 0.2 kg (0.3 % of m + M_A, so
+    # 0.3 mm/s of the 0.11 m/s jump is not carried), and the kick at the CB above the CG rocks the hull
+    # briefly (observed 1 cm, 3.5 mrad). A glider left behind by the water drifts ~100 m and 3 deg.
+    assert np.max(np.abs(through_water - still.eta[:, :3])) < 0.05
+    assert np.max(np.abs(_wrap(out.eta[:, 3:] - still.eta[:, 3:]))) < 0.01
+
+
+@pytest.mark.parametrize("mode", ["6dof", "kinematic"])
+def test_setting_the_same_current_again_changes_nothing(mode: str) -> None:
+    """The world refreshes the environment every block: an unchanged current must not touch the state."""
+
+    def run(refresh: bool) -> Trajectory:
+        veh = build_vehicle(PROFILE, mode=mode, initial=START)  # type: ignore[arg-type]
+        veh.set_environment(CurrentProfile.uniform(*CURRENT_NED))
+        veh.set_setpoints(ActuatorSetpoints(pump_cc=-200.0, battery_m=0.01, rudder_rad=0.2))
+        out = Trajectory(1000)
+        for _ in range(10):
+            if refresh:
+                veh.set_environment(CurrentProfile.uniform(*CURRENT_NED))
+            veh.advance(100, out)
+        return out
+
+    a, b = run(False), run(True)
+    assert np.array_equal(a.eta, b.eta) and np.array_equal(a.nu, b.nu)
