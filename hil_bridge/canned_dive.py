@@ -547,7 +547,7 @@ def example_samples(seed: int = 0) -> dict[type, Any]:
     20 water-profile cells.
     """
     spec = DiveSpec(dt_s=0.5)
-    truth = dive_truth(spec)
+    truth = scripted_truth(spec)  # cheap and independent of the vehicle model
     rng = np.random.default_rng(seed)
     mid = truth.index(spec.surface_s + 300.0)
     surface = truth.index(spec.surface_s / 2)

@@ -40,6 +40,7 @@ import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +64,7 @@ __all__ = [
     "profile_from_dict",
     "sensor_config_class",
     "shipped_instrument_paths",
+    "stream_bytes_per_s",
 ]
 
 BAUD_RATES = (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600)
@@ -330,12 +332,44 @@ def profile_from_dict(data: Mapping[str, Any], source: str, registry: CodecRegis
     if err.lines:
         raise InstrumentProfileError(err.lines)
     assert rate_hz is not None and link is not None  # guaranteed by the checks above
-    return InstrumentProfile(
+    prof = InstrumentProfile(
         source=source, name=name, manufacturer=manufacturer, model=model, protocol=protocol,
         rate_hz=rate_hz, polled=polled, messages=messages, link=link, options=options,
         sensor=dict(sensor), poll_commands=poll_commands, description=description,
         sensor_config=sensor_cfg, raw_options=raw_options,
     )
+    if isinstance(link, SerialLink) and not polled:
+        need = stream_bytes_per_s(prof, reg)
+        if need > 0.9 * link.bytes_per_s:
+            # 10 % spare: a stream that fills its line to the last bit drifts behind on any jitter
+            fit = next((b for b in BAUD_RATES if 0.9 * SerialLink(b, link.framing).bytes_per_s >= need), None)
+            want = f"at least {fit} baud" if fit else "a faster link"
+            err.add("serial.baud", f"{want} for this message set (about {need:.0f} B/s at {rate_hz:g} Hz)", link.baud)
+            raise InstrumentProfileError(err.lines)
+    return prof
+
+
+def stream_bytes_per_s(profile: InstrumentProfile, registry: CodecRegistry | None = None) -> float:
+    """The instrument's average output (bytes per second) for representative samples of the canned dive."""
+    codec = profile.codec(registry)
+    samples = _samples()
+    total = 0.0
+    for m in profile.messages:
+        sample = samples.get(codec.sample_types[m.name])
+        if sample is None:
+            continue
+        data = codec.encoders[m.name](sample, profile.options)
+        size = len(data) if isinstance(data, bytes | bytearray) else 0
+        per_s = m.rate_hz if m.rate_hz is not None else profile.rate_hz / m.every
+        total += size * per_s
+    return total
+
+
+@cache
+def _samples() -> dict[type, Any]:
+    from hil_bridge.canned_dive import example_samples
+
+    return example_samples()
 
 
 def _messages(v: object, codec: Codec | None, rate_hz: float | None, err: _Errors) -> tuple[MessageSpec, ...]:

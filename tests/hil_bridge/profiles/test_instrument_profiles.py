@@ -316,3 +316,13 @@ def test_emit_takes_a_path_and_names_an_unknown_profile_in_one_line(tmp_path: Pa
     proc = _cli("emit", "no-such-altimeter")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
     assert "no such instrument profile (shipped: " in proc.stderr and "tritech-pa500" in proc.stderr
+
+
+def test_a_stream_too_fast_for_its_baud_rate_is_rejected(tmp_path: Path) -> None:
+    text = (REPO / "device_profiles" / "instruments" / "rdi-explorer-pd0.toml").read_text()
+    text = text.replace("rate_hz = 1.0", "rate_hz = 2.0").replace("baud = 38400", "baud = 9600")
+    path = _write(tmp_path, text)
+    (line,) = _errors(path)
+    # interfaces.md: "a PD0 stream with bottom track at 2 Hz needs at least 19200 baud"
+    assert line.startswith(f"{path}: serial.baud: expected at least 19200 baud for this message set (about ")
+    assert line.endswith(" B/s at 2 Hz), got 9600")
