@@ -110,16 +110,15 @@ class FlightComputer:
         self.sent += 1
 
 
-@pytest.fixture(scope="module")
-def bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], FlightComputer, Path]:
-    tmp = tmp_path_factory.mktemp("bench_can")
+def _run_bench(tmp: Path, *mode: str, duration_s: float) -> tuple[dict[str, Any], FlightComputer, Path]:
+    """``hil-bridge run`` on a copy of the rig with a UDP port of its own, this process its flight computer."""
     port = _free_udp_port()
     rig = tmp / "bench-can.toml"
     rig.write_text(RIG.read_text().replace("?port=43113", f"?port={port}"))
     fc = FlightComputer(port)  # on the bus before the bridge sends anything
     cap = tmp / "cap"
-    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", str(rig), "--speed", "20", "--duration",
-           f"{DURATION_S:.0f}s", "--no-progress", "--run-dir", str(tmp / "run"), "--summary", str(tmp / "summary.json"),
+    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", str(rig), *mode, "--duration", f"{duration_s:.0f}s",
+           "--no-progress", "--run-dir", str(tmp / "run"), "--summary", str(tmp / "summary.json"),
            "--capture", str(cap)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO)
     deadline = time.monotonic() + 120.0
@@ -137,6 +136,11 @@ def bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Fli
         fc.bus.shutdown()
     assert proc.returncode == 0, err[-3000:]
     return json.loads((tmp / "summary.json").read_text()), fc, cap
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], FlightComputer, Path]:
+    return _run_bench(tmp_path_factory.mktemp("bench_can"), "--speed", "20", duration_s=DURATION_S)
 
 
 def test_commands_cross_the_bus(bench: tuple[dict[str, Any], FlightComputer, Path]) -> None:
@@ -201,3 +205,19 @@ def test_the_glider_obeys_the_dive_command(bench: tuple[dict[str, Any], FlightCo
     # it dived: several metres in the 80 s after the command (a Slocum sinks at 0.1-0.3 m/s)
     assert truth[-1]["depth_m"] > 4.0, truth[-1]
     assert truth[-1]["pitch_deg"] < -10.0  # nose down, as pump and battery ask
+
+
+def test_lockstep_over_can(tmp_path: Path) -> None:
+    """The profile's flight computer answers every BridgeTime: lockstep holds each cycle for its command."""
+    s, fc, cap = _run_bench(tmp_path, "--lockstep", duration_s=60.0)
+    assert s["mode"] == "lockstep" and s["error"] is None and s["sim_seconds"] == 60.0
+    cmds = s["actuator_commands"]
+    # nothing lost and nothing late: every one of the 60 ticks answered and applied
+    assert fc.ticks == 60 and cmds["received"] == fc.sent == 60 and cmds["rejected"] == 0, (fc.ticks, cmds)
+    assert fc.dive_at_s is not None
+    act = _rows(cap / "actuators.csv")
+    # in lockstep the answer to the tick at t is applied before the next block: it shows in the row at t + 1
+    for r in act:
+        want = DIVE_PUMP_CC if r["t_s"] >= fc.dive_at_s + 1.0 else SURFACE_PUMP_CC if r["t_s"] >= 2.0 else None
+        if want is not None:
+            assert r["cmd_pump_cc"] == want, (r, fc.dive_at_s)
