@@ -35,7 +35,6 @@ second (see ``hil-bridge bench --only sensors``).
 
 from __future__ import annotations
 
-import heapq
 import math
 import zlib
 from collections.abc import Callable, Iterator, Mapping
@@ -128,15 +127,17 @@ class WorldStep:
 
     def samples(self) -> Iterator[tuple[int, str, str, Any]]:
         """Every sample as ``(deliver_ns, vehicle, sensor, sample)`` in delivery order (ties: vehicle, sensor)."""
-        streams = [_keyed(b.deliver_ns.tolist(), veh, sen) for (veh, sen), b in sorted(self.batches.items())]
-        objs = {key: b.materialise() for key, b in self.batches.items()}
-        for t, veh, sen, i in heapq.merge(*streams):
+        # one sort of (time, vehicle, sensor, index): the order a merge of the sorted batches gives,
+        # cheaper for the handful of samples of a short block (no generator per batch)
+        keys: list[tuple[int, str, str, int]] = []
+        objs: dict[tuple[str, str], list[Any]] = {}
+        for (veh, sen), b in self.batches.items():
+            if len(b):
+                keys.extend((t, veh, sen, i) for i, t in enumerate(b.deliver_ns.tolist()))
+                objs[(veh, sen)] = b.materialise()
+        keys.sort()
+        for t, veh, sen, i in keys:
             yield t, veh, sen, objs[(veh, sen)][i]
-
-
-def _keyed(times: list[int], vehicle: str, sensor: str) -> Iterator[tuple[int, str, str, int]]:
-    for i, t in enumerate(times):
-        yield t, vehicle, sensor, i
 
 
 def _stable_key(text: str) -> int:

@@ -61,18 +61,25 @@ class AltimeterSensor(Sensor[AltimeterConfig, AltimeterSample]):
 
     kind: ClassVar[str] = "altimeter"
 
+    def __init__(self, name: str, config: AltimeterConfig, rng: np.random.Generator) -> None:
+        super().__init__(name, config, rng)
+        self._offset = np.asarray(config.offset_body_m, dtype=float)  # per block otherwise
+        self._beam = config.beam_body
+
     def true_ranges(self, view: BlockView, rows: npt.NDArray[np.intp]) -> npt.NDArray[np.float64]:
         """Noise-free slant range at each row (nan with no seabed within max range)."""
         c = self.config
         r_nb = view.rotation(rows)
-        origin = view.eta[rows, 0:3] + r_nb @ np.asarray(c.offset_body_m)
-        beam = r_nb @ c.beam_body
+        origin = view.eta[rows, 0:3] + r_nb @ self._offset
+        beam = r_nb @ self._beam
         return raycast_many(view.seabed, origin, beam, c.max_range_m, view.seabed_grid)
 
     def measure(
         self, view: BlockView, t_ns: Times, rows: Rows
     ) -> SampleBatch[AltimeterSample]:
         c = self.config
+        if not t_ns.shape[0]:
+            return SampleBatch.empty(view.vehicle, self.name, _alt, 4)
         r = noisy(self.true_ranges(view, rows), c.range_std_m, c.range_bias_m, c.resolution_m, self.rng)
         valid = np.isfinite(r) & (r >= c.min_range_m) & (r <= c.max_range_m)
         cols = [t_ns, np.where(valid, r, np.nan), valid, view.eta[rows, 2]]

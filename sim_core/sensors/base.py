@@ -115,7 +115,9 @@ class BlockView:
     def rotation(self, rows: npt.NDArray[np.intp]) -> FloatArray:
         """R_nb [m, 3, 3] at ``rows``, computed once for the whole block and shared by the sensors."""
         if self._r_nb is None:
-            self._r_nb = rotation_body_to_ned(self.eta[:, 3:6])
+            from sim_core.sensors._kernels import rotations  # numba, loaded on first use
+
+            self._r_nb = rotations(self.eta[:, 3:6])
         return self._r_nb[rows]
 
     @property
