@@ -15,6 +15,8 @@ Figures (``hil-bridge bench --only sensors``):
   (less sensitive to other load on a shared machine than the wall-clock figure).
 * ``rtf_6dof_sensors_materialised``: the same with every sample object built in the timed loop.
 * ``rtf_6dof_sensors_block10s``: the same as the headline figure in 10 s blocks.
+* ``rtf_6dof_sensors_block1s``: the same in 1 s blocks, the closed loop's control cycle (the
+  per-block fixed cost of the world and its sensors dominates there), process-CPU time.
 * ``sensors_samples_per_sim_s``: samples delivered per simulated second.
 """
 
@@ -127,11 +129,13 @@ def run(quick: bool) -> dict[str, Any]:
     rtf, rtf_cpu, per_s = max(_rtf(sim_s, 60.0, False) for _ in range(reps))
     rtf_mat = max(_rtf(sim_s, 60.0, True)[0] for _ in range(reps))
     rtf_10 = max(_rtf(sim_s / 2, 10.0, False)[0] for _ in range(reps))
+    rtf_1 = max(_rtf(sim_s / 8, 1.0, False)[1] for _ in range(reps))
     return {
         "rtf_6dof_sensors": round(rtf, 1),
         "rtf_6dof_sensors_cpu": round(rtf_cpu, 1),
         "rtf_6dof_sensors_materialised": round(rtf_mat, 1),
         "rtf_6dof_sensors_block10s": round(rtf_10, 1),
+        "rtf_6dof_sensors_block1s": round(rtf_1, 1),
         "sensors_block_s": 60.0,
         "sensors_samples_per_sim_s": round(per_s, 2),
     }
