@@ -82,5 +82,7 @@ class AltimeterSensor(Sensor[AltimeterConfig, AltimeterSample]):
             return SampleBatch.empty(view.vehicle, self.name, _alt, 4)
         r = noisy(self.true_ranges(view, rows), c.range_std_m, c.range_bias_m, c.resolution_m, self.rng)
         valid = np.isfinite(r) & (r >= c.min_range_m) & (r <= c.max_range_m)
-        cols = [t_ns, np.where(valid, r, np.nan), valid, view.eta[rows, 2]]
+        if not valid.all():
+            r[~valid] = np.nan  # r is noisy()'s own new array
+        cols = [t_ns, r, valid, view.eta[rows, 2]]
         return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _alt)

@@ -182,7 +182,7 @@ def noisy(
     if std > 0:
         out = out + std * rng.standard_normal(values.shape)
     if resolution > 0:
-        out = np.round(out / resolution) * resolution
+        out = np.rint(out / resolution) * resolution  # np.round's own kernel, without its ~6 us wrapper
     return out
 
 

@@ -173,7 +173,7 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         noise = g.standard_normal((3, m, 4))
         ranges = ranges + c.range_std_m * noise[0]
         if c.range_resolution_m > 0:
-            ranges = np.round(ranges / c.range_resolution_m) * c.range_resolution_m
+            ranges = np.rint(ranges / c.range_resolution_m) * c.range_resolution_m  # = np.round, cheaper
         out, bottom, water = k.dvl_solve(
             view.eta, view.nu, view.current_ned, rows, ranges, dirs, noise[1], noise[2], self._body_inst,
             self._b_inst, self._b2i, self._ship_inst, self._lever, self._cfg, self._water_mode,
@@ -182,10 +182,9 @@ class DvlSensor(Sensor[DvlConfig, DvlSample]):
         ens = self._ensemble + 1 + np.arange(m)
         self._ensemble += m
         eta = view.eta[rows]
-        ones = np.ones(m)
         cols = [
             t_ns, t_ns + view.utc0_ns, ens, bottom, *out[0:20], water, *out[20:32],
             np.mod(np.degrees(eta[:, 5]), 360.0), np.degrees(eta[:, 4]), np.degrees(eta[:, 3]), eta[:, 2],
-            c.temperature_c * ones, c.salinity_psu * ones, c.sound_speed_m_s * ones, out[32], tsb, *dmg,
+            np.full(m, c.temperature_c), np.full(m, c.salinity_psu), np.full(m, c.sound_speed_m_s), out[32], tsb, *dmg,
         ]
         return SampleBatch(view.vehicle, self.name, t_ns, self.deliver(t_ns), cols, _dvl)

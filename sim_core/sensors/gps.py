@@ -97,6 +97,10 @@ class GpsSensor(Sensor[GpsConfig, GpsSample]):
             self._surfaced_since_ns = None
             return up, np.zeros(up.shape[0], dtype=np.int64)
         n = up.shape[0]
+        if up.all():  # at the surface all block (a station-keeping or waiting glider): one surfacing
+            if self._surfaced_since_ns is None:
+                self._surfaced_since_ns = int(view.t_ns[0])
+            return up, np.full(n, self._surfaced_since_ns, dtype=np.int64)
         starts = up.copy()
         starts[1:] &= ~up[:-1]
         idx = np.maximum.accumulate(np.where(starts, np.arange(n), 0))
@@ -137,9 +141,13 @@ class GpsSensor(Sensor[GpsConfig, GpsSample]):
         vn = v_ned[:, 0] + c.speed_std_m_s * z[2]
         ve = v_ned[:, 1] + c.speed_std_m_s * z[3]
         sog = np.hypot(vn, ve)
-        cog = np.where(sog >= c.cog_min_speed_m_s, np.mod(np.degrees(np.arctan2(ve, vn)), 360.0), np.nan)
+        cog = np.mod(np.degrees(np.arctan2(ve, vn)), 360.0)
+        slow = sog < c.cog_min_speed_m_s
+        if slow.any():  # no course over ground when too slow
+            cog[slow] = np.nan
         alt = -eta[:, 2] + c.vertical_std_m * z[4]
-        hdop = np.round(np.maximum(0.5, c.hdop + c.hdop_std * z[5]), 1)
+        # np.round(x, 1) is exactly rint(x * 10) / 10 (numpy's own algorithm), without its wrapper
+        hdop = np.rint(np.maximum(0.5, c.hdop + c.hdop_std * z[5]) * 10.0) / 10.0
         if fix.all():  # the usual case at the surface: no masking, only the fixes converted
             lat, lon = view.geodetic(n_meas, e_meas)
             q, ns = np.full(m, c.fix_quality), np.full(m, c.num_sats)

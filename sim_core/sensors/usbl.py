@@ -19,6 +19,7 @@ from typing import ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from sim_core.fields import SeabedGrid
 from sim_core.samples import UsblSample
 from sim_core.sensors.base import BlockView, Rows, Sensor, Times
 from sim_core.sensors.batch import SampleBatch
@@ -75,36 +76,52 @@ class UsblSensor(Sensor[UsblConfig, UsblSample]):
         c = config
         self._cfg = np.array([c.max_range_m, c.min_target_depth_m, c.sigma_base_m, c.sigma_range_fraction,
                               c.sound_speed_m_s])
+        self._grid_key: SeabedGrid | None = None
+        self._grid: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None = None
+
+    def _grid_arrays(self, view: BlockView) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """The block's seabed grid as the kernel takes it (kept while the world keeps the same grid)."""
+        sg = view.seabed_grid
+        if self._grid_key is not sg or self._grid is None:
+            if sg is not None:
+                self._grid = (sg.depth_m, np.array([sg.north0_m, sg.east0_m, sg.dn_m, sg.de_m, 1.0]))
+            else:
+                self._grid = (np.zeros((2, 2)), np.zeros(5))
+            self._grid_key = sg
+        return self._grid
 
     def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[UsblSample]:
         from sim_core.sensors._kernels import usbl_fixes
 
         c, g = self.config, self.rng
         m = t_ns.shape[0]
+        if m == 0 or not self.targets:
+            return SampleBatch.empty(view.vehicle, self.name, _usbl, 21)
         parts: list[list[npt.NDArray[np.generic]]] = []
         vessel = view.eta[rows]
         xdcr = np.ascontiguousarray(vessel[:, 0:3])
         xdcr[:, 2] += c.draft_m
         psi = np.ascontiguousarray(vessel[:, 5])
         sg = view.seabed_grid
-        grid = np.array([sg.north0_m, sg.east0_m, sg.dn_m, sg.de_m, 1.0]) if sg is not None else np.zeros(5)
-        gz = sg.depth_m if sg is not None else np.zeros((2, 2))
-        for target, tid in sorted(self.targets.items(), key=lambda kv: kv[1]):
+        gz, grid = self._grid_arrays(view)
+        for target, tid in sorted(self.targets.items(), key=lambda kv: kv[1]):  # in transponder order
             other = view.others.get(target)
-            if other is None or m == 0:
+            if other is None:
                 continue
             pos = np.ascontiguousarray(other.eta[other.rows_at(t_ns), 0:3])
             out, code = usbl_fixes(xdcr, pos, g.standard_normal((m, 3)), psi, self._cfg, gz, grid, c.path_points)
             ok = code == 1
-            if view.seabed is not None and (sg is None or np.any(code == 2)):
+            if view.seabed is not None and (sg is None or (code == 2).any()):
                 # paths the block's grid does not cover: check them against the whole seabed
                 check = code == 2 if sg is not None else ok
                 ok[check] = segment_clear(view.seabed, xdcr[check], pos[check], c.path_points)
-            keep = np.ones(m, dtype=bool) if c.report_lost else ok
-            if not keep.any():
-                continue
-            k = int(np.count_nonzero(keep))
-            t, out, ok_k, xd, ves = t_ns[keep], out[:, keep], ok[keep], xdcr[keep], vessel[keep]
+            if c.report_lost or ok.all():
+                k, t, ok_k, xd, ves = m, t_ns, ok, xdcr, vessel  # every ping kept: no indexing
+            else:
+                if not ok.any():
+                    continue
+                k = int(np.count_nonzero(ok))
+                t, out, ok_k, xd, ves = t_ns[ok], out[:, ok], ok[ok], xdcr[ok], vessel[ok]
             lat2, lon2 = view.geodetic(np.concatenate([xd[:, 0] + out[3], ves[:, 0]]),
                                        np.concatenate([xd[:, 1] + out[4], ves[:, 1]]))
             cols = [
@@ -122,9 +139,12 @@ class UsblSensor(Sensor[UsblConfig, UsblSample]):
         else:
             cols = [np.concatenate([p[i] for p in parts]) for i in range(21)]
         t_all = np.asarray(cols[0], dtype=np.int64)
-        prop_all = np.nan_to_num(np.asarray(cols[20], dtype=float), nan=0.0)
-        deliver = self.deliver(t_all) + np.round(2e9 * prop_all).astype(np.int64)
-        if len(parts) > 1 or np.any(np.diff(deliver) < 0):
+        prop_all = np.asarray(cols[20], dtype=float)
+        lost = np.isnan(prop_all)
+        if lost.any():  # lost pings deliver at the ping time plus latency
+            prop_all = np.where(lost, 0.0, prop_all)
+        deliver = self.deliver(t_all) + np.rint(2e9 * prop_all).astype(np.int64)
+        if len(parts) > 1 or (deliver.shape[0] > 1 and (deliver[1:] < deliver[:-1]).any()):
             order = np.argsort(deliver, kind="stable")
             t_all, deliver, cols = t_all[order], deliver[order], [np.asarray(col)[order] for col in cols]
         return SampleBatch(view.vehicle, self.name, t_all, deliver, cols, _usbl)
