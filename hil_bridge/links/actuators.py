@@ -20,7 +20,7 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 
 from hil_bridge.links.line_protocol import SEQ_MODULO, AckStatus, ActuatorCommand
-from hil_bridge.links.profile import Failsafe, FlightComputerProfile, OutOfRange
+from hil_bridge.links.profile import Failsafe, FlightComputerProfile, LinkKind, OutOfRange
 from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = ["ActuatorInput", "CommandCounts", "Verdict", "WatchdogEvent"]
@@ -112,7 +112,9 @@ class ActuatorInput:
         c = self.counts
         c.received += 1
         c.accepted += 1
-        if self.last_seq is not None and cmd.seq != (self.last_seq + 1) % SEQ_MODULO:
+        # the line protocol counts to 2^32, the CAN frame's cycle counter to 2^8
+        modulo = 256 if self.profile.link is LinkKind.CAN else SEQ_MODULO
+        if self.last_seq is not None and cmd.seq != (self.last_seq + 1) % modulo:
             c.seq_gaps += 1
         self.last_seq = cmd.seq
         if cmd.t_ms is not None:

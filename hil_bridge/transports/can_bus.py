@@ -85,6 +85,8 @@ class CanTransport(Transport[CanFrame]):
 
     @property
     def address(self) -> str:
+        if self.interface == "udp_multicast":  # flight software needs the UDP port to join the bus
+            return f"{self.interface}:{self.channel}:{self.port}"
         return f"{self.interface}:{self.channel}"
 
     def fileno(self) -> int | None:

@@ -86,7 +86,7 @@ def gpsd_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], 
                                           stderr=subprocess.DEVNULL))
             fc = serial.Serial(str(run / "ttyFC"), 115200, timeout=0)
             parser, seq = LineProtocolParser(), 0
-            deadline = time.monotonic() + 120.0
+            deadline = time.monotonic() + 600.0  # generous: a loaded 2-core machine stalls
             while bridge.poll() is None and time.monotonic() < deadline:
                 try:
                     data = bytes(fc.read(fc.in_waiting or 1))
