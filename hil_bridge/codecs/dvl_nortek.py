@@ -18,7 +18,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from hil_bridge.codecs.altimeters import (
+from hil_bridge.codecs.common import (
     LineParser,
     Protocol,
     bounded,

@@ -25,7 +25,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from hil_bridge.codecs.altimeters import (
+from hil_bridge.codecs.common import (
     LineParser,
     Protocol,
     bounded,

@@ -26,8 +26,8 @@ from typing import Any, NamedTuple
 
 import can
 
-from hil_bridge.codecs.altimeters import bounded, choice, options_reader
 from hil_bridge.codecs.base import ParserStats
+from hil_bridge.codecs.common import bounded, choice, options_reader
 from hil_bridge.errors import DecodeError
 from sim_core.samples import AltimeterSample, CtdSample, GpsSample, HeadingSample
 

@@ -19,7 +19,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
-from hil_bridge.codecs.altimeters import (
+from hil_bridge.codecs.base import PushParser, Step
+from hil_bridge.codecs.common import (
     LineParser,
     Protocol,
     bounded,
@@ -31,7 +32,6 @@ from hil_bridge.codecs.altimeters import (
     strict,
     text_line,
 )
-from hil_bridge.codecs.base import PushParser, Step
 from hil_bridge.codecs.nmea_framing import checksum
 from hil_bridge.errors import DecodeError
 from sim_core.samples import CtdSample, PressureSample

@@ -28,7 +28,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from typing import TypeVar
 
-from hil_bridge.codecs.altimeters import (
+from hil_bridge.codecs.common import (
     LineParser,
     Protocol,
     bounded,
