@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import struct
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from enum import IntEnum
@@ -714,8 +715,18 @@ _check_tables()
 
 
 def checksum(data: bytes | bytearray | memoryview) -> int:
-    """The PD0 / PD4 / PD5 checksum: sum of the bytes mod 65536."""
-    return int(np.frombuffer(data, dtype=np.uint8).sum(dtype=np.uint64)) & 0xFFFF if len(data) else 0
+    """The PD0 / PD4 / PD5 checksum: sum of the bytes mod 65536.
+
+    Computed with zlib's Adler-32 over 256-byte chunks: its low half is 1 + the chunk's byte sum mod
+    65521, and 256 * 255 + 1 < 65521, so each chunk's sum comes out exact (a fifth of a numpy reduction's
+    time for a 600-byte ensemble, a tenth of ``sum()``'s).
+    """
+    mv = memoryview(data).cast("B")
+    adler32 = zlib.adler32
+    total = 0
+    for i in range(0, len(mv), 256):
+        total += (adler32(mv[i : i + 256]) & 0xFFFF) - 1  # each chunk's A starts at 1
+    return total & 0xFFFF
 
 
 _PROFILE = {BlockId.VELOCITY: "h", BlockId.CORRELATION: "B", BlockId.ECHO_INTENSITY: "B",
@@ -951,33 +962,91 @@ def _encode_table_obj(name: str, bid: int, obj: Any) -> bytes:
     return _layout(name, n).encode(bid, obj)
 
 
-class _Plan(NamedTuple):
-    """What :func:`encode_pd0` precomputes once per :class:`Options` (all that does not change per ping)."""
+class _Compiled(NamedTuple):
+    """A block table compiled for one ping-by-ping use: every field whose wire value is the same on every
+    ping is folded into constant bytes (``Nx`` pad when zero, else one ``Ns`` argument), the rest stay
+    struct codes. ``args`` names the pack arguments in order: a field name, or ``"<const>"``."""
 
-    names: tuple[str, ...]
-    header: bytes
-    const_sum: int
-    fixed_block: bytes
-    vl_struct: struct.Struct
-    vl_len: int
+    struct: struct.Struct
+    args: tuple[str, ...]
+    consts: tuple[bytes, ...]
+
+
+def _compile(layout: _Layout, const: Mapping[str, Any]) -> _Compiled:
+    """Compile ``layout`` with the wire values ``const`` (field name -> int, tuple of ints or bytes) fixed.
+
+    The fast encoder is generated from the same table rows as the decoder and :func:`encode_ensemble`;
+    only which fields are constant is stated per use, and :func:`_expect` checks the argument order the
+    hand-written hot path supplies against the table.
+    """
+    fmt, args, consts = ["<"], [], []
+    run: list[bytes] = []
+
+    def flush() -> None:
+        if run:
+            chunk = b"".join(run)
+            run.clear()
+            if any(chunk):
+                fmt.append(f"{len(chunk)}s")
+                args.append("<const>")
+                consts.append(chunk)
+            else:
+                fmt.append(f"{len(chunk)}x")
+
+    for f in layout.fields:
+        if f.name in const:
+            v = const[f.name]
+            vals = (v,) if f.n == 1 else tuple(v)
+            run.append(struct.pack("<" + _fmt(f), *vals))
+        else:
+            flush()
+            fmt.append(_fmt(f))
+            args.append(f.name)
+    flush()
+    return _Compiled(struct.Struct("".join(fmt)), tuple(args), tuple(consts))
+
+
+def _expect(c: _Compiled, args: tuple[str, ...]) -> _Compiled:
+    """``c``, after checking that its pack arguments are ``args`` (the order the hot path is written in)."""
+    if c.args != args:
+        raise AssertionError(f"PD0 fast path out of step with its table: {c.args} != {args}")
+    return c
+
+
+class _Plan(NamedTuple):
+    """What :func:`encode_pd0` precomputes once per :class:`Options` (all that does not change per ping).
+
+    ``template`` is the ensemble as a list of byte strings (header, constant blocks, block IDs); the
+    ``i_*`` indices are the slots each ping fills (-1: block absent).
+    """
+
+    template: list[bytes]
+    i_vl: int
+    i_vel: int
+    i_corr: int
+    i_pg: int
+    i_bt: int
+    vl: struct.Struct
+    vl_tail: int
+    bt: struct.Struct
+    bt_consts: tuple[bytes, bytes]
     bt_struct: struct.Struct
-    bt_len: int
-    reserved: bytes
     frame: str
     cells: int
     cells_struct: struct.Struct
     mask_struct: struct.Struct
+    good_mask: bytes
     corr_table: bytes
-    echo_block: bytes
-    status_block: bytes
+    corr_good: bytes
+    pg_good: bytes
     bt_field: str
     bt_head: tuple[Any, ...]
     bt_ref: tuple[int, ...]
     bt_tail: tuple[bytes, ...]
     bt_counts: tuple[int, int]
-    bt_quality_all: tuple[int, ...]
-    bt_rssi_all: tuple[int, ...]
     bt_lost: list[Any]
+    pitch_sign: int
+    roll_sign: int
 
 
 def _fixed_values(o: Options) -> FixedLeader:
@@ -1013,12 +1082,27 @@ def _plan(o: Options) -> _Plan:
     return plan
 
 
+_VL_HEAD = ("ensemble_lsb", "rtc_year", "rtc_month", "rtc_day", "rtc_hour", "rtc_minute", "rtc_second",
+            "rtc_hundredths", "ensemble_msb", "sound_speed_m_s", "depth_m", "heading_deg", "pitch_deg",
+            "roll_deg", "salinity_ppt", "temperature_c")
+_VL_TAIL = ("pressure_dbar", "rtc_century", "y2k_year", "y2k_month", "y2k_day", "y2k_hour", "y2k_minute",
+            "y2k_second", "y2k_hundredths")
+"""The variable-leader fields that change per ping, in table order; every other field is written 0."""
+_VL_ZERO = {f.name: bytes(_code_size(f)) if f.code.endswith("s") else (0,) * f.n if f.n > 1 else 0
+            for f in VARIABLE_LEADER if f.name not in _VL_HEAD + _VL_TAIL}
+_BT_ALL_VALID = ("<const>", "range_lsb_cm", "velocity_m_s", "<const>", "range_msb")
+"""Pack arguments of a bottom track whose four beams all have a range (the common case)."""
+
+
 def _make_plan(o: Options) -> _Plan:
     n = o.cells
     fixed = _layout("fixed", o.resolved("fixed_leader_bytes")).encode(BlockId.FIXED_LEADER, _fixed_values(o))
-    vl = _layout("variable", o.resolved("variable_leader_bytes"))
+    vl_layout = _layout("variable", o.resolved("variable_leader_bytes"))
+    vl = _compile(vl_layout, _VL_ZERO)
+    vl_tail = len(vl.args) - len(_VL_HEAD)
+    _expect(vl, _VL_HEAD + _VL_TAIL[:vl_tail])
     bt = _layout("bottom", o.resolved("bottom_track_bytes"))
-    sizes = {"fixed": len(fixed), "variable": vl.length, "velocity": 2 + 8 * n, "correlation": 2 + 4 * n,
+    sizes = {"fixed": len(fixed), "variable": vl_layout.length, "velocity": 2 + 8 * n, "correlation": 2 + 4 * n,
              "echo": 2 + 4 * n, "percent_good": 2 + 4 * n, "status": 2 + 4 * n, "bottom_track": bt.length}
     reserved = bytes(o.resolved("reserved_bytes"))
     k = len(o.blocks)
@@ -1027,30 +1111,50 @@ def _make_plan(o: Options) -> _Plan:
         offsets.append(pos)
         pos += sizes[name]
     header = struct.pack(f"<BBHBB{k}H", 0x7F, 0x7F, pos + len(reserved), 0, k, *offsets)
-    echo = b"\x00\x03" + bytes([o.echo_counts]) * (4 * n)
-    status = b"\x00\x05" + bytes(4 * n)
-    const = sum(header) + sum(reserved)
-    const += sum(fixed) if "fixed" in o.blocks else 0
-    const += sum(echo) if "echo" in o.blocks else 0
-    const += sum(status) if "status" in o.blocks else 0
-    corr_table = bytes([o.correlation_counts, 0]) + bytes(254)  # bad-mask byte -> correlation
     c, a = o.bt_correlation_counts, o.bt_amplitude_counts
     bt_head = (o.bt_pings, 0, o.bt_correlation_counts, 30, 0, 5, 2000, bytes(4))  # BP, BM5, BE 2 m/s
     bt_ref = (10, 10, 50, BAD, BAD, BAD, BAD, *[0] * 12, 1000)  # reference layer (unused), BX 100 m
     bt_tail = (bytes(4),) if bt.length > 81 else ()
     bt_lost = [*bt_head, 0, 0, 0, 0, BAD, BAD, BAD, BAD, *[0] * 12, *bt_ref, 0, 0, 0, 0, 1, 0, 0, 0, 0, *bt_tail]
-    return _Plan(o.blocks, header, const, fixed, vl.struct, vl.length, bt.struct, bt.length, reserved,
-                 o.coord_frame, n, struct.Struct(f"<{4 * n}d"), struct.Struct(f"<{n}I"), corr_table, echo, status,
-                 f"bt_vel_{o.coord_frame}", bt_head, bt_ref, bt_tail, (c, a),
-                 (c, c, c, c, a, a, a, a, 100, 100, 100, 100), (a, a, a, a), bt_lost)
+    # every value of an all-beams-valid bottom track but ranges and velocities, by table row
+    valid = dict(zip((f.name for f in bt.fields), _group(bt.fields, bt_lost), strict=True))
+    valid.update(correlation=(c,) * 4, eval_amp=(a,) * 4, percent_good=(100,) * 4, rssi=(a,) * 4)
+    for name in ("range_lsb_cm", "velocity_m_s", "range_msb"):
+        del valid[name]
+    bt_fast = _expect(_compile(bt, valid), _BT_ALL_VALID)
+    echo = b"\x00\x03" + bytes([o.echo_counts]) * (4 * n)
+    status = b"\x00\x05" + bytes(4 * n)
+    corr_table = bytes([o.correlation_counts, 0]) + bytes(254)  # bad-mask byte -> correlation
+    good_mask = bytes(4 * n)
+    pg_good = good_mask.translate(_PG_BEAM) if o.coord_frame == "beam" else _PG_GOOD * n
+    template: list[bytes] = [header]
+    slots = dict.fromkeys(("variable", "velocity", "correlation", "percent_good", "bottom_track"), -1)
+    for name in o.blocks:
+        if name == "fixed":
+            template.append(fixed)
+        elif name == "echo":
+            template.append(echo)
+        elif name == "status":
+            template.append(status)
+        else:
+            template.append(struct.pack("<H", BLOCK_NAMES[name]))
+            slots[name] = len(template)
+            template.append(b"")
+    template.append(reserved)
+    return _Plan(template, slots["variable"], slots["velocity"], slots["correlation"], slots["percent_good"],
+                 slots["bottom_track"], vl.struct, vl_tail, bt_fast.struct, (bt_fast.consts[0], bt_fast.consts[1]),
+                 bt.struct, o.coord_frame, n, struct.Struct(f"<{4 * n}d"), struct.Struct(f"<{n}I"), good_mask,
+                 corr_table, good_mask.translate(corr_table), pg_good, f"bt_vel_{o.coord_frame}", bt_head, bt_ref,
+                 bt_tail, (c, a), bt_lost, o.pitch_sign, o.roll_sign)
 
 
-def _wire(v: float, scale: float, lo: int, hi: int, bad: int) -> int:
-    """Physical value to a clipped wire integer; nan to ``bad``."""
-    if math.isnan(v):
-        return bad
-    x = round(v / scale)
-    return lo if x < lo else hi if x > hi else x
+def _group(table: tuple[Field, ...], flat: Sequence[Any]) -> list[Any]:
+    """A flat value list (one entry per struct item) grouped per table row (a tuple for ``n > 1``)."""
+    out, i = [], 0
+    for f in table:
+        out.append(flat[i] if f.n == 1 else tuple(flat[i : i + f.n]))
+        i += f.n
+    return out
 
 
 def utc_fields(utc_ns: int) -> tuple[int, int, int, int, int, int, int]:
@@ -1076,49 +1180,7 @@ def utc_fields(utc_ns: int) -> tuple[int, int, int, int, int, int, int]:
     return year, month, day, hour, minute, second, hund
 
 
-_VL_ZEROS = (0,) * 15  # pre-ping wait (3), attitude standard deviations (3), ADC channels (8), error status
 _HEALTH = bytes(12)
-_VL_TAIL = {46: 0, 60: 7, 65: 12, 77: 13}
-"""How many of the fields after the error status each variable-leader length carries."""
-
-
-def _vl_values(s: DvlSample, o: Options, length: int) -> list[Any]:
-    """Variable-leader wire values in :data:`VARIABLE_LEADER` order, for a leader of ``length`` bytes.
-
-    Written out inline rather than through the table's generic converter: this runs on every ping.
-    A nan becomes the neutral value (0; 1500 m/s for sound speed); values saturate at the field's range.
-    """
-    year, month, day, hour, minute, second, hund = utc_fields(s.utc_ns)
-    ens = s.ensemble & 0xFFFFFF
-    # saturating conversions written as comparisons: builtin calls (min/max) dominate this function
-    h = s.heading_deg * 100.0
-    p = round(o.pitch_sign * s.pitch_deg * 100.0) if s.pitch_deg == s.pitch_deg else 0
-    r = round(o.roll_sign * s.roll_deg * 100.0) if s.roll_deg == s.roll_deg else 0
-    d = round(s.depth_m * 10.0) if s.depth_m > 0 else 0
-    c = round(s.sound_speed_m_s) if s.sound_speed_m_s > 0 else 1500
-    t = round(s.temperature_c * 100.0) if s.temperature_c == s.temperature_c else 0
-    sal = round(s.salinity_psu) if s.salinity_psu > 0 else 0
-    vals: list[Any] = [
-        ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
-        0,  # BIT: all tests passed
-        c if c < 65535 else 65535,
-        d if d < 65535 else 65535,
-        round(h) % 36000 if h == h else 0,  # noqa: PLR0124 - nan test without a call
-        p if -32767 <= p <= 32767 else (32767 if p > 0 else -32767),
-        r if -32767 <= r <= 32767 else (32767 if r > 0 else -32767),
-        sal if sal < 65535 else 65535,
-        t if -32768 <= t <= 32767 else (32767 if t > 0 else -32768),
-        *_VL_ZEROS,  # (end of the 46-byte leader)
-    ]
-    n = _VL_TAIL[length]
-    if n:
-        x = s.pressure_dbar * 1000.0  # daPa
-        press = max(min(round(x), 2**31 - 1), -(2**31)) if x == x else 0  # noqa: PLR0124
-        tail = (0, press, 0, 0, year // 100, year % 100, month, day, hour, minute, second, hund, _HEALTH)
-        vals += tail[:n]
-    return vals
-
-
 _PG_GOOD = bytes((0, 0, 0, 100))  # % 3-beam, % rejected, % bad (too few beams), % 4-beam
 _PG_BAD = bytes((0, 0, 100, 0))
 _MASKS = [bytes(b) for b in product((0, 1), repeat=4)]
@@ -1141,87 +1203,143 @@ def finite_sample(s: DvlSample) -> DvlSample:
     return DvlSample(**{name: fix(getattr(s, name)) for name in DvlSample.__slots__})
 
 
+_HUGE = 1e15
+"""Far past every PD0 field's range (the widest is 0xFFFFFF cm = 167772 m): saturating here changes no byte."""
+
+
+def _saturated_sample(s: DvlSample) -> DvlSample:
+    """:func:`finite_sample`, and finite values so large that a scale factor overflows them clipped."""
+
+    def fix(v: Any) -> Any:
+        if isinstance(v, float):
+            return math.nan if math.isinf(v) else max(min(v, _HUGE), -_HUGE)
+        if isinstance(v, tuple):
+            return tuple(fix(x) for x in v)
+        return v
+
+    return DvlSample(**{name: fix(getattr(s, name)) for name in DvlSample.__slots__})
+
+
 def encode_pd0(sample: DvlSample, options: Options) -> bytes:
     """One PD0 ensemble from a DVL sample (bottom-track velocity negated: PD0 reports the bottom's motion).
 
     The sample's ``cell_velocities`` (frame ``cell_frame``, which must be ``options.coord_frame`` when
     cells are present) fill ``options.cells`` cells: missing cells are bad, extra ones are dropped.
-    Infinite values are written as bad / neutral values, as nan is.
+    Infinite values are written as bad / neutral values, as nan is; finite values past a field's range
+    saturate.
     """
     try:
         return _encode_pd0(sample, options)
     except OverflowError:  # round(inf) somewhere: rare, so the fast path does not test for it
+        pass
+    try:
         return _encode_pd0(finite_sample(sample), options)
+    except OverflowError:  # a finite value that a scale factor overflows (1e307 * 100)
+        return _encode_pd0(_saturated_sample(sample), options)
 
 
-def _encode_pd0(sample: DvlSample, options: Options) -> bytes:
-    o = options
-    plan = _plan(o)
+def _encode_pd0(s: DvlSample, o: Options) -> bytes:
+    plan: _Plan | None = o.__dict__.get("_pd0_plan")
+    if plan is None:
+        plan = _plan(o)
+    parts = plan.template.copy()
+    # water-profile cells: one vectorised conversion (faster than 80 Python rounds from 4 cells up)
     ncell = plan.cells
-    cells = sample.cell_velocities
-    if cells and sample.cell_frame != plan.frame:
-        raise ConfigError(f"DvlSample.cell_frame {sample.cell_frame!r} does not match options.coord_frame "
+    cells = s.cell_velocities
+    if cells and s.cell_frame != plan.frame:
+        raise ConfigError(f"DvlSample.cell_frame {s.cell_frame!r} does not match options.coord_frame "
                           f"{plan.frame!r}")
     if len(cells) != ncell:
         cells = (tuple(cells) + (_NAN4,) * ncell)[:ncell]
     m = np.frombuffer(plan.cells_struct.pack(*chain.from_iterable(cells))) * 1000.0
-    bad = np.isnan(m)
     np.rint(m, out=m)
-    np.minimum(m, 32767.0, out=m)
+    np.minimum(m, 32767.0, out=m)  # nan passes minimum and maximum through
     np.maximum(m, -32767.0, out=m)
-    m[bad] = BAD
+    bad = np.isnan(m)
+    np.fmax(m, -32768.0, out=m)  # fmax takes the number over nan: the bad marker
     bad_mask = bad.tobytes()  # one 0/1 byte per cell and beam
-    parts: list[bytes] = [plan.header]
-    for name in plan.names:
-        if name == "fixed":
-            parts.append(plan.fixed_block)
-        elif name == "variable":
-            vl = plan.vl_struct.pack(*_vl_values(sample, o, plan.vl_len))
-            parts += (b"\x80\x00", vl)
-        elif name == "velocity":
-            parts += (b"\x00\x01", m.astype("<i2").tobytes())
-        elif name == "correlation":
-            parts += (b"\x00\x02", bad_mask.translate(plan.corr_table))
-        elif name == "echo":
-            parts.append(plan.echo_block)
-        elif name == "percent_good":
-            if plan.frame == "beam":
-                pg = bad_mask.translate(_PG_BEAM)
-            else:
-                pg = b"".join(map(_PG_EARTH.__getitem__, plan.mask_struct.unpack(bad_mask)))
-            parts += (b"\x00\x04", pg)
-        elif name == "status":
-            parts.append(plan.status_block)
+    if plan.i_vel >= 0:
+        parts[plan.i_vel] = m.astype("<i2").tobytes()
+    if bad_mask == plan.good_mask:
+        corr, pg = plan.corr_good, plan.pg_good
+    else:
+        corr = bad_mask.translate(plan.corr_table)
+        if plan.frame == "beam":
+            pg = bad_mask.translate(_PG_BEAM)
         else:
-            parts += (b"\x00\x06", plan.bt_struct.pack(*_bt_values(sample, plan)))
-    parts.append(plan.reserved)
+            pg = b"".join(map(_PG_EARTH.__getitem__, plan.mask_struct.unpack(bad_mask)))
+    if plan.i_corr >= 0:
+        parts[plan.i_corr] = corr
+    if plan.i_pg >= 0:
+        parts[plan.i_pg] = pg
+    if plan.i_vl >= 0:
+        parts[plan.i_vl] = _variable_leader(s, plan)
+    if plan.i_bt >= 0:
+        parts[plan.i_bt] = _bottom_track(s, plan)
     body = b"".join(parts)
-    return body + _U16.pack(sum(body) & 0xFFFF)
+    return body + _U16.pack(checksum(body))
+
+
+def _variable_leader(s: DvlSample, plan: _Plan) -> bytes:
+    """The variable leader after its ID, packed in one call (the constant fields are pad bytes).
+
+    Written out inline rather than through the table's generic converter: this runs on every ping.
+    A nan becomes the neutral value (0; 1500 m/s for sound speed); values saturate at the field's range.
+    """
+    year, month, day, hour, minute, second, hund = utc_fields(s.utc_ns)
+    ens = s.ensemble & 0xFFFFFF
+    # saturating conversions written as comparisons: builtin calls (min/max) dominate this function
+    h = s.heading_deg * 100.0
+    p = round(plan.pitch_sign * s.pitch_deg * 100.0) if s.pitch_deg == s.pitch_deg else 0
+    r = round(plan.roll_sign * s.roll_deg * 100.0) if s.roll_deg == s.roll_deg else 0
+    d = round(s.depth_m * 10.0) if s.depth_m > 0 else 0
+    c = round(s.sound_speed_m_s) if s.sound_speed_m_s > 0 else 1500
+    t = round(s.temperature_c * 100.0) if s.temperature_c == s.temperature_c else 0
+    sal = round(s.salinity_psu) if s.salinity_psu > 0 else 0
+    head = (
+        ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
+        c if c < 65535 else 65535,
+        d if d < 65535 else 65535,
+        round(h) % 36000 if h == h else 0,  # noqa: PLR0124 - nan test without a call
+        p if -32767 <= p <= 32767 else (32767 if p > 0 else -32767),
+        r if -32767 <= r <= 32767 else (32767 if r > 0 else -32767),
+        sal if sal < 65535 else 65535,
+        t if -32768 <= t <= 32767 else (32767 if t > 0 else -32768),
+    )
+    n = plan.vl_tail
+    if not n:
+        return plan.vl.pack(*head)
+    x = s.pressure_dbar * 1000.0  # daPa
+    press = max(min(round(x), 2**31 - 1), -(2**31)) if x == x else 0  # noqa: PLR0124
+    tail = (press, year // 100, year % 100, month, day, hour, minute, second, hund)
+    return plan.vl.pack(*head, *tail[:n])
 
 
 _PG_BEAM = bytes([100, 0]) + bytes(254)
 _U16 = struct.Struct("<H")
 
 
-def _bt_values(s: DvlSample, plan: _Plan) -> list[Any]:
-    """Bottom-track wire values in :data:`BOTTOM_TRACK` order (constant parts precomputed in the plan)."""
+def _bottom_track(s: DvlSample, plan: _Plan) -> bytes:
+    """The bottom-track block after its ID (constant parts precomputed in the plan)."""
     if not s.bottom_valid:
-        return plan.bt_lost
-    vel = getattr(s, plan.bt_field)
+        return plan.bt_struct.pack(*plan.bt_lost)
     # nan > 0 and nan < x are False: a nan range becomes 0 (bad), a nan velocity the -32768 marker
-    rng = [min(round(x * 100.0), 0xFFFFFF) if x > 0 else 0 for x in s.beam_ranges_m]
-    v = [-round(x * 1000.0) if -32.767 < x < 32.767 else (BAD if x != x else -32767 if x > 0 else 32767)  # noqa: PLR0124
-         for x in vel]  # bottom relative to the instrument: the vehicle velocity negated
-    if all(rng):
-        quality = plan.bt_quality_all
-        rssi = plan.bt_rssi_all
-    else:
-        ok = [x > 0 for x in rng]
-        c, a = plan.bt_counts
-        quality = (*[c if k else 0 for k in ok], *[a if k else 0 for k in ok], *[100 if k else 0 for k in ok])
-        rssi = tuple(a if k else 0 for k in ok)
-    return [*plan.bt_head, rng[0] & 0xFFFF, rng[1] & 0xFFFF, rng[2] & 0xFFFF, rng[3] & 0xFFFF, *v, *quality,
-            *plan.bt_ref, *rssi, 1, rng[0] >> 16, rng[1] >> 16, rng[2] >> 16, rng[3] >> 16, *plan.bt_tail]
+    r0, r1, r2, r3 = [min(round(x * 100.0), 0xFFFFFF) if x > 0 else 0 for x in s.beam_ranges_m]
+    v0, v1, v2, v3 = [
+        -round(x * 1000.0) if -32.767 < x < 32.767 else (BAD if x != x else -32767 if x > 0 else 32767)  # noqa: PLR0124
+        for x in getattr(s, plan.bt_field)]  # bottom relative to the instrument: the vehicle velocity negated
+    if r0 and r1 and r2 and r3:
+        c0, c1 = plan.bt_consts
+        return plan.bt.pack(c0, r0 & 0xFFFF, r1 & 0xFFFF, r2 & 0xFFFF, r3 & 0xFFFF, v0, v1, v2, v3, c1,
+                            r0 >> 16, r1 >> 16, r2 >> 16, r3 >> 16)
+    rng = (r0, r1, r2, r3)
+    ok = [x > 0 for x in rng]
+    c, a = plan.bt_counts
+    quality = (*[c if k else 0 for k in ok], *[a if k else 0 for k in ok], *[100 if k else 0 for k in ok])
+    rssi = tuple(a if k else 0 for k in ok)
+    return plan.bt_struct.pack(*plan.bt_head, r0 & 0xFFFF, r1 & 0xFFFF, r2 & 0xFFFF, r3 & 0xFFFF, v0, v1, v2, v3,
+                               *quality, *plan.bt_ref, *rssi, 1, r0 >> 16, r1 >> 16, r2 >> 16, r3 >> 16,
+                               *plan.bt_tail)
 
 
 ENCODERS = {"PD0": encode_pd0}
