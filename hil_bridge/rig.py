@@ -19,6 +19,7 @@ the loopback flight computer is started for it, with its mission). Example (the 
     name = "gps"                        # the stream's name in the summary
     profile = "ublox-m8n"               # device_profiles/instruments/<name>.toml
     port = "pty://ttyGPS"
+    rate_hz = 1.0                       # optional: the instrument's output rate (default: the profile's)
     sensor = { acquisition_s = 30.0 }   # optional overrides of the profile's [sensor] table
 
     [vessel]                            # optional: the surface vessel (needed by a USBL instrument)
@@ -282,9 +283,9 @@ def load_rig(name_or_path: str | Path) -> Rig:
         fld = f"instrument[{i}]"
         if not isinstance(row, dict):
             raise c.fail(fld, "a table", row)
-        extra = set(row) - {"name", "profile", "port", "sensor"}
+        extra = set(row) - {"name", "profile", "port", "sensor", "rate_hz"}
         if extra:
-            raise c.fail(f"{fld}.{sorted(extra)[0]}", "one of name, profile, port, sensor", "unknown key")
+            raise c.fail(f"{fld}.{sorted(extra)[0]}", "one of name, profile, port, rate_hz, sensor", "unknown key")
         name = c.text(row, "name", f"{fld}.name")
         if any(s.name == name for s in instruments):
             raise c.fail(f"{fld}.name", "a name no other instrument has", name)
@@ -292,6 +293,8 @@ def load_rig(name_or_path: str | Path) -> Rig:
             prof = load_instrument(c.text(row, "profile", f"{fld}.profile"))
         except ConfigError as exc:
             raise ConfigError(f"{source}: {fld}.profile: {exc}") from None
+        if "rate_hz" in row:  # the rig configures the instrument's output rate, as on a real bench
+            prof = dataclasses.replace(prof, rate_hz=c.number(row, "rate_hz", f"{fld}.rate_hz", lo=1e-3, hi=100.0))
         overrides = row.get("sensor", {})
         if not isinstance(overrides, dict):
             raise c.fail(f"{fld}.sensor", "a table of sensor overrides", overrides)
