@@ -59,6 +59,11 @@ from sim_core.vehicles.base import Trajectory, Vehicle
 __all__ = ["CurrentSource", "DeclinationSource", "StaticCurrent", "World", "WorldStep"]
 
 
+# np.interp's compiled core: the wrapper's checks (complex tables, periods) cost twice the
+# interpolation itself for a block's few rows; the same function, so the same values
+_interp: Callable[..., npt.NDArray[np.float64]] = getattr(getattr(np, "_core", None), "multiarray", np).interp
+
+
 class CurrentSource(Protocol):
     """The water around one vehicle over time (``CurrentModel`` implements it)."""
 
@@ -339,9 +344,10 @@ class World:
             # the current each row felt, from the block's profile at the row's depth (whatever the model wrote)
             z = tr.eta[1:n, 2]
             off = profile.offset_ned_m_s
-            tr.current_ned[1:n, 0] = np.interp(z, profile.depth_m, profile.north_m_s) + off[0]
-            tr.current_ned[1:n, 1] = np.interp(z, profile.depth_m, profile.east_m_s) + off[1]
-            tr.current_ned[1:n, 2] = np.interp(z, profile.depth_m, profile.down_m_s) + off[2]
+            d = profile.depth_m
+            tr.current_ned[1:n, 0] = _interp(z, d, profile.north_m_s) + off[0]
+            tr.current_ned[1:n, 1] = _interp(z, d, profile.east_m_s) + off[1]
+            tr.current_ned[1:n, 2] = _interp(z, d, profile.down_m_s) + off[2]
             slot.contacts += int(np.count_nonzero(tr.contact[1:n]))
             lat, lon = self._approx_geodetic(float(eta0[0]), float(eta0[1]))
             views[name] = self._view(name, slot, self.declination.declination_deg(lat, lon), lat, lon)
