@@ -22,11 +22,12 @@ from __future__ import annotations
 import math
 import struct
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from enum import IntEnum
 from functools import lru_cache
 from itertools import chain, product
+from operator import attrgetter
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -1021,6 +1022,8 @@ class _Plan(NamedTuple):
     """
 
     template: list[bytes]
+    const_sum: int
+    """Byte sum of the template's constant parts; -1 when a per-ping part may exceed 256 bytes."""
     i_vl: int
     i_vel: int
     i_corr: int
@@ -1039,7 +1042,7 @@ class _Plan(NamedTuple):
     corr_table: bytes
     corr_good: bytes
     pg_good: bytes
-    bt_field: str
+    bt_get: Callable[[DvlSample], tuple[float, float, float, float]]
     bt_head: tuple[Any, ...]
     bt_ref: tuple[int, ...]
     bt_tail: tuple[bytes, ...]
@@ -1141,11 +1144,12 @@ def _make_plan(o: Options) -> _Plan:
             slots[name] = len(template)
             template.append(b"")
     template.append(reserved)
-    return _Plan(template, slots["variable"], slots["velocity"], slots["correlation"], slots["percent_good"],
+    const_sum = sum(map(sum, template)) if 8 * n <= 256 else -1
+    return _Plan(template, const_sum, slots["variable"], slots["velocity"], slots["correlation"], slots["percent_good"],
                  slots["bottom_track"], vl.struct, vl_tail, bt_fast.struct, (bt_fast.consts[0], bt_fast.consts[1]),
                  bt.struct, o.coord_frame, n, struct.Struct(f"<{4 * n}d"), struct.Struct(f"<{n}I"), good_mask,
-                 corr_table, good_mask.translate(corr_table), pg_good, f"bt_vel_{o.coord_frame}", bt_head, bt_ref,
-                 bt_tail, (c, a), bt_lost, o.pitch_sign, o.roll_sign)
+                 corr_table, good_mask.translate(corr_table), pg_good, attrgetter(f"bt_vel_{o.coord_frame}"),
+                 bt_head, bt_ref, bt_tail, (c, a), bt_lost, o.pitch_sign, o.roll_sign)
 
 
 def _group(table: tuple[Field, ...], flat: Sequence[Any]) -> list[Any]:
@@ -1163,8 +1167,13 @@ def utc_fields(utc_ns: int) -> tuple[int, int, int, int, int, int, int]:
     Integer civil-from-days (H. Hinnant, "chrono-Compatible Low-Level Date Algorithms"): no datetime
     object on the encoder's hot path, exact for any year.
     """
-    cs, _ = divmod(utc_ns, 10_000_000)
-    secs, hund = divmod(cs, 100)
+    secs, hund = divmod(utc_ns // 10_000_000, 100)
+    return (*_civil_seconds(secs), hund)
+
+
+@lru_cache(maxsize=8)  # a pure memo: successive pings fall in the same second
+def _civil_seconds(secs: int) -> tuple[int, int, int, int, int, int]:
+    """``(year, month, day, hour, minute, second)`` of whole seconds since the epoch (see utc_fields)."""
     days, sod = divmod(secs, 86400)
     hour, rem = divmod(sod, 3600)
     minute, second = divmod(rem, 60)
@@ -1177,7 +1186,7 @@ def utc_fields(utc_ns: int) -> tuple[int, int, int, int, int, int, int]:
     day = doy - (153 * mp + 2) // 5 + 1
     month = mp + 3 if mp < 10 else mp - 9
     year = yoe + era * 400 + (month <= 2)
-    return year, month, day, hour, minute, second, hund
+    return year, month, day, hour, minute, second
 
 
 _HEALTH = bytes(12)
@@ -1238,46 +1247,67 @@ def encode_pd0(sample: DvlSample, options: Options) -> bytes:
         return _encode_pd0(_saturated_sample(sample), options)
 
 
+def _readonly(x: float) -> np.ndarray[Any, np.dtype[np.float64]]:
+    a = np.array(x)
+    a.flags.writeable = False
+    return a
+
+
+# 0-d array operands: a ufunc takes them without the per-call Python-float conversion (~0.5 us each)
+_K1000, _HI, _LO = _readonly(1000.0), _readonly(32767.0), _readonly(-32767.0)
+_BAD_F = _readonly(float(BAD))
+
+
 def _encode_pd0(s: DvlSample, o: Options) -> bytes:
     plan: _Plan | None = o.__dict__.get("_pd0_plan")
     if plan is None:
         plan = _plan(o)
-    parts = plan.template.copy()
     # water-profile cells: one vectorised conversion (faster than 80 Python rounds from 4 cells up)
-    ncell = plan.cells
     cells = s.cell_velocities
     if cells and s.cell_frame != plan.frame:
         raise ConfigError(f"DvlSample.cell_frame {s.cell_frame!r} does not match options.coord_frame "
                           f"{plan.frame!r}")
-    if len(cells) != ncell:
-        cells = (tuple(cells) + (_NAN4,) * ncell)[:ncell]
-    m = np.frombuffer(plan.cells_struct.pack(*chain.from_iterable(cells))) * 1000.0
+    if len(cells) != plan.cells:
+        cells = (tuple(cells) + (_NAN4,) * plan.cells)[: plan.cells]
+    m = np.multiply(np.frombuffer(plan.cells_struct.pack(*chain.from_iterable(cells))), _K1000)
     np.rint(m, out=m)
-    np.minimum(m, 32767.0, out=m)  # nan passes minimum and maximum through
-    np.maximum(m, -32767.0, out=m)
-    bad = np.isnan(m)
-    np.fmax(m, -32768.0, out=m)  # fmax takes the number over nan: the bad marker
-    bad_mask = bad.tobytes()  # one 0/1 byte per cell and beam
-    if plan.i_vel >= 0:
-        parts[plan.i_vel] = m.astype("<i2").tobytes()
+    np.minimum(m, _HI, out=m)  # nan passes minimum and maximum through
+    np.maximum(m, _LO, out=m)
+    bad_mask = np.isnan(m).tobytes()  # one 0/1 byte per cell and beam
     if bad_mask == plan.good_mask:
         corr, pg = plan.corr_good, plan.pg_good
     else:
+        np.fmax(m, _BAD_F, out=m)  # fmax takes the number over nan: the bad marker
         corr = bad_mask.translate(plan.corr_table)
         if plan.frame == "beam":
             pg = bad_mask.translate(_PG_BEAM)
         else:
             pg = b"".join(map(_PG_EARTH.__getitem__, plan.mask_struct.unpack(bad_mask)))
+    parts = plan.template.copy()
+    filled = []
+    if plan.i_vel >= 0:
+        parts[plan.i_vel] = vel = m.astype("<i2").tobytes()
+        filled.append(vel)
     if plan.i_corr >= 0:
         parts[plan.i_corr] = corr
+        filled.append(corr)
     if plan.i_pg >= 0:
         parts[plan.i_pg] = pg
+        filled.append(pg)
     if plan.i_vl >= 0:
-        parts[plan.i_vl] = _variable_leader(s, plan)
+        parts[plan.i_vl] = vl = _variable_leader(s, plan)
+        filled.append(vl)
     if plan.i_bt >= 0:
-        parts[plan.i_bt] = _bottom_track(s, plan)
+        parts[plan.i_bt] = bt = _bottom_track(s, plan)
+        filled.append(bt)
     body = b"".join(parts)
-    return body + _U16.pack(checksum(body))
+    if plan.const_sum < 0:  # a per-ping part longer than one exact Adler-32 chunk (over 32 cells)
+        return body + _U16.pack(checksum(body))
+    ck = plan.const_sum
+    adler32 = zlib.adler32
+    for part in filled:  # the constant parts' sum is in the plan; each part here is <= 256 bytes
+        ck += (adler32(part) & 0xFFFF) - 1
+    return body + _U16.pack(ck & 0xFFFF)
 
 
 def _variable_leader(s: DvlSample, plan: _Plan) -> bytes:
@@ -1286,7 +1316,8 @@ def _variable_leader(s: DvlSample, plan: _Plan) -> bytes:
     Written out inline rather than through the table's generic converter: this runs on every ping.
     A nan becomes the neutral value (0; 1500 m/s for sound speed); values saturate at the field's range.
     """
-    year, month, day, hour, minute, second, hund = utc_fields(s.utc_ns)
+    secs, hund = divmod(s.utc_ns // 10_000_000, 100)
+    year, month, day, hour, minute, second = _civil_seconds(secs)
     ens = s.ensemble & 0xFFFFFF
     # saturating conversions written as comparisons: builtin calls (min/max) dominate this function
     h = s.heading_deg * 100.0
@@ -1323,11 +1354,22 @@ def _bottom_track(s: DvlSample, plan: _Plan) -> bytes:
     """The bottom-track block after its ID (constant parts precomputed in the plan)."""
     if not s.bottom_valid:
         return plan.bt_struct.pack(*plan.bt_lost)
-    # nan > 0 and nan < x are False: a nan range becomes 0 (bad), a nan velocity the -32768 marker
-    r0, r1, r2, r3 = [min(round(x * 100.0), 0xFFFFFF) if x > 0 else 0 for x in s.beam_ranges_m]
-    v0, v1, v2, v3 = [
-        -round(x * 1000.0) if -32.767 < x < 32.767 else (BAD if x != x else -32767 if x > 0 else 32767)  # noqa: PLR0124
-        for x in getattr(s, plan.bt_field)]  # bottom relative to the instrument: the vehicle velocity negated
+    # Four beams written out rather than looped: list comprehensions and min() calls are most of the
+    # time of this block. nan > 0 and nan < x are False: a nan range becomes 0 (bad), a nan velocity
+    # the -32768 marker; round(inf) raises OverflowError, which encode_pd0 handles.
+    x0, x1, x2, x3 = s.beam_ranges_m
+    r0 = round(x0 * 100.0) if x0 > 0 else 0
+    r1 = round(x1 * 100.0) if x1 > 0 else 0
+    r2 = round(x2 * 100.0) if x2 > 0 else 0
+    r3 = round(x3 * 100.0) if x3 > 0 else 0
+    if r0 > 0xFFFFFF or r1 > 0xFFFFFF or r2 > 0xFFFFFF or r3 > 0xFFFFFF:  # 24-bit cm range saturates
+        r0, r1, r2, r3 = min(r0, 0xFFFFFF), min(r1, 0xFFFFFF), min(r2, 0xFFFFFF), min(r3, 0xFFFFFF)
+    # bottom relative to the instrument: the vehicle velocity negated
+    x0, x1, x2, x3 = plan.bt_get(s)
+    v0 = -round(x0 * 1000.0) if -32.767 < x0 < 32.767 else (BAD if x0 != x0 else -32767 if x0 > 0 else 32767)  # noqa: PLR0124
+    v1 = -round(x1 * 1000.0) if -32.767 < x1 < 32.767 else (BAD if x1 != x1 else -32767 if x1 > 0 else 32767)  # noqa: PLR0124
+    v2 = -round(x2 * 1000.0) if -32.767 < x2 < 32.767 else (BAD if x2 != x2 else -32767 if x2 > 0 else 32767)  # noqa: PLR0124
+    v3 = -round(x3 * 1000.0) if -32.767 < x3 < 32.767 else (BAD if x3 != x3 else -32767 if x3 > 0 else 32767)  # noqa: PLR0124
     if r0 and r1 and r2 and r3:
         c0, c1 = plan.bt_consts
         return plan.bt.pack(c0, r0 & 0xFFFF, r1 & 0xFFFF, r2 & 0xFFFF, r3 & 0xFFFF, v0, v1, v2, v3, c1,
