@@ -81,7 +81,7 @@ class AltimeterSensor(Sensor[AltimeterConfig, AltimeterSample]):
         if not t_ns.shape[0]:
             return SampleBatch.empty(view.vehicle, self.name, _alt, 4)
         r = noisy(self.true_ranges(view, rows), c.range_std_m, c.range_bias_m, c.resolution_m, self.rng)
-        valid = np.isfinite(r) & (r >= c.min_range_m) & (r <= c.max_range_m)
+        valid = (r >= c.min_range_m) & (r <= c.max_range_m)  # false for nan and infinities too
         if not valid.all():
             r[~valid] = np.nan  # r is noisy()'s own new array
         cols = [t_ns, r, valid, view.eta[rows, 2]]

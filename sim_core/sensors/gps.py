@@ -125,10 +125,10 @@ class GpsSensor(Sensor[GpsConfig, GpsSample]):
         if m == 0:
             self.last_fixes = self._no_fixes
             return SampleBatch.empty(view.vehicle, self.name, _gps, 12)
-        fix = up & (t_ns - since_rows[rows] >= self._acquisition_ns)
         # one draw for the six noise terms: the same stream as six draws of m in this order
         z = self.rng.standard_normal((6, m))
         decl = np.full(m, view.declination_deg)
+        fix = up & (t_ns - since_rows[rows] >= self._acquisition_ns) if up.any() else up  # all false below
         if not fix.any():  # submerged or still acquiring: epochs without a fix, no geometry needed
             self.last_fixes = self._no_fixes
             nan, zero = np.full(m, np.nan), np.zeros(m, dtype=np.int64)
