@@ -26,7 +26,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from enum import IntEnum
 from functools import lru_cache
-from itertools import chain, product
+from itertools import product
 from operator import attrgetter
 from typing import Any, NamedTuple
 
@@ -1036,7 +1036,7 @@ class _Plan(NamedTuple):
     bt_struct: struct.Struct
     frame: str
     cells: int
-    cells_struct: struct.Struct
+    cells_pack: Callable[[Sequence[Sequence[float]]], bytes]
     mask_struct: struct.Struct
     good_mask: bytes
     corr_table: bytes
@@ -1147,9 +1147,21 @@ def _make_plan(o: Options) -> _Plan:
     const_sum = sum(map(sum, template)) if 8 * n <= 256 else -1
     return _Plan(template, const_sum, slots["variable"], slots["velocity"], slots["correlation"], slots["percent_good"],
                  slots["bottom_track"], vl.struct, vl_tail, bt_fast.struct, (bt_fast.consts[0], bt_fast.consts[1]),
-                 bt.struct, o.coord_frame, n, struct.Struct(f"<{4 * n}d"), struct.Struct(f"<{n}I"), good_mask,
+                 bt.struct, o.coord_frame, n, _flat_packer(n), struct.Struct(f"<{n}I"), good_mask,
                  corr_table, good_mask.translate(corr_table), pg_good, attrgetter(f"bt_vel_{o.coord_frame}"),
                  bt_head, bt_ref, bt_tail, (c, a), bt_lost, o.pitch_sign, o.roll_sign)
+
+
+def _flat_packer(n: int) -> Callable[[Sequence[Sequence[float]]], bytes]:
+    """``f(cells)``: the ``n`` cells x 4 velocities as ``4n`` little-endian doubles.
+
+    Generated as ``pack(*c[0], *c[1], ...)`` (only the integers 0..n-1 are interpolated): the unpacking
+    runs in C, twice as fast as ``pack(*chain.from_iterable(cells))`` for 20 cells.
+    """
+    args = ", ".join(f"*c[{i}]" for i in range(n))
+    f: Callable[[Sequence[Sequence[float]]], bytes] = eval(  # a fixed template: no outside input
+        f"lambda c: pack({args})", {"pack": struct.Struct(f"<{4 * n}d").pack})
+    return f
 
 
 def _group(table: tuple[Field, ...], flat: Sequence[Any]) -> list[Any]:
@@ -1269,7 +1281,7 @@ def _encode_pd0(s: DvlSample, o: Options) -> bytes:
                           f"{plan.frame!r}")
     if len(cells) != plan.cells:
         cells = (tuple(cells) + (_NAN4,) * plan.cells)[: plan.cells]
-    m = np.multiply(np.frombuffer(plan.cells_struct.pack(*chain.from_iterable(cells))), _K1000)
+    m = np.multiply(np.frombuffer(plan.cells_pack(cells)), _K1000)
     np.rint(m, out=m)
     np.minimum(m, _HI, out=m)  # nan passes minimum and maximum through
     np.maximum(m, _LO, out=m)

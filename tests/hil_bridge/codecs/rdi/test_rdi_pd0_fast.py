@@ -46,7 +46,7 @@ block_orders = st.permutations([b for b in rdi_pd0.BLOCK_NAMES if b != "fixed"])
 @st.composite
 def cases(draw: st.DrawFn) -> tuple[DvlSample, rdi_pd0.Options]:
     frame = draw(st.sampled_from(rdi_pd0.FRAMES))
-    cells = draw(st.integers(1, 24))
+    cells = draw(st.integers(1, 40))
     blocks = draw(st.one_of(st.just(rdi_pd0.Options.blocks), block_orders))
     o = rdi_pd0.Options(
         variant=draw(st.sampled_from(list(rdi_pd0.VARIANTS))), coord_frame=frame, cells=cells, blocks=blocks,
@@ -95,7 +95,7 @@ def test_checksum_of_all_ones_past_a_chunk() -> None:
 
 # ------------------------------------------------------------------------------------ recorded corpus
 
-CORPUS_SHA256 = "81ee2d420ff7fca38b0ee9f22e200301d64418741ade6006739b20a6e56a37b7"
+CORPUS_SHA256 = "4b6434d9eda29f64acccf8321a60f01b20c6593651dad70f82d5998c4d642b8f"
 """SHA-256 of the corpus below as written by the encoder of commit 122a056 (before the speed work)."""
 
 
@@ -113,7 +113,7 @@ def _value(r: random.Random, scale: float) -> float:
 
 def _corpus_case(r: random.Random) -> tuple[DvlSample, rdi_pd0.Options]:
     frame = r.choice(rdi_pd0.FRAMES)
-    cells = r.choice([20, 20, 20, 1, 2, 5, 8, 31])
+    cells = r.choice([20, 20, 20, 1, 2, 5, 8, 32, 33, 40])  # 33+: the whole-body checksum path
     blocks = rdi_pd0.Options.blocks
     if r.random() < 0.3:
         names = list(rdi_pd0.BLOCK_NAMES)
