@@ -14,9 +14,9 @@ from sim_core.sensors.base import rotation_body_to_ned
 from sim_core.sensors.dvl import DvlConfig, DvlSensor
 from sim_core.sensors.raycast import raycast_many
 
-EXACT = dict(range_std_m=0.0, resolution_m=0.0)
-DVL_EXACT = dict(range_std_m=0.0, range_resolution_m=0.0, velocity_std_m_s=0.0, velocity_resolution_m_s=0.0,
-                 water_velocity_std_m_s=0.0)
+EXACT: dict[str, Any] = dict(range_std_m=0.0, resolution_m=0.0)
+DVL_EXACT: dict[str, Any] = dict(range_std_m=0.0, range_resolution_m=0.0, velocity_std_m_s=0.0,
+                                 velocity_resolution_m_s=0.0, water_velocity_std_m_s=0.0)
 
 
 class GridOnlySeabed:

@@ -36,7 +36,8 @@ def test_dvl_and_altimeter_over_the_tiled_dem_match_the_plane(make_view: Any) ->
     eta[:, 3] = math.radians(3.0)
     eta[:, 4] = math.radians(-25.0)
     eta[:, 5] = math.radians(75.0)
-    exact = dict(range_std_m=0.0, range_resolution_m=0.0, velocity_std_m_s=0.0, velocity_resolution_m_s=0.0)
+    exact: dict[str, Any] = dict(range_std_m=0.0, range_resolution_m=0.0, velocity_std_m_s=0.0,
+                                 velocity_resolution_m_s=0.0)
     got = {}
     for name, seabed in (("plane", PLANE), ("tiled", tiled_plane())):
         dvl = DvlSensor("dvl", DvlConfig(max_range_m=150.0, **exact), np.random.default_rng(0))
