@@ -1048,8 +1048,9 @@ class _Plan(NamedTuple):
     bt_tail: tuple[bytes, ...]
     bt_counts: tuple[int, int]
     bt_lost: list[Any]
-    pitch_sign: int
-    roll_sign: int
+    pitch_100: float
+    """100.0 times the pitch sign: degrees to the wire's 0.01 deg with the mounting's sign."""
+    roll_100: float
 
 
 def _fixed_values(o: Options) -> FixedLeader:
@@ -1149,7 +1150,7 @@ def _make_plan(o: Options) -> _Plan:
                  slots["bottom_track"], vl.struct, vl_tail, bt_fast.struct, (bt_fast.consts[0], bt_fast.consts[1]),
                  bt.struct, o.coord_frame, n, _flat_packer(n), struct.Struct(f"<{n}I"), good_mask,
                  corr_table, good_mask.translate(corr_table), pg_good, attrgetter(f"bt_vel_{o.coord_frame}"),
-                 bt_head, bt_ref, bt_tail, (c, a), bt_lost, o.pitch_sign, o.roll_sign)
+                 bt_head, bt_ref, bt_tail, (c, a), bt_lost, 100.0 * o.pitch_sign, 100.0 * o.roll_sign)
 
 
 def _flat_packer(n: int) -> Callable[[Sequence[Sequence[float]]], bytes]:
@@ -1331,31 +1332,45 @@ def _variable_leader(s: DvlSample, plan: _Plan) -> bytes:
     secs, hund = divmod(s.utc_ns // 10_000_000, 100)
     year, month, day, hour, minute, second = _civil_seconds(secs)
     ens = s.ensemble & 0xFFFFFF
-    # saturating conversions written as comparisons: builtin calls (min/max) dominate this function
+    # saturating conversions written as comparisons and each attribute read once: builtin calls
+    # (min/max) and attribute lookups dominate this function
     h = s.heading_deg * 100.0
-    p = round(plan.pitch_sign * s.pitch_deg * 100.0) if s.pitch_deg == s.pitch_deg else 0
-    r = round(plan.roll_sign * s.roll_deg * 100.0) if s.roll_deg == s.roll_deg else 0
-    d = round(s.depth_m * 10.0) if s.depth_m > 0 else 0
-    c = round(s.sound_speed_m_s) if s.sound_speed_m_s > 0 else 1500
-    t = round(s.temperature_c * 100.0) if s.temperature_c == s.temperature_c else 0
-    sal = round(s.salinity_psu) if s.salinity_psu > 0 else 0
-    head = (
-        ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
-        c if c < 65535 else 65535,
-        d if d < 65535 else 65535,
-        round(h) % 36000 if h == h else 0,  # noqa: PLR0124 - nan test without a call
-        p if -32767 <= p <= 32767 else (32767 if p > 0 else -32767),
-        r if -32767 <= r <= 32767 else (32767 if r > 0 else -32767),
-        sal if sal < 65535 else 65535,
-        t if -32768 <= t <= 32767 else (32767 if t > 0 else -32768),
-    )
+    x = s.pitch_deg
+    p = round(x * plan.pitch_100) if x == x else 0  # noqa: PLR0124 - nan test without a call
+    x = s.roll_deg
+    r = round(x * plan.roll_100) if x == x else 0  # noqa: PLR0124
+    x = s.depth_m
+    d = round(x * 10.0) if x > 0 else 0
+    x = s.sound_speed_m_s
+    c = round(x) if x > 0 else 1500
+    x = s.temperature_c
+    t = round(x * 100.0) if x == x else 0  # noqa: PLR0124
+    x = s.salinity_psu
+    sal = round(x) if x > 0 else 0
+    c = c if c < 65535 else 65535
+    d = d if d < 65535 else 65535
+    h = round(h) % 36000 if h == h else 0  # noqa: PLR0124
+    p = p if -32767 <= p <= 32767 else (32767 if p > 0 else -32767)
+    r = r if -32767 <= r <= 32767 else (32767 if r > 0 else -32767)
+    sal = sal if sal < 65535 else 65535
+    t = t if -32768 <= t <= 32767 else (32767 if t > 0 else -32768)
     n = plan.vl_tail
     if not n:
-        return plan.vl.pack(*head)
+        return plan.vl.pack(ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
+                            c, d, h, p, r, sal, t)
     x = s.pressure_dbar * 1000.0  # daPa
-    press = max(min(round(x), 2**31 - 1), -(2**31)) if x == x else 0  # noqa: PLR0124
+    if x == x:  # noqa: PLR0124
+        x = round(x)
+        press = x if -2147483648 <= x <= 2147483647 else (2147483647 if x > 0 else -2147483648)
+    else:
+        press = 0
+    if n == 9:
+        return plan.vl.pack(ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
+                            c, d, h, p, r, sal, t, press, year // 100, year % 100, month, day, hour, minute,
+                            second, hund)
     tail = (press, year // 100, year % 100, month, day, hour, minute, second, hund)
-    return plan.vl.pack(*head, *tail[:n])
+    return plan.vl.pack(ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
+                        c, d, h, p, r, sal, t, *tail[:n])
 
 
 _PG_BEAM = bytes([100, 0]) + bytes(254)
