@@ -1023,7 +1023,8 @@ class _Plan(NamedTuple):
 
     template: list[bytes]
     const_sum: int
-    """Byte sum of the template's constant parts; -1 when a per-ping part may exceed 256 bytes."""
+    """Byte sum of the template's constant parts; -2**40 when a per-ping part may exceed 256 bytes."""
+    n_slots: int
     i_vl: int
     i_vel: int
     i_corr: int
@@ -1145,12 +1146,16 @@ def _make_plan(o: Options) -> _Plan:
             slots[name] = len(template)
             template.append(b"")
     template.append(reserved)
-    const_sum = sum(map(sum, template)) if 8 * n <= 256 else -1
-    return _Plan(template, const_sum, slots["variable"], slots["velocity"], slots["correlation"], slots["percent_good"],
-                 slots["bottom_track"], vl.struct, vl_tail, bt_fast.struct, (bt_fast.consts[0], bt_fast.consts[1]),
-                 bt.struct, o.coord_frame, n, _flat_packer(n), struct.Struct(f"<{n}I"), good_mask,
-                 corr_table, good_mask.translate(corr_table), pg_good, attrgetter(f"bt_vel_{o.coord_frame}"),
-                 bt_head, bt_ref, bt_tail, (c, a), bt_lost, 100.0 * o.pitch_sign, 100.0 * o.roll_sign)
+    const_sum = sum(map(sum, template)) if 8 * n <= 256 else -(2**40)
+    n_slots = sum(i >= 0 for i in slots.values())
+    return _Plan(
+        template=template, const_sum=const_sum, n_slots=n_slots, i_vl=slots["variable"], i_vel=slots["velocity"],
+        i_corr=slots["correlation"], i_pg=slots["percent_good"], i_bt=slots["bottom_track"], vl=vl.struct,
+        vl_tail=vl_tail, bt=bt_fast.struct, bt_consts=(bt_fast.consts[0], bt_fast.consts[1]), bt_struct=bt.struct,
+        frame=o.coord_frame, cells=n, cells_pack=_flat_packer(n), mask_struct=struct.Struct(f"<{n}I"),
+        good_mask=good_mask, corr_table=corr_table, corr_good=good_mask.translate(corr_table), pg_good=pg_good,
+        bt_get=attrgetter(f"bt_vel_{o.coord_frame}"), bt_head=bt_head, bt_ref=bt_ref, bt_tail=bt_tail,
+        bt_counts=(c, a), bt_lost=bt_lost, pitch_100=100.0 * o.pitch_sign, roll_100=100.0 * o.roll_sign)
 
 
 def _flat_packer(n: int) -> Callable[[Sequence[Sequence[float]]], bytes]:
@@ -1296,31 +1301,36 @@ def _encode_pd0(s: DvlSample, o: Options) -> bytes:
             pg = bad_mask.translate(_PG_BEAM)
         else:
             pg = b"".join(map(_PG_EARTH.__getitem__, plan.mask_struct.unpack(bad_mask)))
+    # each per-ping part goes into its slot and its byte sum into the checksum (exact Adler-32 low
+    # halves: every part is at most 256 bytes when plan.const_sum >= 0; the constant parts' sum is in
+    # the plan)
     parts = plan.template.copy()
-    filled = []
-    if plan.i_vel >= 0:
-        parts[plan.i_vel] = vel = m.astype("<i2").tobytes()
-        filled.append(vel)
-    if plan.i_corr >= 0:
-        parts[plan.i_corr] = corr
-        filled.append(corr)
-    if plan.i_pg >= 0:
-        parts[plan.i_pg] = pg
-        filled.append(pg)
-    if plan.i_vl >= 0:
-        parts[plan.i_vl] = vl = _variable_leader(s, plan)
-        filled.append(vl)
-    if plan.i_bt >= 0:
-        parts[plan.i_bt] = bt = _bottom_track(s, plan)
-        filled.append(bt)
-    body = b"".join(parts)
-    if plan.const_sum < 0:  # a per-ping part longer than one exact Adler-32 chunk (over 32 cells)
-        return body + _U16.pack(checksum(body))
-    ck = plan.const_sum
     adler32 = zlib.adler32
-    for part in filled:  # the constant parts' sum is in the plan; each part here is <= 256 bytes
-        ck += (adler32(part) & 0xFFFF) - 1
-    return body + _U16.pack(ck & 0xFFFF)
+    ck = plan.const_sum
+    i = plan.i_vel
+    if i >= 0:
+        parts[i] = b = m.astype("<i2").tobytes()
+        ck += adler32(b) & 0xFFFF
+    i = plan.i_corr
+    if i >= 0:
+        parts[i] = corr
+        ck += adler32(corr) & 0xFFFF
+    i = plan.i_pg
+    if i >= 0:
+        parts[i] = pg
+        ck += adler32(pg) & 0xFFFF
+    i = plan.i_vl
+    if i >= 0:
+        parts[i] = b = _variable_leader(s, plan)
+        ck += adler32(b) & 0xFFFF
+    i = plan.i_bt
+    if i >= 0:
+        parts[i] = b = _bottom_track(s, plan)
+        ck += adler32(b) & 0xFFFF
+    body = b"".join(parts)
+    if ck < 0:  # a per-ping part longer than one exact Adler-32 chunk (over 32 cells)
+        return body + _U16.pack(checksum(body))
+    return body + _U16.pack((ck - plan.n_slots) & 0xFFFF)  # each Adler-32 low half starts at 1
 
 
 def _variable_leader(s: DvlSample, plan: _Plan) -> bytes:
@@ -1368,6 +1378,9 @@ def _variable_leader(s: DvlSample, plan: _Plan) -> bytes:
         return plan.vl.pack(ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
                             c, d, h, p, r, sal, t, press, year // 100, year % 100, month, day, hour, minute,
                             second, hund)
+    if n == 4:  # the 60-byte glider Explorer leader ends at the Y2K month
+        return plan.vl.pack(ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
+                            c, d, h, p, r, sal, t, press, year // 100, year % 100, month)
     tail = (press, year // 100, year % 100, month, day, hour, minute, second, hund)
     return plan.vl.pack(ens & 0xFFFF, year % 100, month, day, hour, minute, second, hund, ens >> 16,
                         c, d, h, p, r, sal, t, *tail[:n])
