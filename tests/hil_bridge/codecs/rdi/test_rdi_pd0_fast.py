@@ -172,3 +172,14 @@ def test_plan_is_per_options_object_and_options_stay_equal() -> None:
     assert rdi_pd0.encode_pd0(s, o) == first
     assert o == rdi_pd0.Options(cells=20) and hash(o) == hash(rdi_pd0.Options(cells=20))
     assert rdi_pd0.encode_pd0(s, dataclasses.replace(o)) == first
+
+
+def test_finite_values_that_overflow_when_scaled_saturate() -> None:
+    """1e307 m is finite but 1e307 * 100 is inf: such a value saturates (it raised OverflowError before)."""
+    s = DvlSample(t_ns=0, utc_ns=0, ensemble=1, bottom_valid=True, beam_ranges_m=(1e307, 1.0, 2.0, 3.0),
+                  depth_m=1e308, pressure_dbar=-1e308, temperature_c=1e307)
+    e = rdi_pd0.decode(rdi_pd0.encode_pd0(s, rdi_pd0.Options(variant="workhorse")))
+    assert e.bottom_track is not None and e.variable is not None
+    assert e.bottom_track.range_cm[0] == 0xFFFFFF and e.bottom_track.range_cm[1:] == (100, 200, 300)
+    assert e.variable.depth_m == 6553.5 and e.variable.temperature_c == 327.67
+    assert e.variable.pressure_dbar == -(2**31) * 0.001
