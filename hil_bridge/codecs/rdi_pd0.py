@@ -9,8 +9,13 @@ Source: ``shared/specs/protocols.md`` section 2 ([PF19], [OOI], [DOLFYN]) and th
 
 Each block layout is ONE table of :class:`Field` rows (name, struct code, count, scale, unit, bad
 marker), shared by the decoder, the re-encoder :func:`encode_ensemble` and the fast sample encoder
-:func:`encode_pd0`. Firmware generations truncate the leaders (58-byte fixed leader without the beam
-angle; 46-, 60-, 65- and 77-byte variable leaders): a layout is the longest prefix of its table that fits.
+:func:`encode_pd0`. The fast encoder compiles, once per :class:`Options`, an ensemble template (header,
+fixed leader and other constant blocks as bytes) and per-block structs generated from the tables, with
+each ping-invariant field folded into constant or pad bytes (:func:`_compile`); it writes exactly the
+bytes of the table-driven path (tests/hil_bridge/codecs/rdi/test_rdi_pd0_fast.py).
+
+Firmware generations truncate the leaders (58-byte fixed leader without the beam angle; 46-, 60-, 65-
+and 77-byte variable leaders): a layout is the longest prefix of its table that fits.
 
 Signs: PD0 bottom-track velocity is the BOTTOM moving relative to the instrument, so :func:`encode_pd0`
 negates the vehicle velocity a :class:`~sim_core.samples.DvlSample` carries. Water-profile cells are
@@ -1207,7 +1212,6 @@ def _civil_seconds(secs: int) -> tuple[int, int, int, int, int, int]:
     return year, month, day, hour, minute, second
 
 
-_HEALTH = bytes(12)
 _PG_GOOD = bytes((0, 0, 0, 100))  # % 3-beam, % rejected, % bad (too few beams), % 4-beam
 _PG_BAD = bytes((0, 0, 100, 0))
 _MASKS = [bytes(b) for b in product((0, 1), repeat=4)]
