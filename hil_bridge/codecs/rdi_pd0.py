@@ -239,18 +239,33 @@ class _Layout:
         self.fields = tuple(used)
         self.length = n  # block bytes the table covers, ID included
         self.struct = struct.Struct("<" + "".join(_fmt(f) for f in used))
+        # (name, index in the unpacked tuple, count, scale, bad marker): to_physical's rules, unrolled
+        plan, i = [], 0
+        for f in used:
+            plan.append((f.name, i, f.n, f.scale, f.bad))
+            i += f.n
+        self._plan = tuple(plan)
 
     def decode(self, buf: bytes | bytearray, off: int) -> dict[str, Any]:
+        # the same values as to_physical field by field, without a call per value (the decoder's hot spot)
         vals = self.struct.unpack_from(buf, off + 2)
         out: dict[str, Any] = {}
-        i = 0
-        for f in self.fields:
-            if f.n == 1:
-                out[f.name] = to_physical(f, vals[i])
-                i += 1
+        nan = math.nan
+        for name, i, n, scale, bad in self._plan:
+            if n == 1:
+                v = vals[i]
+                if bad is not None and v == bad:
+                    out[name] = nan
+                else:
+                    out[name] = v if scale is None else v * scale
             else:
-                out[f.name] = tuple(to_physical(f, v) for v in vals[i : i + f.n])
-                i += f.n
+                seg = vals[i : i + n]
+                if bad is None:
+                    out[name] = seg if scale is None else tuple(v * scale for v in seg)
+                elif scale is None:
+                    out[name] = tuple(nan if v == bad else v for v in seg)
+                else:
+                    out[name] = tuple(nan if v == bad else v * scale for v in seg)
         return out
 
     def encode(self, block_id: int, obj: Any) -> bytes:
@@ -761,6 +776,9 @@ def _header(buf: bytes | bytearray, pos: int, avail: int) -> tuple[int, tuple[in
     return nbytes, offsets
 
 
+_BLOCK_IDS: dict[int, BlockId] = {b.value: b for b in BlockId}
+
+
 def _decode_ensemble(data: bytes) -> Pd0Ensemble:
     """Decode one complete ensemble (``data`` is exactly nbytes + 2 bytes)."""
     nbytes, offsets = _header(data, 0, len(data))
@@ -784,14 +802,13 @@ def _decode_ensemble(data: bytes) -> Pd0Ensemble:
     last = order[-1]
     fixed: FixedLeader | None = None
     # the fixed leader first: the profile blocks need its cell count
-    sequence = sorted(range(len(ids)), key=lambda i: ids[i] != BlockId.FIXED_LEADER)
+    sequence = sorted(range(len(ids)), key=lambda i: ids[i] != 0x0000)  # BlockId.FIXED_LEADER
     for i in sequence:
         bid = ids[i]
         start, end = spans[i]
         span = end - start
-        try:
-            bkey = BlockId(bid)
-        except ValueError:
+        bkey = _BLOCK_IDS.get(bid)  # a dict lookup: BlockId(bid) costs an enum call and an exception path
+        if bkey is None:
             unknown.append((bid, bytes(data[start + 2 : end])))
             continue
         if bkey in _KNOWN_TABLE:
@@ -826,14 +843,14 @@ def _decode_ensemble(data: bytes) -> Pd0Ensemble:
                 span -= 2
             vals = struct.unpack_from(f"<{fixed.cells * 4}{code}", data, start + 2)
             padding[i] = bytes(data[start + size : start + span])
+            # zip over one iterator four times groups the flat values by cell (beams 1-4) at C speed
             if code == "h":
-                cells_f = tuple(
-                    tuple(math.nan if v == BAD else v * 0.001 for v in vals[j : j + 4])
-                    for j in range(0, len(vals), 4)
-                )
-                parts["velocity_m_s"] = cells_f
+                nan = math.nan
+                it = iter([nan if v == BAD else v * 0.001 for v in vals])
+                parts["velocity_m_s"] = tuple(zip(it, it, it, it, strict=True))
             else:
-                cells_i = tuple(vals[j : j + 4] for j in range(0, len(vals), 4))
+                it_i = iter(vals)
+                cells_i = tuple(zip(it_i, it_i, it_i, it_i, strict=True))
                 key = {BlockId.CORRELATION: "correlation", BlockId.ECHO_INTENSITY: "echo_intensity",
                        BlockId.PERCENT_GOOD: "percent_good", BlockId.STATUS: "status"}[bkey]
                 parts[key] = cells_i
