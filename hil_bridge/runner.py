@@ -171,7 +171,6 @@ class Bridge:
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0xC0FFEE]))
         # no world-side dead reckoning: the flight computer keeps its own (and is judged against the truth)
         self.world.add_vehicle(self.glider, env.current_model(rng, start), name=GLIDER)
-        usbl_specs = [s for s in rig.instruments if s.profile.sensor_kind == "usbl"]
         if rig.vessel is not None:
             vn, ve, _ = self.frame.ned_of(rig.vessel.start.lat_deg, rig.vessel.start.lon_deg, 0.0)
             ship = SurfaceVessel(VESSEL, dt_s=1.0, north_m=float(vn), east_m=float(ve))
@@ -190,7 +189,6 @@ class Bridge:
                 vehicle = GLIDER
             self.instruments.append(_Instrument(spec, InstrumentStream(spec.profile), None,  # type: ignore[arg-type]
                                                 spec.name, vehicle))
-        del usbl_specs
 
     def _sensor_config(self, spec: InstrumentSpec) -> Any:
         kind = spec.profile.sensor_kind
@@ -232,7 +230,7 @@ class Bridge:
                     if self.fc_proc is not None and self.fc_proc.poll() is not None:
                         raise _FlightComputerGoneError
 
-                pacer._poll = poll
+                pacer.set_poll(poll)
             elif self.mode is Mode.MAX:
                 # never waited on: it only records which cycle the latest command answered
                 self._acks = LockstepPacer(self.period_ns, lambda timeout: None)
