@@ -8,7 +8,9 @@ than the standard's 82 bytes, lowercase hex) and strict about checksums: a missi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeVar
 
 from hil_bridge.codecs.base import PushParser, Step
 from hil_bridge.errors import DecodeError
@@ -17,6 +19,7 @@ __all__ = [
     "HEX_UPPER",
     "RawSentence",
     "SentenceParser",
+    "TypedSentenceParser",
     "checksum",
     "frame",
     "next_line",
@@ -172,3 +175,26 @@ class SentenceParser(PushParser[RawSentence]):
         return split_sentence(
             line, require_checksum=self.require_checksum, starts=self.starts, hex_case=self.hex_case
         )
+
+
+T = TypeVar("T")
+
+
+class TypedSentenceParser(PushParser[T]):
+    """Framing and resynchronisation by :class:`SentenceParser`; each verified sentence becomes a typed
+    message through ``convert`` (which raises :class:`DecodeError` for a sentence it cannot use; the
+    sentence is then counted in ``stats.errors`` under that reason)."""
+
+    def __init__(self, convert: Callable[[RawSentence], T], *, starts: bytes = b"$") -> None:
+        super().__init__()
+        self._convert = convert
+        self._framing = SentenceParser(require_checksum=True, starts=starts)
+
+    def _next(self, buf: bytearray, pos: int) -> Step[T]:
+        step = self._framing._next(buf, pos)
+        if step.message is None:
+            return Step(step.consumed, None, step.error)
+        try:
+            return Step(step.consumed, self._convert(step.message))
+        except DecodeError as exc:
+            return Step(step.consumed, error=str(exc))

@@ -36,8 +36,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from hil_bridge.codecs.base import PushParser, Step
-from hil_bridge.codecs.nmea_framing import RawSentence, SentenceParser, frame, split_sentence
+from hil_bridge.codecs.nmea_framing import RawSentence, TypedSentenceParser, frame, split_sentence
 from hil_bridge.errors import ConfigError, DecodeError
 
 __all__ = [
@@ -272,21 +271,11 @@ def decode(line: bytes) -> ExtctlMessage:
     return _from_sentence(split_sentence(line, starts=b"$"))
 
 
-class ExtctlParser(PushParser[ExtctlMessage]):
+class ExtctlParser(TypedSentenceParser[ExtctlMessage]):
     """Push parser for extctl sentences (either direction); bad ones counted in ``stats.errors``."""
 
     def __init__(self) -> None:
-        super().__init__()
-        self._framing = SentenceParser(require_checksum=True, starts=b"$")
-
-    def _next(self, buf: bytearray, pos: int) -> Step[ExtctlMessage]:
-        step = self._framing._next(buf, pos)
-        if step.message is None:
-            return Step(step.consumed, None, step.error)
-        try:
-            return Step(step.consumed, _from_sentence(step.message))
-        except DecodeError as exc:
-            return Step(step.consumed, error=str(exc))
+        super().__init__(_from_sentence)
 
 
 def deg_to_ddmm(deg: float) -> float:

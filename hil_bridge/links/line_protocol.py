@@ -40,8 +40,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import NamedTuple
 
-from hil_bridge.codecs.base import PushParser, Step
-from hil_bridge.codecs.nmea_framing import RawSentence, SentenceParser, frame, split_sentence
+from hil_bridge.codecs.nmea_framing import RawSentence, TypedSentenceParser, frame, split_sentence
 from hil_bridge.errors import DecodeError
 
 __all__ = [
@@ -207,7 +206,7 @@ def decode_line(line: bytes) -> LineMessage:
     return _from_sentence(split_sentence(line, starts=b"$"))
 
 
-class LineProtocolParser(PushParser[LineMessage]):
+class LineProtocolParser(TypedSentenceParser[LineMessage]):
     """Push parser yielding :data:`LineMessage` objects; bad lines are counted in ``stats.errors``.
 
     Framing and resynchronisation are :class:`SentenceParser`'s (one instance does the splitting);
@@ -215,14 +214,4 @@ class LineProtocolParser(PushParser[LineMessage]):
     """
 
     def __init__(self) -> None:
-        super().__init__()
-        self._framing = SentenceParser(require_checksum=True, starts=b"$")
-
-    def _next(self, buf: bytearray, pos: int) -> Step[LineMessage]:
-        step = self._framing._next(buf, pos)
-        if step.message is None:
-            return Step(step.consumed, None, step.error)
-        try:
-            return Step(step.consumed, _from_sentence(step.message))
-        except DecodeError as exc:
-            return Step(step.consumed, error=str(exc))
+        super().__init__(_from_sentence)
