@@ -143,7 +143,7 @@ class Bridge:
 
     # ------------------------------------------------------------------------------------ building
     def _build_world(self) -> None:
-        from hil_bridge.dem import open_profile_seabed
+        from hil_bridge.environment.dem import open_profile_seabed
         from sim_core.environment.profile import load_environment
         from sim_core.sensors.usbl import UsblConfig
         from sim_core.vehicles.glider import InitialState, build_vehicle

@@ -11,7 +11,7 @@ whole DEM; with ``--origin`` and ``--extent`` only the part of the DEM around th
 a global GEBCO grid can be cut without loading it), then cut into tiles of about
 ``--tile-size`` metres (default 1500) with ``--overlap`` metres (default 100) shared with each
 neighbour (write ``--extent=-2000,3000,...`` with ``=`` when it starts with a minus sign). The
-output format is described in :mod:`hil_bridge.dem`. Prints one summary line;
+output format is described in :mod:`hil_bridge.environment.dem`. Prints one summary line;
 errors are one line on stderr and exit status 2.
 """
 
@@ -58,7 +58,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    from hil_bridge.dem import bbox_of_extent, read_dem, resample_to_local, write_tiles
+    from hil_bridge.environment.dem import bbox_of_extent, read_dem, resample_to_local, write_tiles
     from hil_bridge.errors import HilBridgeError
     from sim_core.environment.geodesy import LocalFrame
     from sim_core.errors import SimCoreError

@@ -42,7 +42,7 @@ class FuzzOutcome:
 
 def corpus_for(codec: Codec) -> list[bytes]:
     """Every message the codec's encoders write for the representative samples, under each option set."""
-    from hil_bridge.canned_dive import example_samples
+    from hil_bridge.emit.canned_dive import example_samples
     from hil_bridge.instruments import InstrumentProfileError, load_instrument, shipped_instrument_paths
 
     samples = example_samples()
@@ -71,7 +71,7 @@ def corpus_for(codec: Codec) -> list[bytes]:
 
 def frame_corpus_for(codec: Codec) -> list[list[Any]]:
     """For CAN codecs (encoders return python-can frames): every message's frames."""
-    from hil_bridge.canned_dive import example_samples
+    from hil_bridge.emit.canned_dive import example_samples
 
     samples = example_samples()
     options = codec.default_options()

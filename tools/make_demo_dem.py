@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     repo = Path(__file__).resolve().parents[1]
     out = Path(args[0]) if args else repo / "device_profiles" / "bathymetry" / "conception_bay_shelf.nc"
-    from hil_bridge.dem import write_gebco_netcdf
+    from hil_bridge.environment.dem import write_gebco_netcdf
 
     lat = LAT[0] + STEP_DEG * np.arange(round((LAT[1] - LAT[0]) / STEP_DEG) + 1)
     lon = LON[0] + STEP_DEG * np.arange(round((LON[1] - LON[0]) / STEP_DEG) + 1)

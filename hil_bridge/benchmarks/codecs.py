@@ -31,8 +31,8 @@ def median_us(fn: Callable[[], object], *, number: int, repeat: int) -> float:
 
 
 def _codec_us(quick: bool) -> dict[str, dict[str, float]]:
-    from hil_bridge.canned_dive import example_samples
     from hil_bridge.codecs.registry import default_registry
+    from hil_bridge.emit.canned_dive import example_samples
 
     samples = example_samples()
     number, repeat = (200, 3) if quick else (2000, 7)
@@ -73,8 +73,8 @@ def _one_message(
 
 
 def _pd0_us(quick: bool) -> float:
-    from hil_bridge.canned_dive import example_samples
     from hil_bridge.codecs.registry import default_registry
+    from hil_bridge.emit.canned_dive import example_samples
     from sim_core.samples import DvlSample
 
     codec = default_registry().get("rdi_pd0")
@@ -109,8 +109,8 @@ def _pynmeagps_pair(sample: Any) -> Callable[[], bytes]:
 
 
 def _nmea_vs_pynmeagps(quick: bool) -> dict[str, Any]:
-    from hil_bridge.canned_dive import example_samples
     from hil_bridge.codecs.registry import default_registry
+    from hil_bridge.emit.canned_dive import example_samples
     from sim_core.samples import GpsSample
 
     codec = default_registry().get("nmea0183")

@@ -77,7 +77,7 @@ class _YoYo:
 
 def build_world(block_s: float = 60.0, seed: int = 0) -> tuple[Any, _YoYo]:
     """The benchmark's world and its yo-yo controller (also handy for profiling)."""
-    from hil_bridge.dem import open_seabed, read_dem
+    from hil_bridge.environment.dem import open_seabed, read_dem
     from hil_bridge.paths import PROFILES_DIR
     from sim_core.environment.currents import CurrentModel, read_current_csv
     from sim_core.environment.geodesy import LocalFrame

@@ -1,6 +1,6 @@
 """``hil-bridge emit PROFILE``: the bytes one instrument would send during the canned dive, and the truth behind them.
 
-The dive (:mod:`hil_bridge.canned_dive`) starts and ends with some minutes at the surface, over water
+The dive (:mod:`hil_bridge.emit.canned_dive`) starts and ends with some minutes at the surface, over water
 about 40 m deep. The byte stream goes to ``--out`` (stdout by default); ``--truth FILE.csv`` writes one
 row per message with its time and the true quantities it encodes. A polled instrument is polled with its
 first poll command at its rate, and the stream is its replies. CAN profiles write candump log lines
@@ -45,7 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from hil_bridge.emitter import emit_dive
+    from hil_bridge.emit.emitter import emit_dive
 
     duration = parse_duration(args.duration) if args.duration is not None else None
     try:

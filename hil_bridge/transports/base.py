@@ -39,6 +39,7 @@ __all__ = [
     "ParsedUrl",
     "Transport",
     "TransportStats",
+    "Wrapper",
     "parse_bool",
     "parse_url",
 ]
@@ -233,6 +234,22 @@ class Transport(ABC, Generic[T]):
         """A file descriptor that becomes readable when :meth:`recv` has something, if there is one."""
         return None
 
+    # ------------------------------------------------------------------ flow control (run loop)
+    def set_pacing(self, clock: Callable[[], int] | None) -> None:
+        """Pace output on ``clock`` (ns), or not at all (``None``); transports without pacing ignore it."""
+
+    def room(self) -> int | None:
+        """Bytes :meth:`send` can take now without dropping them, or ``None`` when there is no limit."""
+        return None
+
+    def delivered(self) -> int:
+        """Bytes put into the link so far that its reader can still get (stale flushes excluded)."""
+        return self.stats.bytes_out
+
+    def backlog(self) -> int:
+        """Bytes sent that the peer has not read yet (0 where the transport cannot tell)."""
+        return 0
+
     def drop(self, n_bytes: int, reason: str) -> None:
         """Count one dropped item of ``n_bytes`` under ``reason`` (for subclasses and wrappers)."""
         self.stats.dropped_messages += 1
@@ -287,3 +304,79 @@ class Transport(ABC, Generic[T]):
 
     def _pump(self) -> None:
         """Periodic work (default: none)."""
+
+
+class Wrapper(Transport[T]):
+    """A transport around another one that behaves exactly like it (same statistics object); subclasses
+    override :meth:`send`/:meth:`recv` to look at or change the traffic (a tap, a fault injector)."""
+
+    def __init__(self, inner: Transport[T]) -> None:
+        super().__init__(inner.url)
+        self.inner = inner
+        self.stats = inner.stats
+        self.warnings = inner.warnings
+        self.scheme = inner.scheme  # type: ignore[misc]
+
+    @classmethod
+    def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> Transport[T]:
+        raise NotImplementedError(f"{cls.__name__} wraps an opened transport")
+
+    @property
+    def address(self) -> str:
+        return self.inner.address
+
+    @property
+    def is_open(self) -> bool:
+        return self.inner.is_open
+
+    def open(self) -> Self:
+        self.inner.open()
+        self._is_open = True
+        return self
+
+    def close(self) -> None:
+        self.inner.close()
+        self._is_open = False
+
+    def send(self, item: T) -> bool:
+        return self.inner.send(item)
+
+    def recv(self) -> T | None:
+        return self.inner.recv()
+
+    def pump(self) -> None:
+        self.inner.pump()
+
+    def next_due_ns(self) -> int | None:
+        return self.inner.next_due_ns()
+
+    def fileno(self) -> int | None:
+        return self.inner.fileno()
+
+    def status(self) -> dict[str, object]:
+        return self.inner.status()
+
+    def set_pacing(self, clock: Callable[[], int] | None) -> None:
+        self.inner.set_pacing(clock)
+
+    def room(self) -> int | None:
+        return self.inner.room()
+
+    def delivered(self) -> int:
+        return self.inner.delivered()
+
+    def backlog(self) -> int:
+        return self.inner.backlog()
+
+    # the wrapper delegates the public API; these hooks are never reached
+    def _open(self) -> None:  # pragma: no cover
+        raise NotImplementedError
+
+    def _send(self, item: T) -> str | None:  # pragma: no cover
+        raise NotImplementedError
+
+    def _recv(self) -> T | None:  # pragma: no cover
+        raise NotImplementedError
+
+    def _close(self) -> None:  # pragma: no cover
+        raise NotImplementedError

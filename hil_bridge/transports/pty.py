@@ -228,6 +228,21 @@ class PtyTransport(Transport[bytes]):
         if clock is None:
             self._write_unpaced()
 
+    def room(self) -> int | None:
+        """Bytes that fit within the backlog allowance now; ``None`` while no peer has the port open
+        (output is dropped then whatever the loop does: waiting for an absent reader helps nobody)."""
+        if not self.peer_open:
+            return None
+        return self.max_backlog - self.backlog()
+
+    def delivered(self) -> int:
+        self.pump()
+        return self.written_bytes - self.flushed_bytes
+
+    def backlog(self) -> int:
+        """Bytes the peer has not read yet, plus those still queued for their pacing slot."""
+        return self.unread_bytes + self.pending_bytes
+
     def require_rate(self, bytes_per_s: float) -> None:
         """The stream carries ``bytes_per_s`` on average: report a peer whose baud rate cannot carry it."""
         self.min_baud = max(self.min_baud, int(-(-bytes_per_s * _BITS_PER_BYTE // 1)))

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import BinaryIO, Generic, NamedTuple, Self, TypeVar
 
 from hil_bridge.errors import DecodeError
-from hil_bridge.transports.base import ParsedUrl, Transport, TransportStats
+from hil_bridge.transports.base import Transport, Wrapper
 from hil_bridge.transports.can_bus import CanFrame
 
 __all__ = ["MAGIC", "Direction", "Tap", "TapRecord", "read_tap"]
@@ -52,33 +52,18 @@ def _encode(item: object) -> bytes:
     return bytes(item)  # type: ignore[call-overload]
 
 
-class Tap(Transport[T], Generic[T]):
+class Tap(Wrapper[T], Generic[T]):
     """Wraps ``inner``; behaves exactly like it (same statistics object) and records its traffic.
 
     ``sim_clock`` returns the current simulation time in ns (the run's clock).
     """
 
     def __init__(self, inner: Transport[T], path: Path, sim_clock: Callable[[], int]) -> None:
-        super().__init__(inner.url)
-        self.inner = inner
-        self.stats: TransportStats = inner.stats
-        self.warnings = inner.warnings
+        super().__init__(inner)
         self.path = Path(path)
         self._clock = sim_clock
         self._file: BinaryIO | None = None
         self.records = 0
-
-    @classmethod
-    def from_url(cls, parsed: ParsedUrl, run_dir: Path) -> Tap[T]:
-        raise NotImplementedError("a Tap wraps an opened transport: Tap(inner, path, clock)")
-
-    @property
-    def address(self) -> str:
-        return self.inner.address
-
-    @property
-    def is_open(self) -> bool:
-        return self.inner.is_open
 
     def _record(self, direction: Direction, item: object) -> None:
         if self._file is None:
@@ -88,21 +73,19 @@ class Tap(Transport[T], Generic[T]):
         self.records += 1
 
     def open(self) -> Self:
-        self.inner.open()
+        super().open()
         if self._file is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             kind = "can" if self.inner.scheme == "can" else "bytes"
             self._file = self.path.open("wb")
             self._file.write(MAGIC + json.dumps({"url": self.inner.url, "kind": kind}).encode() + b"\n")
-        self._is_open = True
         return self
 
     def close(self) -> None:
-        self.inner.close()
+        super().close()
         if self._file is not None:
             self._file.close()
             self._file = None
-        self._is_open = False
 
     def send(self, item: T) -> bool:
         ok = self.inner.send(item)
@@ -115,15 +98,6 @@ class Tap(Transport[T], Generic[T]):
             self._record(Direction.RECEIVED, item)
         return item
 
-    def pump(self) -> None:
-        self.inner.pump()
-
-    def next_due_ns(self) -> int | None:
-        return self.inner.next_due_ns()
-
-    def fileno(self) -> int | None:
-        return self.inner.fileno()
-
     def status(self) -> dict[str, object]:
         return {**self.inner.status(), "capture": str(self.path), "capture_records": self.records}
 
@@ -131,19 +105,6 @@ class Tap(Transport[T], Generic[T]):
         """Push buffered records to the file (the run loop may call this now and then)."""
         if self._file is not None:
             self._file.flush()
-
-    # the wrapper delegates the public API; these hooks are never reached
-    def _open(self) -> None:  # pragma: no cover
-        raise NotImplementedError
-
-    def _send(self, item: T) -> str | None:  # pragma: no cover
-        raise NotImplementedError
-
-    def _recv(self) -> T | None:  # pragma: no cover
-        raise NotImplementedError
-
-    def _close(self) -> None:  # pragma: no cover
-        raise NotImplementedError
 
 
 def read_tap(path: Path) -> Iterator[TapRecord]:

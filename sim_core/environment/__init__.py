@@ -29,10 +29,10 @@ Public API (one line each; details in each module):
 * :mod:`~sim_core.environment.profile`: ``load_environment(path) -> EnvironmentProfile`` (one TOML
   naming all of the above; ``device_profiles/environments/conception_bay.toml`` is the default
   mission's) with ``frame()``, ``current_model(rng)``, ``tide_model()``, ``water_column()``,
-  ``declination()`` and a ``seabed`` spec that ``hil_bridge.dem.open_profile_seabed`` opens.
+  ``declination()`` and a ``seabed`` spec that ``hil_bridge.environment.dem.open_profile_seabed`` opens.
 
 File formats that are not plain tables (GeoTIFF / GEBCO NetCDF DEMs, tile directories) are read in
-:mod:`hil_bridge.dem`, which produces a :class:`~sim_core.environment.bathymetry.TileSource`.
+:mod:`hil_bridge.environment.dem`, which produces a :class:`~sim_core.environment.bathymetry.TileSource`.
 """
 
 __all__: list[str] = []

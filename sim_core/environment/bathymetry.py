@@ -5,8 +5,8 @@ The frame
 Everything here is in ONE local NED frame (metres, north/east; depth positive down): the grid's
 nodes are at ``north0 + i*dn``, ``east0 + j*de`` for ``i < ni``, ``j < nj``. A geodetic DEM (GEBCO
 NetCDF, GeoTIFF) is resampled onto such a grid in a fixed :class:`~sim_core.environment.geodesy.
-LocalFrame` by :mod:`hil_bridge.dem` (and ``tools/cut_dem.py``); the tile index records that
-frame's origin, and the world must use the same origin for its vehicles (``hil_bridge.dem`` refuses
+LocalFrame` by :mod:`hil_bridge.environment.dem` (and ``tools/cut_dem.py``); the tile index records that
+frame's origin, and the world must use the same origin for its vehicles (``hil_bridge.environment.dem`` refuses
 a mismatch). Resampling once in the rigorous topocentric frame means no per-query geodesy at all:
 the hot paths are pure index arithmetic.
 

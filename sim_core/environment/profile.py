@@ -45,7 +45,7 @@ names are relative to the profile file. Errors are :class:`~sim_core.errors.Prof
     # kind = "predictions": file = "predictions.csv", flood_dir_deg = 200.0, ebb_dir_deg = 20.0 (optional)
 
     [seabed]
-    dem = "../bathymetry/conception_bay_shelf.nc"   # a DEM file or a tile directory (hil_bridge.dem)
+    dem = "../bathymetry/conception_bay_shelf.nc"   # a DEM file or a tile directory (hil_bridge.environment.dem)
     spacing_m = 50.0                                # resampling of a DEM file (optional)
     tile_size_m = 1500.0
     overlap_m = 100.0
@@ -60,7 +60,7 @@ names are relative to the profile file. Errors are :class:`~sim_core.errors.Prof
     declination_deg = -17.0                    # a per-rig value, or
     # model = "dipole"                         # the IGRF dipole (rough: see magnetic.py)
 
-The seabed is only described here (sim_core opens no DEM files); ``hil_bridge.dem.open_seabed``
+The seabed is only described here (sim_core opens no DEM files); ``hil_bridge.environment.dem.open_seabed``
 opens it.
 """
 
@@ -102,7 +102,7 @@ _TOP_KEYS = {"name", "start_utc", "origin", "current", "tide", "seabed", "water"
 
 @dataclass(frozen=True)
 class SeabedSpec:
-    """Where the seabed comes from and how to tile it (opened by ``hil_bridge.dem.open_seabed``)."""
+    """Where the seabed comes from and how to tile it (opened by ``hil_bridge.environment.dem.open_seabed``)."""
 
     path: Path
     spacing_m: float | None = None

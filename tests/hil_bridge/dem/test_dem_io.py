@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil_bridge.dem import (
+from hil_bridge.environment.dem import (
     DirectoryTileSource,
     GeodeticDem,
     open_seabed,
@@ -162,7 +162,7 @@ def test_bad_tile_directories_are_config_errors(tmp_path: Path) -> None:
     frame = LocalFrame(47.5, -53.0)
     good = tmp_path / "good"
     z = np.full((60, 60), 50.0)
-    from hil_bridge.dem import LocalDem
+    from hil_bridge.environment.dem import LocalDem
 
     write_tiles(LocalDem(frame, 0.0, 0.0, 50.0, 50.0, z), good, tile_size_m=1000.0)
     idx = json.loads((good / "index.json").read_text())

@@ -22,8 +22,8 @@ from typing import Any
 
 import pytest
 
-from hil_bridge.canned_dive import DiveSpec, _beam_dirs_body, dive_truth, slant_range
 from hil_bridge.codecs.registry import default_registry
+from hil_bridge.emit.canned_dive import DiveSpec, _beam_dirs_body, dive_truth, slant_range
 from hil_bridge.instruments import InstrumentProfile, SerialLink, load_instrument, shipped_instrument_paths
 
 REPO = Path(__file__).resolve().parents[3]

@@ -32,7 +32,7 @@ def test_shipped_default_environment_builds_every_model() -> None:
     assert prof.declination() == FixedDeclination(-17.0)
     assert prof.seabed is not None and prof.seabed.path.exists() and prof.seabed.max_tiles == 16
 
-    from hil_bridge.dem import open_profile_seabed
+    from hil_bridge.environment.dem import open_profile_seabed
 
     seabed = open_profile_seabed(prof)
     assert seabed is not None and 20.0 < seabed.depth(0.0, 0.0) < 60.0

@@ -17,7 +17,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from hil_bridge.canned_dive import DiveSpec, DiveTruth, dive_truth, sample_at, slant_range, truth_row
+from hil_bridge.emit.canned_dive import DiveSpec, DiveTruth, dive_truth, sample_at, slant_range, truth_row
 from hil_bridge.errors import ConfigError
 from hil_bridge.instruments import Emitted, InstrumentProfile, InstrumentStream, load_instrument, sensor_config_class
 from sim_core.clock import NS_PER_S

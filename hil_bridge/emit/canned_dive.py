@@ -85,7 +85,7 @@ class DiveSpec:
         path = PROFILES_DIR / "bathymetry" / self.dem
         if not self.dem or not path.is_file():
             return self.seabed
-        from hil_bridge.dem import open_seabed
+        from hil_bridge.environment.dem import open_seabed
         from sim_core.environment.geodesy import LocalFrame
 
         return open_seabed(path, LocalFrame(self.origin_lat_deg, self.origin_lon_deg))

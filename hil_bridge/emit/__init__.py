@@ -1,0 +1,1 @@
+"""The canned dive behind ``hil-bridge emit``: one instrument's byte stream over a scripted dive."""

@@ -1,0 +1,2 @@
+"""Environment I/O: seabed DEMs (GEBCO NetCDF, GeoTIFF, tile folders) read into the pure models of
+:mod:`sim_core.environment`."""
