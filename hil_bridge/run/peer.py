@@ -52,6 +52,7 @@ __all__ = [
     "Hold",
     "Peer",
     "RunContext",
+    "SampleHook",
     "TransportHook",
 ]
 
@@ -60,7 +61,8 @@ log = logging.getLogger("hil_bridge.run")
 NS = 1_000_000_000
 
 TransportHook = Callable[[str, Transport[Any]], Transport[Any]]
-"""Wraps the transport a peer opens for a named port (a capture tap, a fault injector)."""
+"""Wraps the transport a peer opens for a named port (a capture tap, a fault injector); hooks apply in
+the order they were added, so the first one is closest to the wire."""
 
 
 class Delivered(NamedTuple):
@@ -70,6 +72,10 @@ class Delivered(NamedTuple):
     vehicle: str
     sensor: str
     sample: Any
+
+
+SampleHook = Callable[["Delivered"], "Delivered | None"]
+"""Changes (or drops, returning None) a sample on its way to the instrument ports."""
 
 
 class Hold(NamedTuple):
@@ -126,6 +132,8 @@ class RunContext:
     """Every port opened so far by name (instrument ports, then links), for peers that report on them."""
     transport_hooks: list[TransportHook] = field(default_factory=list)
     """Wrappers applied, in order, to every transport opened through :meth:`open_port`."""
+    sample_hooks: list[SampleHook] = field(default_factory=list)
+    """Filters every sample passes, in order, before the instrument ports see it (sample-level faults)."""
     waypoints: tuple[tuple[float, float], ...] = ()
     """The mission's waypoints (lat, lon), where the rig has them: for plots and scoring."""
 
