@@ -13,6 +13,7 @@ the loopback flight computer is started for it, with its mission). Example (the 
     [vehicle]
     profile = "slocum-hybrid"           # device_profiles/vehicles/<name>.toml
     model = "6dof"                      # or "kinematic"
+    dt_s = 0.2                          # optional: the model's step (default the model's; divides the control period)
     start = { lat_deg = 47.5, lon_deg = -53.0, depth_m = 0.3, heading_deg = 45.0 }
 
     [[instrument]]
@@ -51,7 +52,7 @@ from typing import Any
 from hil_bridge.errors import ConfigError
 from hil_bridge.instruments import InstrumentProfile, load_instrument
 from hil_bridge.links.profile import FlightComputerProfile, load_flight_computer
-from hil_bridge.loopback.controller import Mission
+from hil_bridge.mission import Mission
 from hil_bridge.paths import PROFILES_DIR, resolve_profile
 from hil_bridge.timing import Mode
 
@@ -108,6 +109,7 @@ class Rig:
     duration_s: float | None
     vehicle_profile: str
     vehicle_model: str
+    vehicle_dt_s: float | None
     start: Start
     instruments: tuple[InstrumentSpec, ...]
     vessel: VesselSpec | None
@@ -270,7 +272,7 @@ def load_rig(name_or_path: str | Path) -> Rig:
     start_time = parse_utc(raw["start_time"], f"{source}: start_time") if "start_time" in raw else None
     duration = parse_duration(str(raw["duration"]), f"{source}: duration") if "duration" in raw else None
 
-    veh = c.table(raw, "vehicle", {"profile", "model", "start"}, required=True)
+    veh = c.table(raw, "vehicle", {"profile", "model", "start", "dt_s"}, required=True)
     model = c.text(veh, "model", "vehicle.model", "6dof")
     if model not in ("6dof", "kinematic"):
         raise c.fail("vehicle.model", "6dof or kinematic", model)
@@ -322,6 +324,11 @@ def load_rig(name_or_path: str | Path) -> Rig:
     mission = _mission(c, raw)
     if fc is not None and fc.loopback and mission is None:
         raise c.fail("mission", "a [mission] table for the loopback flight computer")
+    if fc is not None and "dt_s" in veh:
+        dt_ns = round(float(veh["dt_s"]) * 1e9)
+        if fc.profile.control_period_ns % dt_ns:
+            raise c.fail("vehicle.dt_s", f"a step that divides the control period of {fc.profile.control_period_s:g} s",
+                         veh["dt_s"])
 
     return Rig(
         source=source,
@@ -334,6 +341,7 @@ def load_rig(name_or_path: str | Path) -> Rig:
         duration_s=duration,
         vehicle_profile=c.text(veh, "profile", "vehicle.profile"),
         vehicle_model=model,
+        vehicle_dt_s=c.number(veh, "dt_s", "vehicle.dt_s", lo=1e-4, hi=10.0) if "dt_s" in veh else None,
         start=c.start(veh, "vehicle"),
         instruments=tuple(instruments),
         vessel=vessel,

@@ -22,13 +22,14 @@ __all__ = ["run"]
 
 def _one(mode: str, duration_s: float) -> dict[str, Any]:
     from hil_bridge.rig import load_rig
-    from hil_bridge.runner import Bridge, RunOptions
+    from hil_bridge.run.build import run_rig
+    from hil_bridge.run.options import RunOptions
     from hil_bridge.timing import Mode
 
     with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp:
         opts = RunOptions(mode=Mode(mode), duration_s=duration_s, run_dir=Path(tmp), progress=False,
                           log=lambda s: None)
-        return Bridge(load_rig("loopback"), opts).run()
+        return run_rig(load_rig("loopback"), opts)
 
 
 def run(quick: bool) -> dict[str, Any]:

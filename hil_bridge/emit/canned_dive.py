@@ -23,6 +23,7 @@ import numpy.typing as npt
 
 from sim_core.clock import NS_PER_S
 from sim_core.fields import PlaneSeabed
+from sim_core.rotations import rotation_matrix
 from sim_core.samples import (
     AltimeterSample,
     CtdSample,
@@ -152,18 +153,6 @@ class DiveTruth:
                             declination_deg=glider.declination_deg, others={"glider": glider})
 
 
-def _rotation(roll: float, pitch: float, yaw: float) -> FloatArray:
-    """Body to NED rotation (zyx Euler, Fossen 2.18)."""
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([
-        [cy * cp, -sy * cr + cy * sp * sr, sy * sr + cy * cr * sp],
-        [sy * cp, cy * cr + sr * sp * sy, -cy * sr + sp * sy * cr],
-        [-sp, cp * sr, cp * cr],
-    ])
-
-
 def _to_geodetic(spec: DiveSpec, north: FloatArray, east: FloatArray) -> tuple[FloatArray, FloatArray]:
     try:
         from sim_core.environment.geodesy import LocalFrame
@@ -242,7 +231,7 @@ def scripted_truth(spec: DiveSpec | None = None, duration_s: float | None = None
     ned = np.column_stack([north, east, depth])
     vel_body = np.empty_like(vel_ned)
     for k in range(n):
-        vel_body[k] = _rotation(roll[k], pitch[k], yaw[k]).T @ vel_ned[k]
+        vel_body[k] = rotation_matrix(roll[k], pitch[k], yaw[k]).T @ vel_ned[k]
     lat, lon = _to_geodetic(spec, north, east)
     current = np.tile([cn, ce, 0.0], (n, 1))
     return DiveTruth(spec, t, ned, lat, lon, np.column_stack([roll, pitch, yaw]), vel_ned, vel_body, current)
@@ -319,7 +308,7 @@ def flown_truth(spec: DiveSpec | None = None, duration_s: float | None = None, s
     m = len(t_s)
     vel_ned = np.empty((m, 3))
     for k in range(m):
-        vel_ned[k] = _rotation(*eta_all[k, 3:6]) @ nu_all[k, :3]
+        vel_ned[k] = rotation_matrix(*eta_all[k, 3:6]) @ nu_all[k, :3]
     cur = np.vstack([[*spec.current_ne_m_s, 0.0], out.current_ned[:n]])[:m]
     ned = eta_all[:, :3].copy()
     lat, lon = _to_geodetic(spec, ned[:, 0], ned[:, 1])
@@ -465,7 +454,7 @@ def _conductivity(temp_c: float, p_dbar: float) -> float:
 def slant_range(truth: DiveTruth, k: int, dir_body: FloatArray, max_range: float) -> float:
     """Distance from the vehicle at row ``k`` along a body-frame unit direction to the seabed (nan: none)."""
     roll, pitch, yaw = truth.rpy_rad[k]
-    d = _rotation(roll, pitch, yaw) @ dir_body
+    d = rotation_matrix(roll, pitch, yaw) @ dir_body
     return float(truth.seabed.raycast(truth.ned_m[k], d, max_range))
 
 
@@ -479,7 +468,7 @@ def _dvl(spec: DiveSpec, truth: DiveTruth, k: int, rng: np.random.Generator, cfg
     u, v, w = (tr["vel_fwd_m_s"], tr["vel_stbd_m_s"], tr["vel_body_down_m_s"])
     noise = rng.normal(0.0, sig, 3)
     ship = (float(v + noise[1]), float(u + noise[0]), float(-w + noise[2]), float(rng.normal(0.0, sig)))
-    earth_v = _rotation(*truth.rpy_rad[k]) @ np.array([u + noise[0], v + noise[1], w + noise[2]])
+    earth_v = rotation_matrix(*truth.rpy_rad[k]) @ np.array([u + noise[0], v + noise[1], w + noise[2]])
     earth = (float(earth_v[1]), float(earth_v[0]), float(-earth_v[2]), ship[3])
     cur = truth.current_ned_m_s[k]
     # water track: the vehicle through the water

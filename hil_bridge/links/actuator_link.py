@@ -21,7 +21,16 @@ from typing import Any
 from hil_bridge.errors import DecodeError
 from hil_bridge.links.actuators import ActuatorInput, Verdict, WatchdogEvent
 from hil_bridge.links.can_actuators import CanActuatorCodec
-from hil_bridge.links.line_protocol import ActuatorCommand, CommandAck, Hello, LineProtocolParser, TimeTick, encode
+from hil_bridge.links.line_protocol import (
+    ActuatorCommand,
+    CommandAck,
+    EndOfRun,
+    Hello,
+    LineProtocolParser,
+    PortSync,
+    TimeTick,
+    encode,
+)
 from hil_bridge.links.profile import FlightComputerProfile, LinkKind
 from hil_bridge.timing import LockstepPacer, Mode
 from hil_bridge.transports.base import Transport
@@ -53,6 +62,12 @@ class ActuatorLink(ABC):
         self.pacer = pacer
         self.input = ActuatorInput(profile, initial, t0_ns)
         self.hello: Hello | None = None
+        self.acked_ns: int | None = None
+        """The latest control-cycle time a command answered (whatever became of its values)."""
+        self.heard = False
+        """Whether a valid message (hello or command) has arrived yet."""
+        self.end_request: EndOfRun | None = None
+        """The flight computer's ``$HBEND``, once it has ended its mission."""
 
     @property
     def setpoints(self) -> ActuatorSetpoints:
@@ -82,11 +97,20 @@ class ActuatorLink(ABC):
 
     def _handle(self, cmd: ActuatorCommand, t_sim_ns: int) -> Verdict:
         v = self.input.apply(cmd, t_sim_ns)
-        if self.pacer is not None and cmd.t_ms is not None:
+        self.heard = True
+        if cmd.t_ms is not None:
             # the flight computer answered this cycle, even if its values were rejected: lockstep
             # moves on (with the previous setpoints) rather than stalling into a timeout
-            self.pacer.command_received(cmd.t_ms * NS_PER_MS)
+            t = cmd.t_ms * NS_PER_MS
+            if self.acked_ns is None or t > self.acked_ns:
+                self.acked_ns = t
+            if self.pacer is not None:
+                self.pacer.command_received(t)
         return v
+
+    def send_end(self, t_sim_ns: int, reason: str) -> bool:
+        """Tell the flight computer the run is over (where the link can say so); whether it was sent."""
+        return False
 
     def summary(self) -> dict[str, object]:
         return {**self.input.summary(), "link": self.transport.status()}
@@ -105,6 +129,13 @@ class LineActuatorLink(ActuatorLink):
         self.transport.pump()  # notice a peer that has just opened the port
         return self.transport.send(encode(TimeTick(t_sim_ns // NS_PER_MS, MODE_LETTERS[self.mode])))
 
+    def send_sync(self, t_sim_ns: int, counts: tuple[tuple[str, int], ...]) -> bool:
+        """``$HBSYN``: the bytes each instrument port got so far, before the tick at ``t_sim_ns``."""
+        return self.transport.send(encode(PortSync(t_sim_ns // NS_PER_MS, counts)))
+
+    def send_end(self, t_sim_ns: int, reason: str) -> bool:
+        return self.transport.send(encode(EndOfRun(t_sim_ns // NS_PER_MS, reason)))
+
     def service(self, t_sim_ns: int) -> list[Verdict]:
         out: list[Verdict] = []
         while (data := self.transport.recv()) is not None:
@@ -116,6 +147,10 @@ class LineActuatorLink(ActuatorLink):
                         self.transport.send(encode(CommandAck(msg.seq, v.status)))
                 elif isinstance(msg, Hello):
                     self.hello = msg
+                    self.heard = True
+                elif isinstance(msg, EndOfRun):
+                    self.end_request = msg
+                    self.heard = True
                 else:  # a bridge-to-FC sentence coming back: not a command
                     self.input.reject(f"unexpected {type(msg).__name__}")
             # lines the parser threw away (checksum, NaN, garbage fields) were commands we could not use
@@ -140,6 +175,11 @@ class CanActuatorLink(ActuatorLink):
         self.transport.pump()
         frame = self.codec.encode_tick(t_sim_ns // NS_PER_MS, MODE_LETTERS[self.mode])
         return self.transport.send(frame)
+
+    def send_end(self, t_sim_ns: int, reason: str) -> bool:
+        """A last ``BridgeTime`` frame with mode 4 (end of run): CAN's ``$HBEND``."""
+        self.transport.pump()
+        return self.transport.send(self.codec.encode_tick(t_sim_ns // NS_PER_MS, "E"))
 
     def service(self, t_sim_ns: int) -> list[Verdict]:
         out: list[Verdict] = []

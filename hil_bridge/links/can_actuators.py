@@ -25,8 +25,8 @@ from hil_bridge.transports.can_bus import CanFrame
 
 __all__ = ["MODE_CODES", "CanActuatorCodec", "CanTick"]
 
-MODE_CODES = {"R": 0, "S": 1, "M": 2, "L": 3}
-"""Line-protocol mode letter -> ``BridgeTime.mode`` value."""
+MODE_CODES = {"R": 0, "S": 1, "M": 2, "L": 3, "E": 4}
+"""Line-protocol mode letter -> ``BridgeTime.mode`` value (``E``: the end of the run, CAN's ``$HBEND``)."""
 _MODE_LETTERS = {v: k for k, v in MODE_CODES.items()}
 
 

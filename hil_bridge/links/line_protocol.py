@@ -21,12 +21,20 @@ Flight computer to bridge::
 
     $HBHLO,<version>,<name>,<lockstep>*hh      optional hello: protocol version (1), the flight
                                                software's name, 1 if it answers every $HBTIM
+    $HBEND,<t_ms>,<reason>*hh                  the flight computer ends the mission (reason: a short
+                                               word such as "done"); the bridge ends the run
 
 Bridge to flight computer::
 
     $HBTIM,<t_ms>,<mode>*hh    simulation time, once per control cycle (mode R realtime,
                                S speed, M max, L lockstep: the bridge waits for the answer)
     $HBACK,<seq>,<status>*hh   what became of command seq: A accepted, C clamped, R rejected
+    $HBSYN,<t_ms>,<port>:<bytes>,...*hh
+                               before each $HBTIM: the bytes put on each instrument port so far
+                               (cumulative, less stale bytes flushed); a flight computer that reads
+                               each port up to its count before deciding is deterministic in lockstep
+    $HBEND,<t_ms>,<reason>*hh  the run is over (reason: duration, done, interrupted, error, ...):
+                               sent before the ports close
 
 Example: ``$HBACT,17,36000,-250.0,12.50,-5.00,0.0*hh`` asks at t = 36 s for 250 cc pumped out,
 battery 12.5 mm forward, rudder 5 degrees to port, thruster off. How link units become setpoints
@@ -49,9 +57,11 @@ __all__ = [
     "AckStatus",
     "ActuatorCommand",
     "CommandAck",
+    "EndOfRun",
     "Hello",
     "LineMessage",
     "LineProtocolParser",
+    "PortSync",
     "TimeTick",
     "decode_line",
     "encode",
@@ -121,7 +131,23 @@ class Hello(NamedTuple):
     lockstep: bool
 
 
-LineMessage = ActuatorCommand | TimeTick | CommandAck | Hello
+class PortSync(NamedTuple):
+    """``$HBSYN``: the bytes put on each instrument port so far, at the tick ``t_ms``."""
+
+    t_ms: int
+    counts: tuple[tuple[str, int], ...]
+
+
+class EndOfRun(NamedTuple):
+    """``$HBEND``: the run (bridge to flight computer) or the mission (the other way) is over."""
+
+    t_ms: int
+    reason: str
+
+
+LineMessage = ActuatorCommand | TimeTick | CommandAck | Hello | PortSync | EndOfRun
+_PORT = re.compile(r"[A-Za-z0-9_.\-]{1,32}")
+_REASON = re.compile(r"[A-Za-z0-9_.\- ]{1,40}")
 _MODES = frozenset("RSML")
 
 
@@ -150,6 +176,15 @@ def encode(msg: LineMessage) -> bytes:
         return frame(f"HBTIM,{int(msg.t_ms)},{msg.mode}")
     if isinstance(msg, CommandAck):
         return frame(f"HBACK,{msg.seq},{AckStatus(msg.status).value}")
+    if isinstance(msg, PortSync):
+        for name, n in msg.counts:
+            if not _PORT.fullmatch(name) or n < 0:
+                raise ValueError(f"HBSYN port must be up to 32 of [A-Za-z0-9_.-] with a count >= 0: {name!r}:{n}")
+        return frame(",".join(["HBSYN", str(int(msg.t_ms)), *(f"{n}:{int(b)}" for n, b in msg.counts)]))
+    if isinstance(msg, EndOfRun):
+        if not _REASON.fullmatch(msg.reason):
+            raise ValueError(f"HBEND reason must be up to 40 of [A-Za-z0-9_.- ]: {msg.reason!r}")
+        return frame(f"HBEND,{int(msg.t_ms)},{msg.reason}")
     if not _NAME.fullmatch(msg.name):
         raise ValueError(f"hello name must be up to 32 of [A-Za-z0-9_.-]: {msg.name!r}")
     return frame(f"HBHLO,{msg.version},{msg.name},{1 if msg.lockstep else 0}")
@@ -198,6 +233,21 @@ def _from_sentence(s: RawSentence) -> LineMessage:
         v = _uint(f[0], "HBHLO version")
         assert v is not None
         return Hello(v, f[1], f[2] == "1")
+    if s.address == "HBSYN":
+        t = _uint(f[0] if f else "", "HBSYN t_ms")
+        assert t is not None
+        counts = []
+        for item in f[1:]:
+            name, sep, n = item.partition(":")
+            if not sep or not _PORT.fullmatch(name) or not _UINT.fullmatch(n):
+                raise DecodeError("HBSYN: expected t_ms and port:bytes pairs")
+            counts.append((name, int(n)))
+        return PortSync(t, tuple(counts))
+    if s.address == "HBEND":
+        if len(f) != 2 or not _REASON.fullmatch(f[1]):
+            raise DecodeError("HBEND: expected t_ms and a reason")
+        t = _uint(f[0], "HBEND t_ms", optional=True)
+        return EndOfRun(0 if t is None else t, f[1])
     raise DecodeError("unknown sentence")
 
 

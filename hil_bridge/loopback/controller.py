@@ -28,6 +28,7 @@ import enum
 import math
 from dataclasses import dataclass, field
 
+from hil_bridge.mission import Mission
 from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = ["Controller", "Mission", "Nav", "Phase"]
@@ -41,33 +42,6 @@ class Phase(enum.Enum):
     SURFACING = "surfacing"
     SURFACE = "surface"
     DONE = "done"
-
-
-@dataclass(frozen=True)
-class Mission:
-    """What the loopback flight computer is told to do (from the rig's ``[flight_computer.mission]``)."""
-
-    waypoints: tuple[tuple[float, float], ...]
-    """(lat_deg, lon_deg) in order."""
-    dive_depth_m: float = 60.0
-    climb_depth_m: float = 5.0
-    min_altitude_m: float = 8.0
-    yos_per_surfacing: int = 3
-    gps_fixes_per_surfacing: int = 5
-    surface_depth_m: float = 1.0
-    waypoint_radius_m: float = 60.0
-    dive_pump_cc: float = -200.0
-    climb_pump_cc: float = 200.0
-    surface_pump_cc: float = 230.0
-    dive_battery_m: float = 0.012
-    climb_battery_m: float = -0.012
-    thruster: float = 0.0
-    assumed_attack_deg: float = 3.0
-    heading_gain: float = 0.4
-    heading_rate_gain: float = 1.0
-    rudder_limit_rad: float = 0.45
-    line_gain_per_m: float = 1.0 / 60.0
-    finish_at_surface: bool = True
 
 
 @dataclass

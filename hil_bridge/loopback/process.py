@@ -14,7 +14,8 @@ count as its own: a port it reopened, bytes flushed as stale), so that in lockst
 depend only on the data, not on the order in which the kernel wakes the ports: two runs with one
 seed decide alike.
 
-When the mission is done (or on SIGTERM/SIGINT, or when the bridge closes the link) it writes its
+When the mission is done it sends ``$HBEND,<t_ms>,done`` and exits; on the bridge's ``$HBEND`` (the
+run is over), SIGTERM/SIGINT, or when the bridge closes the link it stops too. Either way it writes its
 status JSON (mission events, per-stream message and decode-error counts, dead-reckoning errors at
 GPS fixes) and exits 0.
 
@@ -47,36 +48,16 @@ from hil_bridge.codecs.base import PushParser
 from hil_bridge.codecs.nmea_framing import SentenceParser
 from hil_bridge.codecs.registry import default_registry
 from hil_bridge.errors import DecodeError
-from hil_bridge.links.line_protocol import ActuatorCommand, Hello, TimeTick, decode_line, encode
+from hil_bridge.links.line_protocol import ActuatorCommand, EndOfRun, Hello, PortSync, TimeTick, decode_line, encode
 from hil_bridge.links.profile import FlightComputerProfile, load_flight_computer
 from hil_bridge.loopback.controller import Controller, Mission, Nav, Phase
 
-__all__ = ["decode_sync", "encode_sync", "main"]
+__all__ = ["main"]
 
 NAME = "hil-loopback-fc"
 SYNC_TIMEOUT_S = 0.5
 _BAUD_CONST = {int(name[1:]): getattr(termios, name) for name in dir(termios)
                if name.startswith("B") and name[1:].isdigit()}
-
-
-def encode_sync(t_ms: int, counts: Sequence[tuple[str, int]]) -> bytes:
-    """``$HBSYN,<t_ms>,<port>:<bytes>,...*hh``: bytes put on each instrument port this cycle."""
-    from hil_bridge.codecs.nmea_framing import frame
-
-    return frame("HBSYN," + ",".join([str(int(t_ms)), *(f"{n}:{int(b)}" for n, b in counts)]))
-
-
-def decode_sync(fields: Sequence[str]) -> tuple[int, dict[str, int]]:
-    """The fields of a verified ``HBSYN`` sentence. Raises :class:`DecodeError`."""
-    try:
-        t = int(fields[0])
-        counts = {}
-        for f in fields[1:]:
-            name, _, n = f.partition(":")
-            counts[name] = int(n)
-    except (IndexError, ValueError) as exc:
-        raise DecodeError("HBSYN: expected t_ms and name:bytes pairs") from exc
-    return t, counts
 
 
 @dataclass
@@ -134,6 +115,7 @@ class FlightComputer:
     commands: int = 0
     link_errors: int = 0
     stop: bool = False
+    ended_by: str = ""
     _sync: dict[str, int] | None = None
     _reopen_state: str = "waiting"
     _reopen_until: float = 0.0
@@ -205,19 +187,20 @@ class FlightComputer:
             self.stop = True
             return
         for s in self.link_parser.feed(data):
-            if s.address == "HBSYN":
-                try:
-                    _t, self._sync = decode_sync(s.fields)
-                except DecodeError:
-                    self.link_errors += 1
-                continue
             try:
                 msg = decode_line(s.raw)
             except DecodeError:
                 self.link_errors += 1
                 continue
-            if isinstance(msg, TimeTick):
+            if isinstance(msg, PortSync):
+                self._sync = dict(msg.counts)
+            elif isinstance(msg, TimeTick):
                 self.on_tick(msg)
+            elif isinstance(msg, EndOfRun):
+                # the bridge ends the run: read what is still in the ports, then report and exit
+                self.ended_by = msg.reason
+                self._linger()
+                self.stop = True
 
     # -------------------------------------------------------------------------------- cycle
     def _await_sync(self) -> None:
@@ -257,6 +240,7 @@ class FlightComputer:
         if self.controller.phase is not before:
             self.write_status()
         if self.controller.phase is Phase.DONE:
+            self._write_link(encode(EndOfRun(tick.t_ms, "done")))
             self._linger()
             self.stop = True
 
@@ -308,6 +292,7 @@ class FlightComputer:
             "ticks": self.ticks,
             "commands": self.commands,
             "link_errors": self.link_errors,
+            "ended_by": self.ended_by,
             "waypoints_total": len(c.mission.waypoints),
             "waypoints_reached": [{"index": i, "t_s": t} for i, t in c.waypoints_reached],
             "surfacings": c.surfacings,

@@ -16,7 +16,7 @@ builder made them, through this one interface (template method, like
     ended                     a reason once the peer ends the run (a mission finished), else None
     on_end(t_ns, reason)      the run is over: say so to the other side (``$HBEND``) before closing
     summary()                 the peer's part of the run summary (dicts are merged key by key)
-    close()                   release everything; never raises
+    close()                   release everything (output writers: write their files, after the summary)
 
 A :class:`FlightComputer` is a peer that also supplies the actuator setpoints, runs the watchdog
 and says up to which control cycle it has answered.
@@ -158,12 +158,17 @@ class Peer:
     """One participant of a run; subclasses override the hooks they need (all default to nothing)."""
 
     kind: ClassVar[str] = "peer"
+    writes_outputs: ClassVar[bool] = False
+    """Output writers (capture CSVs, plots) close after the summary is saved, so that a failure to
+    write one output never loses the summary or the others."""
     subscriptions: frozenset[tuple[str, str]] = frozenset()
     """The (vehicle, sensor) samples :meth:`on_samples` receives; :data:`ALL_SAMPLES` for every one."""
 
     def __init__(self, name: str) -> None:
         self.name = name
         self.ended: str | None = None
+        self.error: str | None = None
+        """A failure the run summary reports (the run goes on unless :attr:`ended` is set too)."""
         self.ctx: RunContext | None = None
 
     @property
@@ -192,6 +197,9 @@ class Peer:
     def holds(self, t_ns: int) -> Hold | None:
         """A reason not to simulate past ``t_ns`` yet, or None."""
         return None
+
+    def release(self, hold: Hold) -> None:
+        """The loop gave up waiting on ``hold`` (``flow`` or ``lag``) and flies on: stop holding for it."""
 
     def waitables(self) -> list[int]:
         """File descriptors that become readable when :meth:`service` has something to do."""

@@ -44,8 +44,8 @@ PEER_MODULES: tuple[str, ...] = (
 )
 
 LINK_KINDS: Mapping[str, str] = {
-    "line": "hil_bridge.links.line_peer",
-    "can": "hil_bridge.links.can_peer",
+    "line": "hil_bridge.links.actuator_peer",
+    "can": "hil_bridge.links.actuator_peer",
 }
 
 

@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_core.fields import Seabed, SeabedGrid
+from sim_core.rotations import rotation_body_to_ned
 from sim_core.sensors.batch import SampleBatch
 from sim_core.sensors.config import SensorConfig
 
@@ -148,25 +149,6 @@ class BlockView:
             return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
         lat, lon, _ = self.frame.to_geodetic(north_m, east_m, 0.0)
         return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
-
-
-def rotation_body_to_ned(att: FloatArray) -> FloatArray:
-    """R_nb for each row of ``att`` [m, 3] (roll, pitch, yaw rad), zyx Euler (Fossen eq. 2.18): [m, 3, 3]."""
-    phi, th, psi = att[:, 0], att[:, 1], att[:, 2]
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(th), np.sin(th)
-    cp, sp = np.cos(psi), np.sin(psi)
-    r = np.empty((att.shape[0], 3, 3))
-    r[:, 0, 0] = cp * ct
-    r[:, 0, 1] = -sp * cf + cp * st * sf
-    r[:, 0, 2] = sp * sf + cp * cf * st
-    r[:, 1, 0] = sp * ct
-    r[:, 1, 1] = cp * cf + sf * st * sp
-    r[:, 1, 2] = -cp * sf + st * sp * cf
-    r[:, 2, 0] = -st
-    r[:, 2, 1] = ct * sf
-    r[:, 2, 2] = ct * cf
-    return r
 
 
 def wrap_deg(a: FloatArray) -> FloatArray:

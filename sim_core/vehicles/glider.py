@@ -36,6 +36,7 @@ import numpy.typing as npt
 from sim_core.clock import s_to_ns
 from sim_core.errors import SimCoreError
 from sim_core.fields import CurrentProfile, SeabedGrid
+from sim_core.rotations import rotation_matrix
 from sim_core.vehicles import _layout
 from sim_core.vehicles.base import ACTUATOR_FIELDS, ActuatorSetpoints, Trajectory, Vehicle
 from sim_core.vehicles.params import ModelOptions, actuator_limits, pack
@@ -231,16 +232,7 @@ class GliderBase(Vehicle):
     def _rotation(self) -> FloatArray:
         """J1(eta2): zyx rotation body -> NED (Fossen 2011 eq. 2.18)."""
         phi, th, psi = (float(a) for a in self._x[3:6])
-        cph, sph, cth, sth, cps, sps = (
-            math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
-        )
-        return np.array(
-            [
-                [cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
-                [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
-                [-sth, cth * sph, cth * cph],
-            ]
-        )
+        return rotation_matrix(phi, th, psi)
 
     def _carry_with_the_water(self) -> None:
         """nu over ground = nu through the water + [R^T v_c(z), 0] (Fossen 2011 eq. 10.1: nu_r = nu - nu_c)."""

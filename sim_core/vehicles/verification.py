@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from sim_core.rotations import rotation_body_to_ned
 from sim_core.vehicles.base import Trajectory
 from sim_core.vehicles.glider import GliderBase, InitialState, Mode, build_vehicle
 from sim_core.vehicles.params import ModelOptions
@@ -119,14 +120,9 @@ def run_case(profile: VehicleProfile | str, case: Case, mode: Mode, duration_s: 
 
 
 def _current_body(out: Trajectory) -> FloatArray:
-    # still water in the cases; kept general: rotate the NED current into body axes
-    phi, th, psi = out.eta[:, 3], out.eta[:, 4], out.eta[:, 5]
-    c = out.current_ned
-    cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi), np.sin(psi)
-    u = cps * cth * c[:, 0] + sps * cth * c[:, 1] - sth * c[:, 2]
-    v = (-sps * cph + cps * sth * sph) * c[:, 0] + (cps * cph + sph * sth * sps) * c[:, 1] + cth * sph * c[:, 2]
-    w = (sps * sph + cps * cph * sth) * c[:, 0] + (-cps * sph + sth * sps * cph) * c[:, 1] + cth * cph * c[:, 2]
-    return np.column_stack([u, v, w])
+    # still water in the cases; kept general: rotate the NED current into body axes (R_nb transposed)
+    r = rotation_body_to_ned(out.eta[:, 3:6])
+    return np.einsum("mji,mj->mi", r, out.current_ned)
 
 
 def thrust_balance_speed(profile: VehicleProfile) -> float:

@@ -1,0 +1,186 @@
+"""From a rig to a run: the simulation as a :class:`~hil_bridge.run.source.SampleSource`, the peers, the context.
+
+:func:`build_run` is the only place that knows what a rig turns into: the world (environment,
+glider, vessel, sensors: :class:`WorldSource`), the peers (every module of
+:data:`~hil_bridge.run.registry.PEER_MODULES` asked in turn) and the :class:`~hil_bridge.run.peer.RunContext`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+from datetime import datetime
+from typing import Any
+
+import numpy as np
+
+from hil_bridge.errors import ConfigError
+from hil_bridge.instruments.port import sensor_vehicle
+from hil_bridge.instruments.profile import sensor_config_class
+from hil_bridge.rig import InstrumentSpec, Rig
+from hil_bridge.run.options import RunOptions
+from hil_bridge.run.peer import CycleState, Peer, RunContext
+from hil_bridge.run.registry import RunSpec, peer_modules
+from sim_core.environment.geodesy import LocalFrame
+from sim_core.fields import Seabed
+from sim_core.vehicles.base import ActuatorSetpoints, Vehicle
+from sim_core.world import World, WorldStep
+
+__all__ = ["BuiltRun", "WorldSource", "build_run", "initial_setpoints", "run_rig"]
+
+NS = 1_000_000_000
+GLIDER = "glider"
+VESSEL = "ship"
+
+
+class _Step:
+    """A :class:`~sim_core.world.WorldStep` seen through the source protocol."""
+
+    def __init__(self, step: WorldStep) -> None:
+        self.t_start_ns = step.t_start_ns
+        self.t_end_ns = step.t_end_ns
+        self._step = step
+
+    def samples(self) -> Iterator[tuple[int, str, str, Any]]:
+        return self._step.samples()
+
+
+class WorldSource:
+    """The simulated world as the run loop's sample source: the glider flies the flight computer's setpoints."""
+
+    def __init__(self, world: World, glider: Vehicle, frame: LocalFrame, seabed: Seabed | None) -> None:
+        self.world = world
+        self.glider = glider
+        self.frame = frame
+        self.seabed = seabed
+        self._contacts: dict[str, int] = {}
+
+    @property
+    def t_ns(self) -> int:
+        return self.world.t_ns
+
+    def advance(self, duration_ns: int) -> _Step:
+        step = self.world.advance(duration_ns / NS)
+        self._contacts = step.contacts
+        return _Step(step)
+
+    def apply(self, setpoints: ActuatorSetpoints) -> None:
+        self.glider.set_setpoints(setpoints)
+
+    def state(self, setpoints: ActuatorSetpoints) -> CycleState:
+        g = self.glider
+        others = {name: (v.eta.copy(), v.nu.copy()) for name, v in self.world.vehicles.items() if v is not g}
+        return CycleState(self.world.t_ns, GLIDER, g.eta.copy(), g.nu.copy(),
+                          np.asarray(g.actuators, dtype=float).copy(), setpoints, others)
+
+    def summary(self) -> dict[str, Any]:
+        contacts = getattr(self.glider, "contact_events", None)
+        return {"seabed_contacts": contacts}
+
+
+def initial_setpoints(spec: RunSpec) -> ActuatorSetpoints:
+    """What the glider holds before its flight computer's first command: pump full buoyant, all else
+    neutral, as a glider waits at the surface before its mission (antenna out, GPS acquiring)."""
+    fc = spec.rig.flight_computer
+    if fc is not None:
+        return ActuatorSetpoints(pump_cc=fc.profile.field_map("pump_cc").max)
+    from sim_core.vehicles.profile import load_vehicle_profile
+
+    return ActuatorSetpoints(pump_cc=load_vehicle_profile(spec.rig.vehicle_profile).actuators.pump_max_cc)
+
+
+def _sensor_config(rig: Rig, spec: InstrumentSpec) -> Any:
+    kind = spec.profile.sensor_kind
+    cls = sensor_config_class(kind)
+    if cls is None:
+        raise ConfigError(f"{spec.profile.source}: sensor.kind: no sensor model {kind!r} in sim_core")
+    body = {k: v for k, v in spec.profile.sensor.items() if k != "kind"}
+    body.update(spec.sensor_overrides)
+    body["rate_hz"] = spec.profile.rate_hz
+    return cls.from_dict(body, f"{rig.source}: instrument {spec.name}")
+
+
+@dataclass
+class BuiltRun:
+    """Everything a run loop needs, before anything is opened."""
+
+    source: WorldSource
+    peers: list[Peer]
+    context: RunContext
+    spec: RunSpec
+    start_utc: datetime
+
+
+def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tuple[WorldSource, datetime]:
+    """The environment, glider, vessel and sensors of ``rig`` (nothing opened, nothing started)."""
+    from hil_bridge.environment.dem import open_profile_seabed
+    from sim_core.environment.profile import load_environment
+    from sim_core.sensors.usbl import UsblConfig
+    from sim_core.vehicles.glider import InitialState, build_vehicle
+    from sim_core.vessel import SurfaceVessel
+
+    env = load_environment(rig.environment)
+    start = options.start_time or rig.start_time or env.start_utc
+    if start is None:
+        raise ConfigError(f"{rig.source}: start_time: expected a UTC start time in the rig, its environment "
+                          "or --start-time")
+    frame = env.frame()
+    seabed = open_profile_seabed(env, frame)
+    world = World(frame, start_utc_ns=int(start.timestamp() * NS), seabed=seabed, declination=env.declination(),
+                  water=env.water_column(), block_s=period_s, seed=seed)
+    n, e, _ = frame.ned_of(rig.start.lat_deg, rig.start.lon_deg, 0.0)
+    kwargs: dict[str, Any] = {} if rig.vehicle_dt_s is None else {"dt_s": rig.vehicle_dt_s}
+    glider = build_vehicle(rig.vehicle_profile, mode=rig.vehicle_model,  # type: ignore[arg-type]
+                           initial=InitialState(north_m=float(n), east_m=float(e), depth_m=rig.start.depth_m,
+                                                heading_rad=math.radians(rig.start.heading_deg)), **kwargs)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0FFEE]))
+    # no world-side dead reckoning: the flight computer keeps its own (and is judged against the truth)
+    world.add_vehicle(glider, env.current_model(rng, start), name=GLIDER)
+    if rig.vessel is not None:
+        vn, ve, _ = frame.ned_of(rig.vessel.start.lat_deg, rig.vessel.start.lon_deg, 0.0)
+        ship = SurfaceVessel(VESSEL, dt_s=1.0, north_m=float(vn), east_m=float(ve))
+        if rig.vessel.track:
+            pts = [tuple(float(x) for x in frame.ned_of(la, lo, 0.0)[:2]) for la, lo in rig.vessel.track]
+            ship.follow_track(pts, loop=rig.vessel.loop)  # type: ignore[arg-type]
+        world.add_vehicle(ship, env.current_model(np.random.default_rng([seed, 7]), start))
+    for spec in rig.instruments:
+        kind = spec.profile.sensor_kind
+        cfg = _sensor_config(rig, spec)
+        if sensor_vehicle(kind) == VESSEL:
+            world.add_usbl(VESSEL, {GLIDER: 1}, cfg if cfg is not None else UsblConfig(), name=spec.name)
+        else:
+            world.add_sensor(GLIDER, kind, cfg, name=spec.name, source=spec.profile.source)
+    return WorldSource(world, glider, frame, seabed), start
+
+
+def build_run(rig: Rig, options: RunOptions) -> BuiltRun:
+    """The source, the peers (in registry order) and the context of one run of ``rig``."""
+    seed = rig.seed if options.seed is None else options.seed
+    period_s = rig.flight_computer.profile.control_period_s if rig.flight_computer else 1.0
+    source, start = build_world(rig, options, seed, period_s)
+    spec = RunSpec(rig, replace(options, seed=seed), dict(options.extra))
+    peers: list[Peer] = []
+    for mod in peer_modules():
+        make = getattr(mod, "make_peers", None)
+        if make is not None:
+            peers.extend(make(spec))
+    ctx = RunContext(
+        mode=options.mode, speed=options.speed, period_ns=round(period_s * NS), frame=source.frame, start_utc=start,
+        t0_ns=source.t_ns, run_dir=options.run_dir.resolve(), seed=seed, rig_name=rig.name,
+        sim_clock=lambda: source.t_ns, seabed=source.seabed, log=options.log,
+        waypoints=rig.mission.waypoints if rig.mission is not None else (),
+    )
+    return BuiltRun(source, peers, ctx, spec, start)
+
+
+def run_rig(rig: Rig, options: RunOptions, *, summary_path: Any = None, progress: Any = None) -> dict[str, Any]:
+    """Build and run ``rig`` to its end; the summary (the library entry point behind ``hil-bridge run``)."""
+    from hil_bridge.run.loop import RunLoop
+
+    built = build_run(rig, options)
+    duration = options.duration_s if options.duration_s is not None else rig.duration_s
+    loop = RunLoop(built.source, built.peers, built.context, duration_s=duration,
+                   lockstep_timeout_s=options.lockstep_timeout_s, summary_path=summary_path, progress=progress,
+                   announce_wait=rig.has_external_hardware, wall_clock=options.wall_clock, sleep=options.sleep)
+    return loop.run()
