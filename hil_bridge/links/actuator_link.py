@@ -177,9 +177,9 @@ class CanActuatorLink(ActuatorLink):
         return self.transport.send(frame)
 
     def send_end(self, t_sim_ns: int, reason: str) -> bool:
-        """A last ``BridgeTime`` frame with mode 4 (end of run): CAN's ``$HBEND``."""
-        self.transport.pump()
-        return self.transport.send(self.codec.encode_tick(t_sim_ns // NS_PER_MS, "E"))
+        """The ``BridgeEnd`` frame (CAN's ``$HBEND``) where the DBC defines it."""
+        frame = self.codec.encode_end(t_sim_ns // NS_PER_MS, reason)
+        return frame is not None and self.transport.send(frame)
 
     def service(self, t_sim_ns: int) -> list[Verdict]:
         out: list[Verdict] = []

@@ -25,9 +25,11 @@ from hil_bridge.transports.can_bus import CanFrame
 
 __all__ = ["MODE_CODES", "CanActuatorCodec", "CanTick"]
 
-MODE_CODES = {"R": 0, "S": 1, "M": 2, "L": 3, "E": 4}
-"""Line-protocol mode letter -> ``BridgeTime.mode`` value (``E``: the end of the run, CAN's ``$HBEND``)."""
+MODE_CODES = {"R": 0, "S": 1, "M": 2, "L": 3}
+"""Line-protocol mode letter -> ``BridgeTime.mode`` value."""
 _MODE_LETTERS = {v: k for k, v in MODE_CODES.items()}
+END_REASONS = {"duration": 0, "flight": 1, "sigint": 2, "sigterm": 2, "error": 3}
+"""First word of the run's end reason -> ``BridgeEnd.reason`` (255: anything else)."""
 
 
 class CanTick(NamedTuple):
@@ -54,6 +56,10 @@ class CanActuatorCodec:
         missing = [f.name for f in ACT_FIELDS if f.name not in names] + ([] if "cycle" in names else ["cycle"])
         if missing:
             raise ConfigError(f"{settings.dbc}: {settings.command}: missing signals {', '.join(missing)}")
+        try:  # optional: a DBC without it simply has no end-of-run frame
+            self._end: Any = db.get_message_by_name("BridgeEnd")
+        except KeyError:
+            self._end = None
         self.command_id = int(self._cmd.frame_id)
         self.time_id = int(self._time.frame_id)
         self._cmd_ext = bool(self._cmd.is_extended_frame)
@@ -69,6 +75,14 @@ class CanActuatorCodec:
         self.ticks += 1
         data = self._time.encode({"t_ms": t_ms, "mode": MODE_CODES[mode], "cycle": cycle})
         return CanFrame(self.time_id, bytes(data), self._time_ext)
+
+    def encode_end(self, t_ms: int, reason: str) -> CanFrame | None:
+        """The ``BridgeEnd`` frame (the line protocol's ``$HBEND``), or None when the DBC has none."""
+        if self._end is None:
+            return None
+        code = END_REASONS.get(reason.split(" ", maxsplit=1)[0].lower(), 255)
+        return CanFrame(int(self._end.frame_id), bytes(self._end.encode({"t_ms": t_ms, "reason": code})),
+                        bool(self._end.is_extended_frame))
 
     def decode_command(self, frame: CanFrame) -> ActuatorCommand:
         """An ``FcActuatorCommand`` frame as a command. Raises :class:`DecodeError` for anything else."""

@@ -31,7 +31,7 @@ NS = 1_000_000_000
 INDEX = """hil-bridge capture folder
 =========================
 
-<port>.tap                  each port's traffic: header line HBTAP1, a JSON line {url, kind}, then records
+<port>.tap                  each port's traffic: header line HBTAP1, a JSON line {{url, kind}}, then records
                             <qqBI little-endian: t_sim_ns, t_wall_ns (Unix epoch), direction
                             (0 sent, 1 received, 2 dropped), payload length; then the payload (CAN:
                             <IB identifier, extended flag, then the data). Read them with

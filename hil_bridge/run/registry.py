@@ -13,8 +13,10 @@ defines ``make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer``.
 Both registries are plain tables of ``module`` names (imported when a run is built, so ``--help``
 stays fast) and can be extended by installed packages through the entry-point groups
 ``hil_bridge.peers`` and ``hil_bridge.links`` (the entry point's value is the module name).
-The order of :data:`PEER_MODULES` is the order peers open and see each hook: instrument ports and
-links open before the observers that report on them.
+The order of :data:`PEER_MODULES` is the order peers open and see each hook (and the reverse of the
+order they close in): peers that install transport hooks (capture taps, fault injectors, raw-byte
+recorders) open before the ports they wrap; instrument ports open before the links and supervisors
+that report on them.
 """
 
 from __future__ import annotations
@@ -36,10 +38,11 @@ if TYPE_CHECKING:
 __all__ = ["LINK_KINDS", "PEER_MODULES", "RunSpec", "link_module", "peer_modules"]
 
 PEER_MODULES: tuple[str, ...] = (
+    # peers that wrap transports (their hooks) open first; the first hook is closest to the wire
+    "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
     "hil_bridge.instruments.port",     # one peer per [[instrument]]
     "hil_bridge.links.peer",           # the [flight_computer] link, by its kind (LINK_KINDS)
     "hil_bridge.loopback.supervisor",  # the loopback flight-computer process and its mission score
-    "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
     "hil_bridge.record.plots",         # --plots DIR
 )
 

@@ -117,7 +117,8 @@ def _run_bench(tmp: Path, *mode: str, duration_s: float) -> tuple[dict[str, Any]
     rig.write_text(RIG.read_text().replace("?port=43113", f"?port={port}"))
     fc = FlightComputer(port)  # on the bus before the bridge sends anything
     cap = tmp / "cap"
-    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", str(rig), *mode, "--duration", f"{duration_s:.0f}s",
+    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", str(rig), *mode, "--no-wait", "--duration",
+           f"{duration_s:.0f}s",
            "--no-progress", "--run-dir", str(tmp / "run"), "--summary", str(tmp / "summary.json"),
            "--capture", str(cap)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO)

@@ -125,7 +125,7 @@ class FlightSoftware:
 def bench(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], FlightSoftware, Path]:
     tmp = tmp_path_factory.mktemp("bench_pty")
     run, cap = tmp / "run", tmp / "cap"
-    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", "bench-pty", "--speed", "10", "--duration",
+    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", "bench-pty", "--no-wait", "--speed", "10", "--duration",
            f"{DURATION_S:.0f}s", "--no-progress", "--run-dir", str(run), "--summary", str(tmp / "summary.json"),
            "--capture", str(cap)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO)

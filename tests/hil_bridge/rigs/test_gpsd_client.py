@@ -64,7 +64,7 @@ def _stop(proc: subprocess.Popen[Any]) -> None:
 def gpsd_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], list[dict[str, Any]], Path]:
     tmp = tmp_path_factory.mktemp("gpsd")
     run, cap = tmp / "run", tmp / "cap"
-    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", "bench-pty", "--speed", "5", "--duration",
+    cmd = [sys.executable, "-m", "hil_bridge.cli", "run", "bench-pty", "--no-wait", "--speed", "5", "--duration",
            f"{DURATION_S:.0f}s", "--no-progress", "--run-dir", str(run), "--summary", str(tmp / "summary.json"),
            "--capture", str(cap)]
     bridge = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=REPO)

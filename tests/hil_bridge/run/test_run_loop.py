@@ -196,7 +196,7 @@ def test_realtime_runs_in_order_and_stops_on_ctrl_c(tmp_path: Path) -> None:
     time.sleep(2.0)
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 0, err[-3000:]
+    assert proc.returncode == 130, err[-3000:]  # Ctrl-C exits 130, as a shell expects, summary written
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["mode"] == "realtime" and s["ended_by"] == "SIGINT"
     assert s["sim_seconds"] > 1.0
