@@ -23,29 +23,17 @@ from hil_bridge.instruments import Emitted, InstrumentProfile, InstrumentStream,
 from sim_core.clock import NS_PER_S
 from sim_core.samples import (
     AltimeterSample,
-    CtdSample,
     DvlSample,
     GpsSample,
-    HeadingSample,
-    ImuSample,
-    PressureSample,
     UsblSample,
 )
+from sim_core.sensors import SENSOR_KINDS, UsblSensor
 
 __all__ = [
     "KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid", "sensor_samples",
 ]
 
-KIND_OF_SAMPLE: dict[type, str] = {
-    GpsSample: "gps",
-    HeadingSample: "compass",
-    ImuSample: "imu",
-    PressureSample: "pressure",
-    CtdSample: "ctd",
-    AltimeterSample: "altimeter",
-    DvlSample: "dvl",
-    UsblSample: "usbl",
-}
+KIND_OF_SAMPLE: dict[type, str] = {k.sample: name for name, k in SENSOR_KINDS.items() if name != "truth"}
 """Which sensor of the canned dive produces each sample class."""
 
 TRUTH_COLUMNS = (
@@ -88,21 +76,13 @@ def sensor_samples(kind: str, config: Any, truth: DiveTruth, rng: np.random.Gene
 
     None when :mod:`sim_core` has no model of that kind (the canned dive's own measurements stand in).
     """
-    import importlib
-
-    from hil_bridge.instruments import SENSOR_CONFIGS
-
-    modname, clsname = SENSOR_CONFIGS[kind]
-    try:
-        mod = importlib.import_module(modname)
-    except ImportError:
-        return None
-    sensor_cls = getattr(mod, clsname.replace("Config", "Sensor"), None)
+    entry = SENSOR_KINDS.get(kind)
+    sensor_cls = entry.sensor if entry is not None else None
     if sensor_cls is None or config is None:
         return None
     if kind == "usbl":
         # the transceiver is on the vessel; the glider carries transponder 1
-        sensor = sensor_cls(kind, config, rng, targets={"glider": 1})
+        sensor = UsblSensor(kind, config, rng, targets={"glider": 1})
         view = truth.vessel_view()
     else:
         sensor = sensor_cls(kind, config, rng)

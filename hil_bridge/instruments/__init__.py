@@ -9,7 +9,6 @@
 
 from hil_bridge.instruments.profile import (
     BAUD_RATES,
-    SENSOR_CONFIGS,
     SENSOR_KINDS,
     CanLink,
     InstrumentProfile,
@@ -27,7 +26,6 @@ from hil_bridge.instruments.stream import Emitted, InstrumentStream
 
 __all__ = [
     "BAUD_RATES",
-    "SENSOR_CONFIGS",
     "SENSOR_KINDS",
     "CanLink",
     "Emitted",

@@ -48,10 +48,10 @@ from typing import Any
 from hil_bridge.codecs.registry import Codec, CodecRegistry, default_registry
 from hil_bridge.errors import ConfigError
 from hil_bridge.paths import PROFILES_DIR, resolve_profile
+from sim_core.sensors import SENSOR_KINDS as _SIM_SENSOR_KINDS
 
 __all__ = [
     "BAUD_RATES",
-    "SENSOR_CONFIGS",
     "SENSOR_KINDS",
     "CanLink",
     "InstrumentProfile",
@@ -70,8 +70,9 @@ BAUD_RATES = (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 46080
 CAN_BITRATES = (125_000, 250_000, 500_000, 1_000_000)
 _FRAMING = re.compile(r"^[5-8][NEOMS](1|1\.5|2)$")
 _NAME = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
-SENSOR_KINDS = ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl")
-"""What a ``[sensor] kind`` may name: the sensor models of :mod:`sim_core` (one per sample type)."""
+SENSOR_KINDS = tuple(k for k in _SIM_SENSOR_KINDS if k != "truth")
+"""What a ``[sensor] kind`` may name: the sensor models of :mod:`sim_core` (its one registry,
+:data:`sim_core.sensors.SENSOR_KINDS`; the truth "sensor" is no instrument)."""
 
 _TOP_KEYS = {
     "name", "manufacturer", "model", "description", "protocol", "rate_hz", "mode", "messages",
@@ -206,29 +207,10 @@ def _pos(v: object, fld: str, err: _Errors, *, upper: float = 1e6) -> float | No
     return float(v)  # type: ignore[arg-type]
 
 
-SENSOR_CONFIGS: Mapping[str, tuple[str, str]] = {
-    "gps": ("sim_core.sensors.gps", "GpsConfig"),
-    "compass": ("sim_core.sensors.inertial", "CompassConfig"),
-    "imu": ("sim_core.sensors.inertial", "ImuConfig"),
-    "pressure": ("sim_core.sensors.pressure", "PressureConfig"),
-    "ctd": ("sim_core.sensors.ctd", "CtdConfig"),
-    "altimeter": ("sim_core.sensors.altimeter", "AltimeterConfig"),
-    "dvl": ("sim_core.sensors.dvl", "DvlConfig"),
-    "usbl": ("sim_core.sensors.usbl", "UsblConfig"),
-}
-"""Sensor kind to the sensor model's config dataclass (module, class) in :mod:`sim_core.sensors`."""
-
-
 def sensor_config_class(kind: str) -> Any:
-    """The config dataclass of the sensor model ``kind``, or None when :mod:`sim_core` has none (yet)."""
-    import importlib
-
-    modname, clsname = SENSOR_CONFIGS[kind]
-    try:
-        mod = importlib.import_module(modname)
-    except ImportError:
-        return None
-    return getattr(mod, clsname, None)
+    """The config dataclass of the sensor model ``kind`` (:data:`sim_core.sensors.SENSOR_KINDS`), or None."""
+    entry = _SIM_SENSOR_KINDS.get(kind)
+    return None if entry is None else entry.config
 
 
 def _sensor_config(kind: str, table: Mapping[str, Any], rate_hz: float | None, err: _Errors) -> Any:

@@ -12,11 +12,23 @@ by the GPS and runs beside them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sim_core.errors import ProfileError
+from sim_core.samples import (
+    AltimeterSample,
+    CtdSample,
+    DvlSample,
+    GpsSample,
+    HeadingSample,
+    ImuSample,
+    PressureSample,
+    UsblSample,
+    VehicleTruth,
+)
 from sim_core.sensors.altimeter import AltimeterConfig, AltimeterSensor
 from sim_core.sensors.base import BlockView, Sensor
 from sim_core.sensors.batch import SampleBatch
@@ -53,6 +65,7 @@ __all__ = [
     "SampleBatch",
     "Sensor",
     "SensorConfig",
+    "SensorKind",
     "TruthConfig",
     "TruthSensor",
     "UsblConfig",
@@ -60,27 +73,41 @@ __all__ = [
     "build_sensor",
 ]
 
-SENSOR_KINDS: dict[str, tuple[type[SensorConfig], type[Sensor[Any, Any]]]] = {
-    "gps": (GpsConfig, GpsSensor),
-    "imu": (ImuConfig, ImuSensor),
-    "compass": (CompassConfig, CompassSensor),
-    "pressure": (PressureConfig, PressureSensor),
-    "ctd": (CtdConfig, CtdSensor),
-    "altimeter": (AltimeterConfig, AltimeterSensor),
-    "dvl": (DvlConfig, DvlSensor),
-    "truth": (TruthConfig, TruthSensor),
+@dataclass(frozen=True)
+class SensorKind:
+    """One kind of sensor: its config dataclass, its model, the sample class it delivers."""
+
+    config: type[SensorConfig]
+    sensor: type[Sensor[Any, Any]]
+    sample: type
+    targets: bool = False
+    """Whether it also needs its targets (the USBL, on the vessel): build it with those, not from a config alone."""
+
+
+SENSOR_KINDS: dict[str, SensorKind] = {
+    "gps": SensorKind(GpsConfig, GpsSensor, GpsSample),
+    "compass": SensorKind(CompassConfig, CompassSensor, HeadingSample),
+    "imu": SensorKind(ImuConfig, ImuSensor, ImuSample),
+    "pressure": SensorKind(PressureConfig, PressureSensor, PressureSample),
+    "ctd": SensorKind(CtdConfig, CtdSensor, CtdSample),
+    "altimeter": SensorKind(AltimeterConfig, AltimeterSensor, AltimeterSample),
+    "dvl": SensorKind(DvlConfig, DvlSensor, DvlSample),
+    "usbl": SensorKind(UsblConfig, UsblSensor, UsblSample, targets=True),
+    "truth": SensorKind(TruthConfig, TruthSensor, VehicleTruth),
 }
-"""Sensor kinds built from a config alone (the USBL also needs its targets: build it directly)."""
+"""The one registry of sensor kinds: instrument profiles (``[sensor] kind``), the world and the canned
+dive all look kinds up here."""
 
 
 def build_sensor(
     kind: str, name: str, config: SensorConfig | dict[str, Any], rng: np.random.Generator, source: str = "<sensor>"
 ) -> Sensor[Any, Any]:
     """A sensor of a registered kind from a config object or a profile's ``[sensor]`` table."""
-    try:
-        cfg_cls, sensor_cls = SENSOR_KINDS[kind]
-    except KeyError:
-        raise ProfileError(source, "kind", "one of " + ", ".join(sorted(SENSOR_KINDS)), kind) from None
+    entry = SENSOR_KINDS.get(kind)
+    if entry is None or entry.targets:
+        kinds = sorted(k for k, v in SENSOR_KINDS.items() if not v.targets)
+        raise ProfileError(source, "kind", "one of " + ", ".join(kinds), kind) from None
+    cfg_cls, sensor_cls = entry.config, entry.sensor
     cfg = config if isinstance(config, SensorConfig) else cfg_cls.from_dict(config, source)
     if not isinstance(cfg, cfg_cls):
         raise ProfileError(source, "sensor", f"a {cfg_cls.__name__}", type(cfg).__name__)
