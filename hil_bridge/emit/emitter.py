@@ -27,7 +27,7 @@ from sim_core.samples import (
     GpsSample,
     UsblSample,
 )
-from sim_core.sensors import SENSOR_KINDS, UsblSensor
+from sim_core.sensors import SENSOR_KINDS, Sensor, UsblSensor
 
 __all__ = [
     "KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid", "sensor_samples",
@@ -82,7 +82,7 @@ def sensor_samples(kind: str, config: Any, truth: DiveTruth, rng: np.random.Gene
         return None
     if kind == "usbl":
         # the transceiver is on the vessel; the glider carries transponder 1
-        sensor = UsblSensor(kind, config, rng, targets={"glider": 1})
+        sensor: Sensor[Any, Any] = UsblSensor(kind, config, rng, targets={"glider": 1})
         view = truth.vessel_view()
     else:
         sensor = sensor_cls(kind, config, rng)
