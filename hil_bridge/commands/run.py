@@ -107,11 +107,11 @@ def run(args: argparse.Namespace) -> int:
         if temporary and not args.keep:
             shutil.rmtree(run_dir, ignore_errors=True)
     print(json.dumps(summary, indent=2))
+    if summary.get("ended_by") in ("SIGINT", "SIGTERM"):  # the shell's convention: 128 + the signal
+        return 130 if summary["ended_by"] == "SIGINT" else 143
     if summary.get("error"):
         print(f"hil-bridge run: {summary['error']}", file=sys.stderr)
         return 1
-    if summary.get("ended_by") in ("SIGINT", "SIGTERM"):
-        return 130 if summary["ended_by"] == "SIGINT" else 143
     return 0
 
 

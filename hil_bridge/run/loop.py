@@ -120,7 +120,7 @@ class RunLoop:
 
     def _wait_ready(self) -> None:
         said = False
-        while not self.stop.reason and not all(p.ready() for p in self.peers):
+        while not self._ended() and not all(p.ready() for p in self.peers):
             if self.announce_wait and not said and self.fc is not None and not self.fc.ready():
                 port = self.ctx.ports.get(self.fc.name)
                 self.ctx.log(f"waiting for the flight computer's first message on {port.address if port else '?'} "
@@ -129,6 +129,7 @@ class RunLoop:
             self._poll(0.01)
         if self.stop.reason:
             raise HilBridgeError(f"stopped by {self.stop.reason} before the flight computer connected")
+        # a peer that ended the run before it began (a finished replay, a mission refused) ends it here
 
     def _cycle(self) -> None:
         ctx, pacer = self.ctx, self.pacer
