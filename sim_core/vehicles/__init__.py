@@ -16,7 +16,14 @@ from sim_core.vehicles.glider import (
     build_vehicle,
 )
 from sim_core.vehicles.params import ModelOptions
-from sim_core.vehicles.profile import VehicleProfile, load_vehicle_profile, vehicle_profile_names
+from sim_core.vehicles.water import WaterTable
+from sim_core.vehicles.profile import (
+    VehicleProfile,
+    load_vehicle_profile,
+    profile_from_dict,
+    profile_to_dict,
+    vehicle_profile_names,
+)
 
 __all__ = [
     "ACTUATOR_FIELDS",
@@ -31,7 +38,10 @@ __all__ = [
     "Trajectory",
     "Vehicle",
     "VehicleProfile",
+    "WaterTable",
     "build_vehicle",
     "load_vehicle_profile",
+    "profile_from_dict",
+    "profile_to_dict",
     "vehicle_profile_names",
 ]

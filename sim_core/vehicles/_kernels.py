@@ -23,6 +23,14 @@ Layout of the arrays shared with :mod:`sim_core.vehicles.glider`:
 * ``lim`` float64[8]: pump_min_cc, pump_max_cc, pump_rate_cc_s, battery_min_m, battery_max_m,
   battery_rate_m_s, rudder_max_rad, rudder_rate_rad_s.
 * ``st`` float64[4]: in_contact (0/1), contact events so far, cached kinematic pitch, its glide angle.
+* ``wc`` float64[k, 3]: the water column the dynamics see, rows (depth m, in-situ density kg/m^3,
+  temperature deg C) by ascending depth, linear between rows and constant beyond the ends. k = 0
+  means the profile's constant ``rho`` at the reference temperature: the numbers are then exactly
+  those of a model without a water column (the same operations in the same order).
+* ``sched`` float64[ns, 4]: a per-step actuator schedule (pump_cc, battery_m, rudder_rad, pitch_rad):
+  with ns > 0, step k takes row k as its setpoints before the actuators move (imposed as they are in
+  direct mode, through the ranges and rates otherwise); the pitch column, when not NaN, imposes the
+  pitch of the kinematic model (the 6-DOF pitch is a state and ignores it). ns = 0: no schedule.
 """
 
 # ruff: noqa: PLR0917  (numba kernels take flat arrays positionally: no keyword or object passing in nopython)
@@ -99,13 +107,19 @@ from sim_core.vehicles._layout import (
     P_X_S0,
     P_X_W0,
     P_Y_CB,
+    P_Y_CG,
+    P_BATTERY_ZERO,
+    P_THERMAL_EXPANSION,
+    P_T_REF,
     P_Z_CB,
     P_Z_CG,
 )
 
-__all__ = ["LAYOUT_VERSION", "mass_props", "rhs_6dof", "run_6dof", "run_kinematic", "steady_glide"]
+__all__ = [
+    "LAYOUT_VERSION", "mass_props", "rhs_6dof", "run_6dof", "run_kinematic", "steady_glide", "steady_glide_in"
+]
 
-LAYOUT_VERSION = 2  # bump with any change to _layout.py: numba's cache is keyed on THIS file
+LAYOUT_VERSION = 3  # bump with any change to _layout.py: numba's cache is keyed on THIS file
 
 _CC = 1e-6  # m^3 per cc
 
@@ -150,6 +164,38 @@ def _current(z, cd, cn, ce, cv, off):  # type: ignore[no-untyped-def]
         ge,
         gd,
     )
+
+
+@njit(cache=True, error_model="numpy")
+def _water(z, wc):  # type: ignore[no-untyped-def]
+    """In-situ density (kg/m^3) and temperature (deg C) at depth z from the ``wc`` table (k >= 1 rows)."""
+    n = wc.shape[0]
+    if n == 1 or z <= wc[0, 0]:
+        return wc[0, 1], wc[0, 2]
+    if z >= wc[n - 1, 0]:
+        return wc[n - 1, 1], wc[n - 1, 2]
+    lo = 0
+    hi = n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if wc[mid, 0] <= z:
+            lo = mid
+        else:
+            hi = mid
+    t = (z - wc[lo, 0]) / (wc[hi, 0] - wc[lo, 0])
+    return wc[lo, 1] + t * (wc[hi, 1] - wc[lo, 1]), wc[lo, 2] + t * (wc[hi, 2] - wc[lo, 2])
+
+
+@njit(cache=True, error_model="numpy")
+def _hull_volume(P, z, depth_p, wc):  # type: ignore[no-untyped-def]
+    """(water density, hull volume) at depth z: the volume shrinks with the pressure (compressibility,
+    1/Pa, on the nominal hydrostatic pressure) and grows with the water temperature over the reference
+    (volumetric thermal expansion, 1/K), as in Merckelbach et al. (2019, eq. 2) with a thermal term."""
+    if wc.shape[0] == 0:
+        return P[P_RHO], P[P_V_HULL] * (1.0 - P[P_COMPRESSIBILITY] * depth_p)
+    rho_w, t_w = _water(z, wc)
+    vol = P[P_V_HULL] * (1.0 - P[P_COMPRESSIBILITY] * depth_p) * (1.0 + P[P_THERMAL_EXPANSION] * (t_w - P[P_T_REF]))
+    return rho_w, vol
 
 
 @njit(cache=True, error_model="numpy")
@@ -301,10 +347,11 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
     m_h = P[P_M_H]
     m_s = P[P_M_S]
     m = m_h + m_s + m_w
-    x_s = P[P_X_S0] + battery_m
+    # the flight computer's battery zero need not be the trim point (a Slocum's is not): battery_zero
+    x_s = P[P_X_S0] + battery_m + P[P_BATTERY_ZERO]
     x_w = P[P_X_W0] + P[P_BALLAST_CENTROID_FACTOR] * vp / P[P_BALLAST_AREA]
     xg = (P[P_X_H] * m_h + x_s * m_s + x_w * m_w) / m
-    yg = 0.0
+    yg = P[P_Y_CG]  # lateral CG offset (a glider with a list); 0 in a symmetric hull
     zg = P[P_Z_CG]
     a = P[P_A]
     b = P[P_B]
@@ -341,7 +388,7 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
 
 # ----------------------------------------------------------------------------------------- 6-DOF model
 @njit(cache=True, error_model="numpy")
-def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux):  # type: ignore[no-untyped-def]
+def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, dx, aux):  # type: ignore[no-untyped-def]
     """dx/dt of the 6-DOF state for fixed actuators; aux <- [thrust_n, thruster_w, current n, e, d].
 
     Equations of motion in Fossen's form with an ocean current (Fossen 2011, sec. 10.3, eq. 10.1 form):
@@ -434,10 +481,11 @@ def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux):  # type: 
 
     # hydrostatics with a free surface and hull compressibility; Fossen (2011) eq. 4.6 (g(eta); tau = -g)
     W = m * g0
+    # (the water column's in-situ density at the hull's own depth when one is set: wc)
     depth_p = rho * g0 * (z if z > 0.0 else 0.0)
-    vol = P[P_V_HULL] * (1.0 - P[P_COMPRESSIBILITY] * depth_p)
+    rho_w, vol = _hull_volume(P, z, depth_p, wc)
     frac = submerged_fraction(z, P[P_B]) if P[P_SURFACE_ON] != 0.0 else 1.0
-    B = rho * g0 * vol * frac
+    B = rho_w * g0 * vol * frac
     xb = P[P_X_CB]
     yb = P[P_Y_CB]
     zb = P[P_Z_CB]
@@ -462,7 +510,7 @@ def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux):  # type: 
     f0 += thrust
 
     if P[P_HYDRO_ON] != 0.0:
-        half_rho = 0.5 * rho
+        half_rho = 0.5 * rho_w
         # hull (Graver 2005 fits, alpha in rad), written in slender-body forms that equal the fits to
         # second order in alpha but stay bounded at large angles (from rest a heavy glider first sinks
         # broadside): C_L = cl1 s c + cl2 s|s| c, C_D = cd0 + cd2 (s_a^2 + s_b^2), C_M = cm1 s c,
@@ -581,7 +629,7 @@ def rhs_6dof(x, P, act, direct, cd, cn, ce, cv, off):  # type: ignore[no-untyped
     mass_props(P, act[0], act[1], act[2], Minv, mp)
     dx = np.empty(12)
     aux = np.empty(5)
-    _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, dx, aux)
+    _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, np.empty((0, 3)), dx, aux)
     return dx
 
 
@@ -616,7 +664,7 @@ def _contact(x, P, sb_geo, sb_z):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, error_model="numpy")
 def run_6dof(  # type: ignore[no-untyped-def]
-    n, x, act, sp, lim, direct, P, cd, cn, ce, cv, off, sb_geo, sb_z, dt, t0_ns, dt_ns, st,
+    n, x, act, sp, lim, direct, P, cd, cn, ce, cv, off, wc, sched, sb_geo, sb_z, dt, t0_ns, dt_ns, st,
     rec, o_t, o_eta, o_nu, o_nud, o_cur, o_act, o_con,
 ):
     """Advance the 6-DOF model n fixed steps of dt with classical RK4; returns the new t_ns.
@@ -649,21 +697,26 @@ def run_6dof(  # type: ignore[no-untyped-def]
     t_ns = t0_ns
     h2 = 0.5 * dt
     h6 = dt / 6.0
+    ns = sched.shape[0]
     for k in range(n):
+        if ns > 0:
+            sp[0] = sched[k, 0]
+            sp[1] = sched[k, 1]
+            sp[2] = sched[k, 2]
         moved = _step_actuators(act, sp, lim, direct, dt)
         if moved:
             mass_props(P, act[0], act[1], act[2], Minv, mp)
         if moved or not have_k1:
-            _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, k1, aux)
+            _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
         for i in range(12):
             xt[i] = x[i] + h2 * k1[i]
-        _deriv(xt, P, act, direct, mp, Minv, cd, cn, ce, cv, off, k2, aux)
+        _deriv(xt, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k2, aux)
         for i in range(12):
             xt[i] = x[i] + h2 * k2[i]
-        _deriv(xt, P, act, direct, mp, Minv, cd, cn, ce, cv, off, k3, aux)
+        _deriv(xt, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k3, aux)
         for i in range(12):
             xt[i] = x[i] + dt * k3[i]
-        _deriv(xt, P, act, direct, mp, Minv, cd, cn, ce, cv, off, k4, aux)
+        _deriv(xt, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k4, aux)
         for i in range(12):
             x[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         if x[5] > math.pi:
@@ -676,7 +729,7 @@ def run_6dof(  # type: ignore[no-untyped-def]
         st[0] = 1.0 if touching else 0.0
         t_ns += dt_ns
         # end-of-step derivative: recorded as nu_dot and reused as the next step's first stage
-        _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, k1, aux)
+        _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
         have_k1 = True
         act[3] = aux[0]
         act[4] = aux[1]
@@ -736,15 +789,21 @@ def _glide_angle(theta, lift, cd0, cd1, sign):  # type: ignore[no-untyped-def]
 
 @njit(cache=True, error_model="numpy")
 def steady_glide(P, theta, net_n, thrust_shaft_w, st):  # type: ignore[no-untyped-def]
+    """:func:`steady_glide_in` in water of the profile's nominal density."""
+    return steady_glide_in(P, P[P_RHO], theta, net_n, thrust_shaft_w, st)
+
+
+@njit(cache=True, error_model="numpy")
+def steady_glide_in(P, rho, theta, net_n, thrust_shaft_w, st):  # type: ignore[no-untyped-def]
     """Steady flight of the kinematic model: (speed through water m/s, our attack angle alpha rad).
 
     Glide (Merckelbach et al. 2019, JTECH 36(2), eqs. for L, D and the glide): the angle from
     :func:`_glide_angle`, then U^2 = 2 (F_B - F_g) sin(gamma) / (rho S (C_d0 + C_d1 alpha^2)).
     Thrust adds by power balance along the path: 1/2 rho S C_D U^3 = eta P + (F_B - F_g) U sin(gamma),
     i.e. U^3 - U_g^2 U - v_T^3 = 0 with v_T = (2 eta P / (rho S C_D))^(1/3) (a velocity, m/s); the
-    lift needed stays (F_B - F_g) cos(gamma), so alpha scales as (U_g / U)^2.
+    lift needed stays (F_B - F_g) cos(gamma), so alpha scales as (U_g / U)^2. ``rho`` is the density
+    of the water the glider flies in (the dynamic pressure's).
     """
-    rho = P[P_RHO]
     S = P[P_KIN_S]
     cd0 = P[P_KIN_CD0]
     cd1 = P[P_KIN_CD1]
@@ -781,7 +840,7 @@ def steady_glide(P, theta, net_n, thrust_shaft_w, st):  # type: ignore[no-untype
 
 @njit(cache=True, error_model="numpy")
 def run_kinematic(  # type: ignore[no-untyped-def]
-    n, x, act, sp, lim, direct, P, cd, cn, ce, cv, off, sb_geo, sb_z, dt, t0_ns, dt_ns, st,
+    n, x, act, sp, lim, direct, P, cd, cn, ce, cv, off, wc, sched, sb_geo, sb_z, dt, t0_ns, dt_ns, st,
     rec, o_t, o_eta, o_nu, o_nud, o_cur, o_act, o_con,
 ):
     """Advance the kinematic (flight-model) glider n steps; same arrays as :func:`run_6dof`.
@@ -797,12 +856,20 @@ def run_kinematic(  # type: ignore[no-untyped-def]
     rho = P[P_RHO]
     t_ns = t0_ns
     m0 = P[P_M_H] + P[P_M_S] + P[P_M_W0]
+    ns = sched.shape[0]
     for k in range(n):
+        if ns > 0:
+            sp[0] = sched[k, 0]
+            sp[1] = sched[k, 1]
+            sp[2] = sched[k, 2]
         _step_actuators(act, sp, lim, direct, dt)
         theta = P[P_KIN_PITCH_B] * act[1] + P[P_KIN_PITCH_P] * act[0] + P[P_KIN_PITCH0]
+        if ns > 0 and not math.isnan(sched[k, 3]):
+            theta = sched[k, 3]  # pitch imposed (e.g. a record's measured pitch)
         z = x[2]
         depth_p = rho * g0 * (z if z > 0.0 else 0.0)
-        net = rho * g0 * (P[P_V_HULL] * (1.0 - P[P_COMPRESSIBILITY] * depth_p)) - (m0 - rho * act[0] * _CC) * g0
+        rho_w, vol = _hull_volume(P, z, depth_p, wc)
+        net = rho_w * g0 * vol - (m0 - rho * act[0] * _CC) * g0
         vc0, vc1, vc2, _, _, _ = _current(z, cd, cn, ce, cv, off)
         thrust, p_el = _thrust(P, act[5], 0.0, direct)
         if direct:
@@ -814,12 +881,12 @@ def run_kinematic(  # type: ignore[no-untyped-def]
             # starting from the loss-free speed (converges in ~4: T(U) U varies slowly with U)
             shaft = P[P_THR_ETA] * p_el
             for _ in range(6):
-                u_try, a_try = steady_glide(P, theta, net, shaft, st)
+                u_try, a_try = steady_glide_in(P, rho_w, theta, net, shaft, st)
                 thrust, p_el = _thrust(P, act[5], u_try * math.cos(a_try), direct)
                 shaft = abs(thrust) * u_try * math.cos(a_try)
         else:
             shaft = 0.0
-        speed, alpha = steady_glide(P, theta, net, shaft, st)
+        speed, alpha = steady_glide_in(P, rho_w, theta, net, shaft, st)
         surfaced = P[P_SURFACE_ON] != 0.0 and net >= 0.0 and z <= P[P_KIN_FLOAT_Z]
         if surfaced:
             theta = 0.0

@@ -19,6 +19,7 @@ __all__ = [
     "P_A_W",
     "P_B",
     "P_BALLAST_AREA",
+    "P_BATTERY_ZERO",
     "P_BALLAST_CENTROID_FACTOR",
     "P_CD0",
     "P_CD2",
@@ -58,11 +59,13 @@ __all__ = [
     "P_RUD_X",
     "P_RUD_Z",
     "P_SURFACE_ON",
+    "P_THERMAL_EXPANSION",
     "P_THR_A",
     "P_THR_B",
     "P_THR_C",
     "P_THR_DISK_AREA",
     "P_THR_ETA",
+    "P_T_REF",
     "P_V_HULL",
     "P_WING_AREA",
     "P_WING_CD0",
@@ -74,6 +77,7 @@ __all__ = [
     "P_X_H",
     "P_X_S0",
     "P_X_W0",
+    "P_Y_CG",
     "P_Y_CB",
     "P_Z_CB",
     "P_Z_CG",
@@ -146,6 +150,10 @@ PARAM_NAMES: tuple[str, ...] = (
     "kin_turn",
     "kin_float_z",
     "wing_roll",
+    "y_cg",
+    "battery_zero",
+    "thermal_expansion",
+    "t_ref",
 )
 
 P_G = 0
@@ -215,4 +223,8 @@ P_KIN_CD1 = 63
 P_KIN_TURN = 64
 P_KIN_FLOAT_Z = 65
 P_WING_ROLL = 66
-N_PARAMS = 67
+P_Y_CG = 67
+P_BATTERY_ZERO = 68
+P_THERMAL_EXPANSION = 69
+P_T_REF = 70
+N_PARAMS = 71

@@ -65,6 +65,15 @@ class Trajectory:
     def capacity(self) -> int:
         return int(self.t_ns.shape[0])
 
+    @property
+    def vertical_speed_m_s(self) -> npt.NDArray[np.float64]:
+        """Vertical speed over ground (m/s, POSITIVE UP) of the filled rows: -(R(eta2) nu1)_down."""
+        n = self.length
+        phi, th = self.eta[:n, 3], self.eta[:n, 4]
+        u, v, w = self.nu[:n, 0], self.nu[:n, 1], self.nu[:n, 2]
+        down = -np.sin(th) * u + np.cos(th) * np.sin(phi) * v + np.cos(th) * np.cos(phi) * w
+        return np.asarray(-down, dtype=np.float64)
+
 
 class Vehicle(ABC):
     """A simulated vehicle: 6-DOF glider, kinematic glider, or surface vessel.

@@ -10,6 +10,8 @@ Public API (stable; the rest of the project builds on it)::
     out = Trajectory(600)
     veh.advance(600, out)            # 60 s; rows: t_ns, eta, nu (over ground), nu_dot, current, actuators
     veh.impose(battery_m=0.0, pump_cc=-157.6, thrust_n=1.0)  # direct mode: values as given, no rates
+    veh.set_water(WaterTable.from_water_column(column))       # density and temperature at the model's depth
+    veh.advance(n, out, schedule=sched)   # per-step setpoints [n, 4]: pump_cc, battery_m, rudder_rad, pitch
 
 * :class:`Glider6DOF`: the full 6-DOF model (equations in :mod:`sim_core.vehicles._kernels`), RK4 at
   a fixed step (default :data:`DEFAULT_DT_S`).
@@ -40,6 +42,7 @@ from sim_core.vehicles import _layout
 from sim_core.vehicles.base import ACTUATOR_FIELDS, ActuatorSetpoints, Trajectory, Vehicle
 from sim_core.vehicles.params import ModelOptions, actuator_limits, pack
 from sim_core.vehicles.profile import VehicleProfile, load_vehicle_profile
+from sim_core.vehicles.water import WaterTable
 
 __all__ = [
     "DEFAULT_DT_S",
@@ -133,6 +136,7 @@ class GliderBase(Vehicle):
         self._fresh = True  # no step since the build or set_state: set_environment sets up, it does not kick
         self._direct = False
         self._st = np.zeros(4)
+        self._wc = _NO_WATER
         self._t_ns = 0
         self._k = _kernels()
         still = CurrentProfile.still()
@@ -212,6 +216,19 @@ class GliderBase(Vehicle):
             self._sb_geo = np.array([seabed.north0_m, seabed.east0_m, seabed.dn_m, seabed.de_m, 1.0])
             self._sb_z = seabed.depth_m
 
+    def set_water(self, water: WaterTable | object | None) -> None:
+        """The water column the dynamics see from the next step on: buoyancy (with the hull's
+        compressibility and thermal expansion) and dynamic pressure use the in-situ density at the
+        model's own depth, in both modes. ``water`` is a :class:`WaterTable`, a
+        :class:`~sim_core.environment.seawater.WaterColumn` (sampled every metre), or ``None`` for the
+        profile's constant ``environment.rho_kg_m3`` (the default; bit-for-bit the model without one)."""
+        if water is None:
+            self._wc = _NO_WATER
+            return
+        if not isinstance(water, WaterTable):
+            water = WaterTable.from_water_column(water)
+        self._wc = water.table()
+
     def set_state(self, eta: npt.ArrayLike, nu: npt.ArrayLike) -> None:
         """Overwrite position/attitude and body velocity OVER GROUND (m, rad, m/s, rad/s), e.g. to
         restart a run from a recorded row (``Trajectory.nu`` is over ground)."""
@@ -267,11 +284,25 @@ class GliderBase(Vehicle):
     def _run(self) -> object:
         raise NotImplementedError
 
-    def advance(self, n_steps: int, out: Trajectory | None = None) -> None:
+    def advance(self, n_steps: int, out: Trajectory | None = None, schedule: npt.ArrayLike | None = None) -> None:
+        """Run ``n_steps`` steps (see :meth:`Vehicle.advance`). ``schedule``: per-step setpoints, an
+        array [n_steps, 3 or 4] of (pump_cc, battery_m, rudder_rad[, pitch_rad]): step k takes row k
+        (imposed as given in direct mode, through ranges and rates otherwise); a pitch that is not NaN
+        imposes the kinematic model's pitch (the 6-DOF pitch is a state and ignores it). The last
+        row stays the setpoint afterwards."""
         if n_steps < 0:
             raise SimCoreError(f"n_steps must be >= 0, got {n_steps}")
         if n_steps == 0:
             return
+        sched = _NO_SCHEDULE
+        if schedule is not None:
+            a = np.asarray(schedule, dtype=np.float64)
+            if a.ndim != 2 or a.shape[0] != n_steps or a.shape[1] not in (3, 4):
+                raise SimCoreError(f"schedule must be an array [{n_steps}, 3 or 4], got shape {a.shape}")
+            if not np.all(np.isfinite(a[:, :3])):
+                raise SimCoreError("schedule: pump, battery and rudder must be finite")
+            sched = np.full((n_steps, 4), np.nan)
+            sched[:, : a.shape[1]] = a
         if self._nu_in_water:
             self._carry_with_the_water()
         self._fresh = False
@@ -307,6 +338,8 @@ class GliderBase(Vehicle):
                 ce,
                 cv,
                 off,
+                self._wc,
+                sched,
                 self._sb_geo,
                 self._sb_z,
                 self._dt,
@@ -329,6 +362,10 @@ class GliderBase(Vehicle):
         np.zeros((1, 5)),
         np.zeros(1, dtype=np.bool_),
     )
+
+
+_NO_WATER = np.zeros((0, 3))
+_NO_SCHEDULE = np.zeros((0, 4))
 
 
 class Glider6DOF(GliderBase):

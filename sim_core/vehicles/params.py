@@ -260,4 +260,8 @@ def pack(profile: VehicleProfile, options: ModelOptions | None = None) -> npt.ND
     P[lay.P_KIN_TURN] = k.turn_per_rad_m
     # a surfaced kinematic glider holds the 6-DOF float depth at the pump's full buoyant range
     P[lay.P_KIN_FLOAT_Z] = float_depth_m(pr, pr.actuators.pump_max_cc)
+    P[lay.P_Y_CG] = g.y_cg_m
+    P[lay.P_BATTERY_ZERO] = g.battery_zero_m
+    P[lay.P_THERMAL_EXPANSION] = g.thermal_expansion_per_k
+    P[lay.P_T_REF] = g.reference_temperature_c
     return P

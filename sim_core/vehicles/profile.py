@@ -38,7 +38,9 @@ __all__ = [
     "VehicleProfile",
     "Wings",
     "load_vehicle_profile",
+    "profile_from_dict",
     "profile_path",
+    "profile_to_dict",
     "vehicle_profile_names",
 ]
 
@@ -80,6 +82,11 @@ class Geometry:
     ``hull_volume_m3`` = 0 means "neutral at zero pumped volume": V = (m_h + m_s + m_w0) / rho.
     ``inertia_model``: "paper" (Ixx = 8/15 m b^2, Iyy = Izz = 4/15 m (a^2 + b^2), Choi et al. 2022) or
     "solid" (solid prolate spheroid, 2/5 and 1/5).
+    ``battery_zero_m``: where the flight computer's battery zero sits forward of the trim position (a
+    Slocum's zero is not its trim point); the 6-DOF battery is at battery_x0_m + battery + battery_zero_m.
+    ``y_cg_m``: lateral CG offset (starboard +): a glider that flies with a list.
+    ``thermal_expansion_per_k``: volumetric expansion of the hull with the water temperature over
+    ``reference_temperature_c`` (only with a water column set, see ``GliderBase.set_water``).
     """
 
     half_length_m: float = _c("pos")
@@ -97,6 +104,10 @@ class Geometry:
     trim_offset_m: float = _c("any", 0.0)
     inertia_model: str = _c("paper|solid", "paper")
     antenna_height_m: float = _c("nonneg", 0.5)
+    battery_zero_m: float = _c("any", 0.0)
+    y_cg_m: float = _c("any", 0.0)
+    thermal_expansion_per_k: float = _c("any", 0.0)
+    reference_temperature_c: float = _c("any", 10.0)
 
 
 @dataclass(frozen=True)
@@ -227,6 +238,18 @@ class VehicleProfile:
     def name(self) -> str:
         return self.vehicle.name
 
+    def with_params(self, changes: dict[str, Any], *, source: str | None = None) -> VehicleProfile:
+        """A copy with ``changes`` (``{"section.key": value}``) applied and the whole profile validated
+        again (:class:`ProfileError` naming the field for a bad value). The ``[kinematic]`` section is
+        NOT refitted here: :func:`sim_core.vehicles.steady.with_params` does that after a 6-DOF change."""
+        data = profile_to_dict(self)
+        for key, value in changes.items():
+            sec, _, name = key.partition(".")
+            if not name or sec not in _SECTIONS:
+                raise ProfileError(self.source, key, "a 'section.key' name", "an unknown parameter")
+            data.setdefault(sec, {})[name] = value
+        return profile_from_dict(data, source if source is not None else self.source)
+
     @property
     def displaced_volume_m3(self) -> float:
         """Hull volume at the surface: given, or the one that makes the glider neutral at zero pump."""
@@ -292,6 +315,11 @@ def _section(src: str, key: str, cls: type, table: Any) -> Any:
         elif f.default is MISSING:
             raise ProfileError(src, full, "a value (required)", None)
     return cls(**kwargs)
+
+
+def profile_to_dict(profile: VehicleProfile) -> dict[str, dict[str, Any]]:
+    """The profile as the nested dict of its TOML document (every key, defaults included)."""
+    return {key: {f.name: getattr(getattr(profile, key), f.name) for f in fields(cls)} for key, cls in _SECTIONS.items()}
 
 
 def profile_from_dict(data: dict[str, Any], source: str = "<memory>") -> VehicleProfile:

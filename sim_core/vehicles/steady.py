@@ -21,7 +21,7 @@ from sim_core.vehicles.glider import Glider6DOF, InitialState
 from sim_core.vehicles.params import ModelOptions
 from sim_core.vehicles.profile import Kinematic, VehicleProfile, load_vehicle_profile
 
-__all__ = ["Glide", "fit_kinematic", "glide_points", "steady_6dof"]
+__all__ = ["Glide", "fit_kinematic", "glide_points", "steady_6dof", "with_params"]
 
 
 @dataclass(frozen=True)
@@ -116,6 +116,21 @@ def fit_kinematic(profile: VehicleProfile, options: ModelOptions | None = None) 
         cd1=float(max(cd1, 0.0)),
         turn_per_rad_m=float(turn),
     )
+
+
+def with_params(
+    profile: VehicleProfile, changes: dict[str, object], *, refit_kinematic: bool = True
+) -> VehicleProfile:
+    """``profile.with_params(changes)`` (validated), then, if any 6-DOF parameter changed and
+    ``refit_kinematic``, the ``[kinematic]`` section refitted to the new 6-DOF steady glides, so that
+    the kinematic mode keeps describing the same vehicle (changes to ``kinematic.*`` keys are applied
+    after the refit and win)."""
+    six = {k: v for k, v in changes.items() if not k.startswith("kinematic.")}
+    kin = {k: v for k, v in changes.items() if k.startswith("kinematic.")}
+    out = profile.with_params(six) if six else profile
+    if six and refit_kinematic:
+        out = replace(out, kinematic=fit_kinematic(out))
+    return out.with_params(kin) if kin else out
 
 
 def _main() -> None:
