@@ -24,6 +24,8 @@ COMMANDS: dict[str, str] = {
     "bench": "hil_bridge.commands.bench",
     "emit": "hil_bridge.commands.emit",
     "profiles": "hil_bridge.commands.profiles",
+    "calibrate": "hil_bridge.commands.calibrate",
+    "flight-replay": "hil_bridge.commands.flight_replay",
 }
 
 

@@ -1,0 +1,293 @@
+"""Fit the glider model's physical parameters to a dive record (scipy least squares, bounded).
+
+What is fitted, and why (the parameters a Slocum's flight is sensitive to and a record can tell apart):
+
+6-DOF (:data:`SIX_DOF`):
+* ``geometry.hull_volume_m3`` V_g: with the mass fixed at the profile's (only W - B matters to the
+  flight; mass and volume cannot be told apart by a record, so the volume carries the mass offset),
+  it sets the net buoyancy at each pumped volume, hence the glide speed: the largest effect on w.
+* ``geometry.compressibility_per_pa``: the buoyancy change with depth (hull against seawater);
+  with the in-situ density from the CTD the stratification is not folded into it.
+* ``hull.cd0``: parasite drag, the speed for a given net buoyancy.
+* ``hull.cl1``: hull lift slope, the attack angle and so the glide path for a given pitch.
+* ``geometry.battery_zero_m``: the flight computer's battery zero against the trim point (a Slocum's
+  zero is not its trim point: the record's pitch at zero battery is not zero).
+* ``geometry.ballast_x0_m``: the ballast's lever arm, the pump-to-pitch gain.
+* ``geometry.z_cg_m``: the CG below the CB, the pitch stiffness (pitch per battery travel).
+* ``hull.cm1``: the hull's hydrodynamic pitch moment, which grows with the dynamic pressure: the
+  pitch of a fast climb and a slow dive differ at the same battery and pump lever.
+Not fitted: inertia, added mass and damping (the record holds quasi-steady glides: they only shape
+the few seconds after an inflection, which the comparison leaves out), induced drag (correlated with
+cl1 over a record's narrow range of attack angles), thermal expansion (correlated with the
+compressibility in a water column whose temperature falls with depth).
+
+Kinematic (:data:`KINEMATIC`): the pitch map (battery, pump, offset: linear least squares on the
+compared samples, exactly the model's instantaneous map), then ``kinematic.cd0`` on w, with the
+hull volume and compressibility of the 6-DOF fit (one hull; both fitted too when only the kinematic
+model is calibrated). The lift slope is left as fitted to the 6-DOF glides: on the amadeus record its
+formal uncertainty was a thousand times its value (the glide path hardly depends on it at these
+pitches), so a record cannot tell it.
+
+Bounds are physical (:func:`bounds`): a neutral point inside the pump's range, the pump inside the
+hull, positive drag, lift and stiffness, a battery zero within the battery's travel, compressibility
+0..3e-9 /Pa. A fit that ends on a bound is reported as bounded, by name.
+
+Residuals are w (weight 1 cm/s) and pitch (weight 1.5 deg) on the compared samples; uncertainties
+are the formal 1-sigma of the Jacobian at the optimum, inflated by sqrt(n / n_eff) for the
+residuals' lag-1 autocorrelation (consecutive samples of one glide are not independent).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from hil_bridge.calibrate.records import DiveRecord, measured_w, selection_mask
+from hil_bridge.calibrate.replay import Replay, replay, water_table
+from sim_core.vehicles import VehicleProfile
+
+__all__ = ["KINEMATIC", "SIX_DOF", "FitResult", "FittedParam", "bounds", "fit_kinematic_record", "fit_six_dof"]
+
+FloatArray = npt.NDArray[np.float64]
+
+SIX_DOF = (
+    "geometry.hull_volume_m3",
+    "geometry.compressibility_per_pa",
+    "hull.cd0",
+    "hull.cl1",
+    "geometry.battery_zero_m",
+    "geometry.ballast_x0_m",
+    "geometry.z_cg_m",
+    "hull.cm1",
+)
+KINEMATIC = (
+    "kinematic.pitch_per_battery_rad_m",
+    "kinematic.pitch_per_pump_rad_cc",
+    "kinematic.pitch_offset_rad",
+    "kinematic.cd0",
+)
+# typical size of each parameter's effect: the optimiser works on (value - start) / scale
+_SCALE = {
+    "geometry.hull_volume_m3": 1e-4,
+    "geometry.compressibility_per_pa": 1e-10,
+    "hull.cd0": 0.1,
+    "hull.cl1": 2.0,
+    "geometry.battery_zero_m": 0.005,
+    "geometry.ballast_x0_m": 0.1,
+    "geometry.z_cg_m": 0.002,
+    "hull.cm1": 0.5,
+    "kinematic.cd0": 0.03,
+    "kinematic.lift_slope": 1.0,
+}
+SIGMA_W = 0.01
+SIGMA_PITCH = math.radians(1.5)
+
+
+@dataclass(frozen=True)
+class FittedParam:
+    name: str
+    value: float
+    sigma: float
+    start: float
+    lower: float
+    upper: float
+    at_bound: bool
+
+
+@dataclass
+class FitResult:
+    mode: str
+    profile: VehicleProfile
+    params: list[FittedParam]
+    fit: Replay
+    n_evaluations: int
+    notes: list[str] = field(default_factory=list)
+
+
+def _get(profile: VehicleProfile, name: str) -> float:
+    sec, _, key = name.partition(".")
+    if name == "geometry.hull_volume_m3":
+        return profile.displaced_volume_m3
+    return float(getattr(getattr(profile, sec), key))
+
+
+def bounds(profile: VehicleProfile, rec: DiveRecord, name: str) -> tuple[float, float]:
+    """Physical limits of a fitted parameter for this profile and record (see the module docstring)."""
+    m = profile.mass
+    mass = m.hull_kg + m.battery_kg + m.ballast_water_kg
+    a = profile.actuators
+    g = profile.geometry
+    if name == "geometry.hull_volume_m3":
+        # neutral somewhere inside the pump's range, in the lightest and densest water seen
+        span = max(abs(a.pump_min_cc), abs(a.pump_max_cc), float(np.max(np.abs(rec.pump_cc)))) * 1e-6
+        return mass / float(np.max(rec.ctd_rho)) - span, mass / float(np.min(rec.ctd_rho)) + span
+    if name == "geometry.compressibility_per_pa":
+        return 0.0, 3e-9
+    if name in ("hull.cd0", "kinematic.cd0"):
+        return 1e-3, 5.0
+    if name == "hull.cl1":
+        return 0.0, 40.0
+    if name == "hull.cm1":
+        # a lifting surface of the wings' area at the tail, at the thin-aerofoil lift slope 2 pi, on the
+        # hull's pi b^2 and length L: 2 pi S (L/2) / (pi b^2 L), +20 %; about 10.6 for a Slocum
+        g = profile.geometry
+        w = profile.wings
+        lim = 1.2 * 2.0 * math.pi * w.area_m2 * g.half_length_m / (math.pi * g.radius_m**2 * 2.0 * g.half_length_m)
+        return -max(lim, 1.0), max(lim, 1.0)
+    if name == "kinematic.lift_slope":
+        return 0.5, 30.0
+    if name == "geometry.battery_zero_m":
+        travel = max(a.battery_max_m - a.battery_min_m, float(np.ptp(rec.battery_m)))
+        return -travel, travel
+    if name == "geometry.ballast_x0_m":
+        return -g.half_length_m, g.half_length_m  # the pump is inside the hull
+    if name == "geometry.z_cg_m":
+        return 2e-4, 0.5 * g.radius_m
+    return -math.inf, math.inf
+
+
+def _n_eff_factor(r: FloatArray) -> float:
+    """sqrt(n / n_eff) for lag-1 autocorrelated residuals (n_eff = n (1 - rho) / (1 + rho))."""
+    if r.size < 3:
+        return 1.0
+    rc = r - r.mean()
+    den = float(rc @ rc)
+    rho = float(rc[1:] @ rc[:-1]) / den if den > 0.0 else 0.0
+    rho = min(max(rho, 0.0), 0.95)
+    return math.sqrt((1.0 + rho) / (1.0 - rho))
+
+
+def _least_squares(
+    profile: VehicleProfile,
+    rec: DiveRecord,
+    names: tuple[str, ...],
+    residuals: Callable[[VehicleProfile], FloatArray],
+    start: dict[str, float] | None = None,
+) -> tuple[VehicleProfile, list[FittedParam], int, list[str]]:
+    from scipy.optimize import least_squares
+
+    x0 = np.array([(start or {}).get(n, _get(profile, n)) for n in names])
+    sc = np.array([_SCALE[n] for n in names])
+    lo = np.array([bounds(profile, rec, n)[0] for n in names])
+    hi = np.array([bounds(profile, rec, n)[1] for n in names])
+    notes = []
+    for i, n in enumerate(names):
+        if not lo[i] <= x0[i] <= hi[i]:
+            notes.append(f"{n}: start {x0[i]:.6g} outside the physical range {lo[i]:.6g}..{hi[i]:.6g}, clipped")
+            x0[i] = min(max(x0[i], lo[i] + 1e-3 * (hi[i] - lo[i])), hi[i] - 1e-3 * (hi[i] - lo[i]))
+    count = [0]
+
+    def prof(z: FloatArray) -> VehicleProfile:
+        return profile.with_params({n: float(v) for n, v in zip(names, x0 + z * sc, strict=True)})
+
+    def fun(z: FloatArray) -> FloatArray:
+        count[0] += 1
+        return residuals(prof(z))
+
+    sol = least_squares(
+        fun, np.zeros(len(names)), bounds=((lo - x0) / sc, (hi - x0) / sc), diff_step=1e-3, x_scale=1.0,
+        xtol=1e-6, ftol=1e-6, max_nfev=60 * len(names),
+    )
+    r = sol.fun
+    dof = max(1, r.size - len(names))
+    s2 = float(r @ r) / dof
+    J = sol.jac
+    try:
+        cov = np.linalg.inv(J.T @ J) * s2
+        sig = np.sqrt(np.maximum(np.diag(cov), 0.0)) * sc * _n_eff_factor(r)
+    except np.linalg.LinAlgError:
+        sig = np.full(len(names), math.nan)
+    out = []
+    val = x0 + sol.x * sc
+    for i, n in enumerate(names):
+        tol = 1e-4 * (hi[i] - lo[i]) if math.isfinite(hi[i] - lo[i]) else 0.0
+        at = bool(val[i] <= lo[i] + tol or val[i] >= hi[i] - tol or sol.active_mask[i] != 0)
+        if at:
+            notes.append(f"{n}: bounded at {val[i]:.6g} (physical range {lo[i]:.6g}..{hi[i]:.6g}): the data pushes past it")
+        out.append(FittedParam(n, float(val[i]), float(sig[i]), float(x0[i]), float(lo[i]), float(hi[i]), at))
+    return prof(sol.x), out, count[0], notes
+
+
+def _initial_pitch(profile: VehicleProfile, rec: DiveRecord, sel: npt.NDArray[np.bool_]) -> dict[str, float]:
+    """Pitch-lever start from the static moment balance tan(theta) = -x_cg / z_cg on the compared
+    samples (x_cg linear in battery and pump, see sim_core.vehicles._kernels.mass_props)."""
+    m = profile.mass
+    g = profile.geometry
+    mass = m.hull_kg + m.battery_kg + m.ballast_water_kg
+    A = np.column_stack([rec.battery_m[sel], rec.pump_cc[sel], np.ones(int(sel.sum()))])
+    a, b, c = np.linalg.lstsq(A, np.tan(rec.pitch_rad[sel]), rcond=None)[0]
+    if not a < 0.0:
+        return {}
+    z_cg = -m.battery_kg / (mass * a)
+    area = math.pi * g.ballast_radius_m**2
+    x_w0 = (b * mass * z_cg / 1e-6 + g.ballast_centroid_factor * m.ballast_water_kg / area) / profile.environment.rho_kg_m3
+    return {"geometry.z_cg_m": z_cg, "geometry.battery_zero_m": c / a, "geometry.ballast_x0_m": x_w0}
+
+
+def fit_six_dof(profile: VehicleProfile, rec: DiveRecord, window: tuple[float, float]) -> FitResult:
+    """Fit :data:`SIX_DOF` on ``window`` of ``rec`` (pitch levers first, then everything together)."""
+    wm = measured_w(rec)
+    mask = selection_mask(rec)
+    water = water_table(rec, *window)
+    rho = float(np.mean(water.rho_kg_m3))
+    m = profile.mass
+    start = {"geometry.hull_volume_m3": (m.hull_kg + m.battery_kg + m.ballast_water_kg) / rho}
+    win = (rec.t_s >= window[0]) & (rec.t_s <= window[1])
+    start.update(_initial_pitch(profile, rec, mask & win & np.isfinite(wm)))
+
+    def res(p: VehicleProfile, pitch_only: bool = False) -> FloatArray:
+        rp = replay(p, rec, "6dof", window, water=water, w_meas=wm, mask=mask)
+        k = rp.mask
+        rpitch = (rp.model_pitch_rad[k] - rp.pitch_rad[k]) / SIGMA_PITCH
+        if pitch_only:
+            return rpitch
+        return np.concatenate([(rp.model_w_m_s[k] - rp.w_m_s[k]) / SIGMA_W, rpitch])
+
+    levers = ("geometry.battery_zero_m", "geometry.ballast_x0_m", "geometry.z_cg_m")
+    base = profile.with_params({"geometry.hull_volume_m3": start["geometry.hull_volume_m3"]})
+    p1, _, n1, notes1 = _least_squares(base, rec, levers, lambda p: res(p, True), start)
+    p2, params, n2, notes2 = _least_squares(p1, rec, SIX_DOF, res)
+    fit = replay(p2, rec, "6dof", window, water=water, w_meas=wm, mask=mask)
+    return FitResult("6dof", p2, params, fit, n1 + n2, [n for n in notes1 if "bounded" not in n] + notes2)
+
+
+def fit_kinematic_record(
+    profile: VehicleProfile, rec: DiveRecord, window: tuple[float, float], *, with_hull: bool = False
+) -> FitResult:
+    """Fit :data:`KINEMATIC` on ``window`` (the hull volume and compressibility too if ``with_hull``)."""
+    wm = measured_w(rec)
+    mask = selection_mask(rec)
+    water = water_table(rec, *window)
+    win = (rec.t_s >= window[0]) & (rec.t_s <= window[1])
+    sel = mask & win & np.isfinite(wm)
+    A = np.column_stack([rec.battery_m[sel], rec.pump_cc[sel], np.ones(int(sel.sum()))])
+    coef, *_ = np.linalg.lstsq(A, rec.pitch_rad[sel], rcond=None)
+    resid = rec.pitch_rad[sel] - A @ coef
+    cov = np.linalg.inv(A.T @ A) * float(resid @ resid) / max(1, sel.sum() - 3)
+    psig = np.sqrt(np.diag(cov)) * _n_eff_factor(resid)
+    pitch_params = [
+        FittedParam(n, float(v), float(s), _get(profile, n), -math.inf, math.inf, False)
+        for n, v, s in zip(KINEMATIC[:3], coef, psig, strict=True)
+    ]
+    p = profile.with_params({n: float(v) for n, v in zip(KINEMATIC[:3], coef, strict=True)})
+    names: tuple[str, ...] = KINEMATIC[3:]
+    start: dict[str, float] = {}
+    if with_hull:
+        names = ("geometry.hull_volume_m3", "geometry.compressibility_per_pa", *names)
+        m = profile.mass
+        start["geometry.hull_volume_m3"] = (m.hull_kg + m.battery_kg + m.ballast_water_kg) / float(
+            np.mean(water.rho_kg_m3)
+        )
+
+    def res(q: VehicleProfile) -> FloatArray:
+        rp = replay(q, rec, "kinematic", window, water=water, w_meas=wm, mask=mask)
+        k = rp.mask
+        return (rp.model_w_m_s[k] - rp.w_m_s[k]) / SIGMA_W
+
+    p2, params, n, notes = _least_squares(p, rec, names, res, start)
+    fit = replay(p2, rec, "kinematic", window, water=water, w_meas=wm, mask=mask)
+    return FitResult("kinematic", p2, pitch_params + params, fit, n, notes)
