@@ -207,7 +207,9 @@ def _least_squares(
         tol = 1e-4 * (hi[i] - lo[i]) if math.isfinite(hi[i] - lo[i]) else 0.0
         at = bool(val[i] <= lo[i] + tol or val[i] >= hi[i] - tol or sol.active_mask[i] != 0)
         if at:
-            notes.append(f"{n}: bounded at {val[i]:.6g} (physical range {lo[i]:.6g}..{hi[i]:.6g}): the data pushes past it")
+            notes.append(
+                f"{n}: bounded at {val[i]:.6g} (physical range {lo[i]:.6g}..{hi[i]:.6g}): the data pushes past it"
+            )
         out.append(FittedParam(n, float(val[i]), float(sig[i]), float(x0[i]), float(lo[i]), float(hi[i]), at))
     return prof(sol.x), out, count[0], notes
 
@@ -224,7 +226,8 @@ def _initial_pitch(profile: VehicleProfile, rec: DiveRecord, sel: npt.NDArray[np
         return {}
     z_cg = -m.battery_kg / (mass * a)
     area = math.pi * g.ballast_radius_m**2
-    x_w0 = (b * mass * z_cg / 1e-6 + g.ballast_centroid_factor * m.ballast_water_kg / area) / profile.environment.rho_kg_m3
+    rho = profile.environment.rho_kg_m3
+    x_w0 = (b * mass * z_cg / 1e-6 + g.ballast_centroid_factor * m.ballast_water_kg / area) / rho
     return {"geometry.z_cg_m": z_cg, "geometry.battery_zero_m": c / a, "geometry.ballast_x0_m": x_w0}
 
 

@@ -18,6 +18,7 @@ Every problem with an input is one line naming the file and what is missing (:cl
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -85,7 +86,7 @@ class DiveRecord:
 
     def ctd_depth_at(self, t_s: npt.ArrayLike) -> FloatArray:
         """CTD depth interpolated to the given times."""
-        return np.asarray(np.interp(t_s, self.ctd_t_s, self.ctd_depth_m), dtype=float)
+        return np.interp(np.asarray(t_s, dtype=np.float64), self.ctd_t_s, self.ctd_depth_m).astype(np.float64)
 
 
 def parse_window(text: str | None, t0: float, t1: float, what: str = "--window") -> tuple[float, float]:
@@ -163,7 +164,7 @@ def _latlon(v: FloatArray) -> float:
     return m
 
 
-def read_records(paths: list[str | Path], cache_dir: str | Path | None = None) -> DiveRecord:
+def read_records(paths: Sequence[str | Path], cache_dir: str | Path | None = None) -> DiveRecord:
     """Read flight-computer and science files (any mix, one glider) into one :class:`DiveRecord`."""
     import gsw
 

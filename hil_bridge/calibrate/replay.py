@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hil_bridge.calibrate.records import DiveRecord, measured_w, selection_mask
-from sim_core.vehicles import InitialState, Trajectory, VehicleProfile, WaterTable, build_vehicle
+from sim_core.vehicles import Trajectory, VehicleProfile, WaterTable, build_vehicle
 
 __all__ = ["Replay", "replay", "segment_starts", "water_table"]
 
@@ -73,7 +73,7 @@ def segment_starts(pump_cc: FloatArray, flip_cc: float = 50.0) -> npt.NDArray[np
     for i, s in enumerate(sign):
         if s == 0:
             continue
-        if cur != 0 and s != cur:
+        if cur not in (0, s):
             starts.append(i)
         cur = s
     return np.asarray(starts, dtype=np.int64)

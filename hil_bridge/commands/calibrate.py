@@ -58,8 +58,13 @@ def calibrate(args: argparse.Namespace) -> dict[str, object]:
     rec = read_records(args.records, args.cache)
     t0, t1 = float(rec.t_s[0]), float(rec.t_s[-1])
     fit_w = parse_window(args.fit_window, t0, t1, "--fit-window")
-    check_w = parse_window(args.check_window, t0, t1, "--check-window") if args.check_window else _complement(t0, t1, fit_w)
-    prof = base.with_params({"vehicle.name": name, "vehicle.description": f"calibrated from {Path(args.records[0]).name}"})
+    check_w: tuple[float, float] | None
+    if args.check_window:
+        check_w = parse_window(args.check_window, t0, t1, "--check-window")
+    else:
+        check_w = _complement(t0, t1, fit_w)
+    desc = f"calibrated from {Path(args.records[0]).name}"
+    prof = base.with_params({"vehicle.name": name, "vehicle.description": desc})
     fits = []
     notes: list[str] = []
     if args.mode in ("6dof", "both"):
@@ -84,7 +89,9 @@ def calibrate(args: argparse.Namespace) -> dict[str, object]:
     for f in fits:
         entry: dict[str, object] = {
             "evaluations": f.n_evaluations,
-            "params": {p.name: {"value": p.value, "sigma": p.sigma, "start": p.start, "bounded": p.at_bound} for p in f.params},
+            "params": {
+                p.name: {"value": p.value, "sigma": p.sigma, "start": p.start, "bounded": p.at_bound} for p in f.params
+            },
             "fit": replay_stats(f.fit),
         }
         replays[f"{f.mode}-fit"] = f.fit
@@ -93,7 +100,9 @@ def calibrate(args: argparse.Namespace) -> dict[str, object]:
             replays[f"{f.mode}-check"] = rp
             entry["check"] = replay_stats(rp)
         summary["fits"][f.mode] = entry  # type: ignore[index]
-    cmd = "hil-bridge calibrate " + " ".join(shlex.quote(a) for a in sys.argv[2:]) if sys.argv[1:2] == ["calibrate"] else ""
+    cmd = ""
+    if sys.argv[1:2] == ["calibrate"]:
+        cmd = "hil-bridge calibrate " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     header = [
         f"{name}: a Slocum glider profile calibrated by `hil-bridge calibrate` against a real dive record.",
         f"Record: {', '.join(Path(p).name for p in args.records)} ({rec.duration_s / 3600:.2f} h, "
@@ -107,9 +116,9 @@ def calibrate(args: argparse.Namespace) -> dict[str, object]:
         s = replay_stats(f.fit)
         header.append(f"{f.mode} on the fit window: w RMS {s['w_rms_cm_s']} cm/s, pitch RMS {s['pitch_rms_deg']} deg")
         chk = summary["fits"][f.mode].get("check")  # type: ignore[index]
-        if chk:
+        if chk and check_w:
             header.append(
-                f"{f.mode} held out (unix {check_w[0]:.0f}..{check_w[1]:.0f}): "  # type: ignore[index]
+                f"{f.mode} held out (unix {check_w[0]:.0f}..{check_w[1]:.0f}): "
                 f"w RMS {chk['w_rms_cm_s']} cm/s, pitch RMS {chk['pitch_rms_deg']} deg"
             )
     header += [f"NOTE {n}" for n in notes]

@@ -16,7 +16,6 @@ from sim_core.vehicles.glider import (
     build_vehicle,
 )
 from sim_core.vehicles.params import ModelOptions
-from sim_core.vehicles.water import WaterTable
 from sim_core.vehicles.profile import (
     VehicleProfile,
     load_vehicle_profile,
@@ -24,6 +23,7 @@ from sim_core.vehicles.profile import (
     profile_to_dict,
     vehicle_profile_names,
 )
+from sim_core.vehicles.water import WaterTable
 
 __all__ = [
     "ACTUATOR_FIELDS",

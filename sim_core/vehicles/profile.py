@@ -319,7 +319,9 @@ def _section(src: str, key: str, cls: type, table: Any) -> Any:
 
 def profile_to_dict(profile: VehicleProfile) -> dict[str, dict[str, Any]]:
     """The profile as the nested dict of its TOML document (every key, defaults included)."""
-    return {key: {f.name: getattr(getattr(profile, key), f.name) for f in fields(cls)} for key, cls in _SECTIONS.items()}
+    return {
+        key: {f.name: getattr(getattr(profile, key), f.name) for f in fields(cls)} for key, cls in _SECTIONS.items()
+    }
 
 
 def profile_from_dict(data: dict[str, Any], source: str = "<memory>") -> VehicleProfile:

@@ -49,7 +49,7 @@ class WaterTable:
     def from_water_column(cls, column: object, max_depth_m: float | None = None, step_m: float = 1.0) -> WaterTable:
         """Sample a :class:`~sim_core.environment.seawater.WaterColumn` (TEOS-10 in-situ density) every
         ``step_m`` from the surface to ``max_depth_m`` (default: its deepest row, at least 10 m)."""
-        depths = np.asarray(column.depth_m, dtype=float)  # type: ignore[attr-defined]
+        depths = np.asarray(column.depth_m, dtype=np.float64)  # type: ignore[attr-defined]
         top = float(max_depth_m if max_depth_m is not None else max(10.0, float(depths[-1])))
         grid = np.arange(0.0, top + 0.5 * step_m, step_m)
         temp, _ = column.at(grid)  # type: ignore[attr-defined]
@@ -83,4 +83,4 @@ class WaterTable:
 
     def density_at(self, depth_m: npt.ArrayLike) -> FloatArray:
         """Density (kg/m^3) at the given depths, as the kernels interpolate it."""
-        return np.asarray(np.interp(depth_m, self.depth_m, self.rho_kg_m3), dtype=float)
+        return np.interp(np.asarray(depth_m, dtype=np.float64), self.depth_m, self.rho_kg_m3).astype(np.float64)

@@ -17,7 +17,6 @@ import pytest
 from hil_bridge.calibrate.fit import _least_squares, bounds
 from hil_bridge.calibrate.records import (
     DiveRecord,
-    RecordError,
     measured_w,
     parse_window,
     read_records,
@@ -51,7 +50,8 @@ def test_the_record_reads_in_si_units_and_our_sign_conventions(record: DiveRecor
     assert np.abs(record.battery_m).max() < 0.03  # inches converted to metres
     dive = (record.pump_cc < -100) & (record.depth_m > 5)
     assert np.median(record.pitch_rad[dive]) < 0  # heavy: nose down (pitch positive nose up)
-    assert np.median(record.battery_m[dive]) > np.median(record.battery_m[(record.pump_cc > 100) & (record.depth_m > 5)])
+    climb = (record.pump_cc > 100) & (record.depth_m > 5)
+    assert np.median(record.battery_m[dive]) > np.median(record.battery_m[climb])
     assert 1022 < record.ctd_rho.min() < record.ctd_rho.max() < 1027  # German Bight in July: stratified
 
 

@@ -30,7 +30,8 @@ def _fly(mode: str, water: WaterTable | None = None, profile: object = "slocum-h
 @pytest.mark.parametrize("mode", ["6dof", "kinematic"])
 def test_a_constant_water_table_at_the_profiles_density_is_bit_for_bit_the_default(mode: str) -> None:
     p = load_vehicle_profile("slocum-hybrid")
-    table = WaterTable(np.array([0.0]), np.array([p.environment.rho_kg_m3]), np.array([p.geometry.reference_temperature_c]))
+    rho, t_ref = p.environment.rho_kg_m3, p.geometry.reference_temperature_c
+    table = WaterTable(np.array([0.0]), np.array([rho]), np.array([t_ref]))
     a, b = _fly(mode), _fly(mode, table)
     assert np.array_equal(a.eta, b.eta) and np.array_equal(a.nu, b.nu)
 
@@ -80,7 +81,7 @@ def test_water_table_from_the_teos10_water_column() -> None:
 def test_water_table_rejects_bad_rows() -> None:
     with pytest.raises(SimCoreError, match="ascending"):
         WaterTable(np.array([0.0, 0.0]), np.array([1025.0, 1025.0]), np.array([5.0, 5.0]))
-    with pytest.raises(SimCoreError, match="900..1100"):
+    with pytest.raises(SimCoreError, match=r"900\.\.1100"):
         WaterTable(np.array([0.0]), np.array([np.nan]), np.array([5.0]))
 
 
@@ -158,11 +159,11 @@ def test_vertical_speed_is_the_depth_rate() -> None:
 def test_with_params_validates_and_names_the_field() -> None:
     p = load_vehicle_profile("slocum-hybrid")
     assert p.with_params({"hull.cd0": 0.3}).hull.cd0 == 0.3
-    with pytest.raises(ProfileError, match="hull.cd0"):
+    with pytest.raises(ProfileError, match=r"hull\.cd0"):
         p.with_params({"hull.cd0": -0.1})
-    with pytest.raises(ProfileError, match="hull.nope"):
+    with pytest.raises(ProfileError, match=r"hull\.nope"):
         p.with_params({"hull.nope": 1.0})
-    with pytest.raises(ProfileError, match="section.key"):
+    with pytest.raises(ProfileError, match=r"section\.key"):
         p.with_params({"cd0": 1.0})
 
 
