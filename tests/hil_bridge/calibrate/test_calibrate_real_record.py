@@ -229,3 +229,27 @@ def test_a_copied_record_elsewhere_reads_the_same(amadeus: tuple[list[Path], Pat
         shutil.copy(f, tmp_path / f.name)
     rec = read_records([tmp_path / f.name for f in files], cac)
     assert rec.t_s.size > 800
+
+
+def test_the_method_holds_unchanged_for_another_slocum(amadeus: tuple[list[Path], Path], tmp_path: Path) -> None:
+    """sebastian, another Slocum off Helgoland the same day (dbdreader's own test files; its headers
+    use the same sensor-list cache as amadeus): calibrated on its first half, checked on its second."""
+    import json
+
+    import dbdreader
+
+    _, cac = amadeus
+    data = Path(dbdreader.__file__).parent / "data"
+    files = sorted(data.glob("sebastian-2014-204-05-00[01].[de]bd"))
+    if len(files) != 4:
+        pytest.skip("this dbdreader release does not ship the sebastian test record")
+    out = tmp_path / "seb.toml"
+    rc = main(["calibrate", *map(str, files), "--cache", str(cac), "--fit-window", "0:0.5", "--mode", "6dof",
+               "--out", str(out), "--report", str(tmp_path / "rep"), "--no-plots"])
+    assert rc == 0
+    check = json.loads((tmp_path / "rep" / "fit.json").read_text())["fits"]["6dof"]["check"]
+    assert check["w_rms_cm_s"] < 1.37 and check["pitch_rms_deg"] < 2.0
+    # and the amadeus profile does not fly sebastian: the fit is this glider's, not a generic one
+    rec = read_records(files, cac)
+    other = replay(load_vehicle_profile("slocum-g2"), rec, "6dof", _second_half(rec))
+    assert other.w_rms_m_s > 0.03
