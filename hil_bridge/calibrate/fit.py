@@ -16,10 +16,15 @@ What is fitted, and why (the parameters a Slocum's flight is sensitive to and a 
 * ``geometry.z_cg_m``: the CG below the CB, the pitch stiffness (pitch per battery travel).
 * ``hull.cm1``: the hull's hydrodynamic pitch moment, which grows with the dynamic pressure: the
   pitch of a fast climb and a slow dive differ at the same battery and pump lever.
+* ``geometry.thermal_expansion_per_k``: the hull's volume change with the water temperature (a
+  warm surface layer over cold water makes the hull lighter near the surface): with the in-situ
+  density it is the part of the buoyancy change with depth that follows the thermocline, not the
+  pressure. The reference temperature is the fit window's median CTD temperature and the profile's
+  nominal density its mean in-situ density (set before the fit, so that V_g is the volume in the
+  record's typical water and a model without a water table flies like the record's mean water).
 Not fitted: inertia, added mass and damping (the record holds quasi-steady glides: they only shape
 the few seconds after an inflection, which the comparison leaves out), induced drag (correlated with
-cl1 over a record's narrow range of attack angles), thermal expansion (correlated with the
-compressibility in a water column whose temperature falls with depth).
+cl1 over a record's narrow range of attack angles), lateral CG (roll is not compared).
 
 Kinematic (:data:`KINEMATIC`): the pitch map (battery, pump, offset: linear least squares on the
 compared samples, exactly the model's instantaneous map), then ``kinematic.cd0`` on w, with the
@@ -50,7 +55,16 @@ from hil_bridge.calibrate.records import DiveRecord, measured_w, selection_mask
 from hil_bridge.calibrate.replay import Replay, replay, water_table
 from sim_core.vehicles import VehicleProfile
 
-__all__ = ["KINEMATIC", "SIX_DOF", "FitResult", "FittedParam", "bounds", "fit_kinematic_record", "fit_six_dof"]
+__all__ = [
+    "KINEMATIC",
+    "SIX_DOF",
+    "FitResult",
+    "FittedParam",
+    "bounds",
+    "fit_kinematic_record",
+    "fit_six_dof",
+    "nominal_water",
+]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -63,6 +77,7 @@ SIX_DOF = (
     "geometry.ballast_x0_m",
     "geometry.z_cg_m",
     "hull.cm1",
+    "geometry.thermal_expansion_per_k",
 )
 KINEMATIC = (
     "kinematic.pitch_per_battery_rad_m",
@@ -80,6 +95,7 @@ _SCALE = {
     "geometry.ballast_x0_m": 0.1,
     "geometry.z_cg_m": 0.002,
     "hull.cm1": 0.5,
+    "geometry.thermal_expansion_per_k": 2e-5,
     "kinematic.cd0": 0.03,
     "kinematic.lift_slope": 1.0,
 }
@@ -127,6 +143,10 @@ def bounds(profile: VehicleProfile, rec: DiveRecord, name: str) -> tuple[float, 
         return mass / float(np.max(rec.ctd_rho)) - span, mass / float(np.min(rec.ctd_rho)) + span
     if name == "geometry.compressibility_per_pa":
         return 0.0, 3e-9
+    if name == "geometry.thermal_expansion_per_k":
+        # the whole displaced volume: aluminium 7e-5 /K, composite and plastic fairings about 2e-4 /K;
+        # a vehicle cannot expand more than if it were all plastic, nor shrink when warmed
+        return 0.0, 2e-4
     if name in ("hull.cd0", "kinematic.cd0"):
         return 1e-3, 5.0
     if name == "hull.cl1":
@@ -231,12 +251,27 @@ def _initial_pitch(profile: VehicleProfile, rec: DiveRecord, sel: npt.NDArray[np
     return {"geometry.z_cg_m": z_cg, "geometry.battery_zero_m": c / a, "geometry.ballast_x0_m": x_w0}
 
 
+def nominal_water(profile: VehicleProfile, rec: DiveRecord, window: tuple[float, float]) -> VehicleProfile:
+    """The profile with the window's mean in-situ density as its nominal density and the median CTD
+    temperature as the hull's reference temperature (rounded to 0.01)."""
+    sel = (rec.ctd_t_s >= window[0]) & (rec.ctd_t_s <= window[1]) & (rec.ctd_depth_m > 1.0)
+    if sel.sum() < 10:
+        sel = rec.ctd_depth_m > 1.0
+    return profile.with_params(
+        {
+            "environment.rho_kg_m3": round(float(np.mean(rec.ctd_rho[sel])), 2),
+            "geometry.reference_temperature_c": round(float(np.median(rec.ctd_temp_c[sel])), 2),
+        }
+    )
+
+
 def fit_six_dof(profile: VehicleProfile, rec: DiveRecord, window: tuple[float, float]) -> FitResult:
     """Fit :data:`SIX_DOF` on ``window`` of ``rec`` (pitch levers first, then everything together)."""
     wm = measured_w(rec)
     mask = selection_mask(rec)
     water = water_table(rec, *window)
-    rho = float(np.mean(water.rho_kg_m3))
+    profile = nominal_water(profile, rec, window)
+    rho = profile.environment.rho_kg_m3
     m = profile.mass
     start = {"geometry.hull_volume_m3": (m.hull_kg + m.battery_kg + m.ballast_water_kg) / rho}
     win = (rec.t_s >= window[0]) & (rec.t_s <= window[1])
@@ -265,6 +300,8 @@ def fit_kinematic_record(
     wm = measured_w(rec)
     mask = selection_mask(rec)
     water = water_table(rec, *window)
+    if with_hull:
+        profile = nominal_water(profile, rec, window)
     win = (rec.t_s >= window[0]) & (rec.t_s <= window[1])
     sel = mask & win & np.isfinite(wm)
     A = np.column_stack([rec.battery_m[sel], rec.pump_cc[sel], np.ones(int(sel.sum()))])
@@ -282,9 +319,7 @@ def fit_kinematic_record(
     if with_hull:
         names = ("geometry.hull_volume_m3", "geometry.compressibility_per_pa", *names)
         m = profile.mass
-        start["geometry.hull_volume_m3"] = (m.hull_kg + m.battery_kg + m.ballast_water_kg) / float(
-            np.mean(water.rho_kg_m3)
-        )
+        start["geometry.hull_volume_m3"] = (m.hull_kg + m.battery_kg + m.ballast_water_kg) / p.environment.rho_kg_m3
 
     def res(q: VehicleProfile) -> FloatArray:
         rp = replay(q, rec, "kinematic", window, water=water, w_meas=wm, mask=mask)

@@ -26,6 +26,12 @@ def _toml_value(v: Any) -> str:
     return repr(float(v)) if isinstance(v, float) else repr(v)
 
 
+_FROM_RECORD = {
+    "environment.rho_kg_m3": "the fit window's mean in-situ density (CTD, TEOS-10)",
+    "geometry.reference_temperature_c": "the fit window's median CTD temperature",
+}
+
+
 def profile_toml(
     profile: VehicleProfile, fits: Sequence[FitResult], header: Sequence[str], base_name: str
 ) -> str:
@@ -44,6 +50,8 @@ def profile_toml(
                 if p.at_bound:
                     note += f", BOUNDED to the physical range {p.lower:.6g}..{p.upper:.6g}"
                 text = f"{text:44s} # {note}"
+            elif full in _FROM_RECORD and fits:
+                text = f"{text:44s} # {_FROM_RECORD[full]}"
             elif full == "geometry.hull_volume_m3" or sec == "vehicle":
                 pass
             elif sec == "kinematic":

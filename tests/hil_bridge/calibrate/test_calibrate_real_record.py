@@ -8,6 +8,7 @@ issue 12 defines them.
 from __future__ import annotations
 
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -104,7 +105,9 @@ def test_flight_replay_writes_the_csv_and_prints_the_rms(
     args = [*map(str, files), "--cache", str(cac), "--profile", "slocum-g2", "--mode", "6dof", "--csv", str(out)]
     assert main(["flight-replay", *args, "--window", "0.5:1", "--plots", str(tmp_path / "pl")]) == 0
     line = capsys.readouterr().out
-    assert "w RMS 1.3" in line and "pitch RMS 1.9" in line
+    m = re.search(r"w RMS ([0-9.]+) cm/s, pitch RMS ([0-9.]+) deg over (\d+) samples", line)
+    assert m is not None, line
+    assert float(m[1]) < 1.37 and float(m[2]) < 2.0 and int(m[3]) > 200
     rows = out.read_text().splitlines()
     assert rows[0] == "m_present_time,model_depth_m,depth_m,model_w_m_s,w_m_s,model_pitch_deg,pitch_deg,compared"
     data = np.loadtxt(out, delimiter=",", skiprows=1)
