@@ -110,7 +110,8 @@ def calibrate(args: argparse.Namespace) -> dict[str, object]:
         f"Fit window: unix {fit_w[0]:.0f}..{fit_w[1]:.0f}; models fitted: {', '.join(f.mode for f in fits)}; "
         f"water: the record's CTD (TEOS-10 in-situ density); base profile: {base.name}.",
         "Lines marked 'fitted' give the 1-sigma of the fit (Jacobian, inflated for autocorrelated residuals);",
-        f"every other value comes from {base.name} unchanged. The method: hil_bridge/calibrate/fit.py.",
+        f"every other value comes from {base.name} unchanged, but the nominal water (the record's CTD, marked).",
+        "The method (what is fitted and why, the physical bounds): hil_bridge/calibrate/fit.py.",
     ]
     for f in fits:
         s = replay_stats(f.fit)
@@ -121,7 +122,7 @@ def calibrate(args: argparse.Namespace) -> dict[str, object]:
                 f"{f.mode} held out (unix {check_w[0]:.0f}..{check_w[1]:.0f}): "
                 f"w RMS {chk['w_rms_cm_s']} cm/s, pitch RMS {chk['pitch_rms_deg']} deg"
             )
-    header += [f"NOTE {n}" for n in notes]
+    header += [f"NOTE {n}" for n in notes if "bounded" in n]  # the rest (start values) go to stderr and fit.json
     if cmd:
         header.append(f"Command: {cmd}")
     try:
