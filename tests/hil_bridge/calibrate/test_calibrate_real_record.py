@@ -26,7 +26,7 @@ from hil_bridge.calibrate.records import (
 from hil_bridge.calibrate.replay import replay
 from hil_bridge.cli import main
 from hil_bridge.errors import ConfigError
-from sim_core.vehicles import load_vehicle_profile
+from sim_core.vehicles import WaterTable, load_vehicle_profile
 
 
 @pytest.fixture(scope="module")
@@ -256,3 +256,31 @@ def test_the_method_holds_unchanged_for_another_slocum(amadeus: tuple[list[Path]
     rec = read_records(files, cac)
     other = replay(load_vehicle_profile("slocum-g2"), rec, "6dof", _second_half(rec))
     assert other.w_rms_m_s > 0.03
+
+
+def test_between_resets_the_model_is_a_free_prediction(record: DiveRecord) -> None:
+    """Changing the measured pitch and depth everywhere but at the resets changes nothing the model says."""
+    import dataclasses
+
+    prof = load_vehicle_profile("slocum-g2")
+    win = _second_half(record)
+    a = replay(prof, record, "6dof", win)
+    keep = np.isin(record.t_s, a.resets_s)
+    pitch = np.where(keep, record.pitch_rad, record.pitch_rad + 0.3)
+    ctd_keep = np.zeros(record.ctd_t_s.shape, dtype=bool)
+    for t in a.resets_s:  # the CTD samples either side of each reset time (the reset interpolates them)
+        i = np.searchsorted(record.ctd_t_s, t)
+        ctd_keep[max(i - 1, 0) : i + 1] = True
+    depth = np.where(ctd_keep, record.ctd_depth_m, record.ctd_depth_m + 5.0)
+    other = dataclasses.replace(record, pitch_rad=pitch, ctd_depth_m=depth)
+    b = replay(prof, other, "6dof", win, water=_water(record, win), w_meas=measured_w(record), mask=selection_mask(record))
+    assert np.array_equal(a.model_pitch_rad, b.model_pitch_rad)
+    assert np.array_equal(a.model_w_m_s, b.model_w_m_s)
+    assert np.array_equal(a.model_depth_m, b.model_depth_m)
+    assert not np.array_equal(a.pitch_rad, b.pitch_rad)
+
+
+def _water(rec: DiveRecord, win: tuple[float, float]) -> WaterTable:
+    from hil_bridge.calibrate.replay import water_table
+
+    return water_table(rec, *win)
