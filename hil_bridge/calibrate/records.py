@@ -6,7 +6,8 @@ files; the sensor-list caches (``.cac``) that compressed headers refer to are lo
 inches, positive forward (nose down), as the simulator's ``battery_m`` once in metres;
 ``m_ballast_pumped`` in cc, positive more buoyant, as ``pump_cc``; ``m_pitch`` rad positive nose up,
 as the model's theta; ``m_fin`` rad, positive turns the nose to starboard as ``rudder_rad`` (on
-amadeus the fin and the heading rate correlate at +0.49); ``sci_water_pressure`` in bar, ``sci_water_cond`` in S/m, ``sci_water_temp`` deg C.
+amadeus the fin and the heading rate correlate at +0.49); ``sci_water_pressure`` in bar,
+``sci_water_cond`` in S/m, ``sci_water_temp`` deg C.
 
 The in-situ density comes from the CTD by TEOS-10 (gsw): practical salinity from conductivity
 (``SP_from_C``, mS/cm), Absolute Salinity and Conservative Temperature at the record's position,

@@ -273,7 +273,9 @@ def test_between_resets_the_model_is_a_free_prediction(record: DiveRecord) -> No
         ctd_keep[max(i - 1, 0) : i + 1] = True
     depth = np.where(ctd_keep, record.ctd_depth_m, record.ctd_depth_m + 5.0)
     other = dataclasses.replace(record, pitch_rad=pitch, ctd_depth_m=depth)
-    b = replay(prof, other, "6dof", win, water=_water(record, win), w_meas=measured_w(record), mask=selection_mask(record))
+    b = replay(
+        prof, other, "6dof", win, water=_water(record, win), w_meas=measured_w(record), mask=selection_mask(record)
+    )
     assert np.array_equal(a.model_pitch_rad, b.model_pitch_rad)
     assert np.array_equal(a.model_w_m_s, b.model_w_m_s)
     assert np.array_equal(a.model_depth_m, b.model_depth_m)
