@@ -53,6 +53,7 @@ import numpy.typing as npt
 
 from hil_bridge.calibrate.records import DiveRecord, measured_w, selection_mask
 from hil_bridge.calibrate.replay import Replay, replay, water_table
+from hil_bridge.errors import ConfigError
 from sim_core.vehicles import VehicleProfile
 
 __all__ = [
@@ -181,6 +182,18 @@ def _n_eff_factor(r: FloatArray) -> float:
     return math.sqrt((1.0 + rho) / (1.0 - rho))
 
 
+MIN_SAMPLES = 30
+
+
+def _enough(rec: DiveRecord, window: tuple[float, float], wm: FloatArray, mask: npt.NDArray[np.bool_]) -> None:
+    n = int((mask & np.isfinite(wm) & (rec.t_s >= window[0]) & (rec.t_s <= window[1])).sum())
+    if n < MIN_SAMPLES:
+        raise ConfigError(
+            f"{rec.source}: the fit window {window[0]:.0f}..{window[1]:.0f} holds {n} comparable samples "
+            f"(deeper than 3 m, gliding, pump settled), a fit needs {MIN_SAMPLES}: widen --fit-window"
+        )
+
+
 def _least_squares(
     profile: VehicleProfile,
     rec: DiveRecord,
@@ -269,6 +282,7 @@ def fit_six_dof(profile: VehicleProfile, rec: DiveRecord, window: tuple[float, f
     """Fit :data:`SIX_DOF` on ``window`` of ``rec`` (pitch levers first, then everything together)."""
     wm = measured_w(rec)
     mask = selection_mask(rec)
+    _enough(rec, window, wm, mask)
     water = water_table(rec, *window)
     profile = nominal_water(profile, rec, window)
     rho = profile.environment.rho_kg_m3
@@ -299,6 +313,7 @@ def fit_kinematic_record(
     """Fit :data:`KINEMATIC` on ``window`` (the hull volume and compressibility too if ``with_hull``)."""
     wm = measured_w(rec)
     mask = selection_mask(rec)
+    _enough(rec, window, wm, mask)
     water = water_table(rec, *window)
     if with_hull:
         profile = nominal_water(profile, rec, window)

@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from hil_bridge.calibrate.records import DiveRecord, measured_w, selection_mask
+from hil_bridge.errors import ConfigError
 from sim_core.vehicles import Trajectory, VehicleProfile, WaterTable, build_vehicle
 
 __all__ = ["Replay", "replay", "segment_starts", "water_table"]
@@ -108,7 +109,7 @@ def replay(
     t0, t1 = window if window is not None else (float(rec.t_s[0]), float(rec.t_s[-1]))
     idx = np.nonzero((rec.t_s >= t0) & (rec.t_s <= t1))[0]
     if idx.size < 2:
-        raise ValueError(f"window {t0:.0f}..{t1:.0f} holds fewer than 2 record samples")
+        raise ConfigError(f"{rec.source}: the window {t0:.0f}..{t1:.0f} holds fewer than 2 record samples")
     t = rec.t_s[idx]
     wm = (measured_w(rec) if w_meas is None else w_meas)[idx]
     mk = (selection_mask(rec) if mask is None else mask)[idx] & np.isfinite(wm)

@@ -201,6 +201,18 @@ def test_bad_windows_are_one_line(record: DiveRecord) -> None:
             parse_window(bad, t0, t1, "--window")
 
 
+def test_a_window_too_short_to_fit_or_replay_is_one_line(
+    amadeus: tuple[list[Path], Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    files, cac = amadeus
+    common = [*map(str, files), "--cache", str(cac)]
+    err = _err(["calibrate", *common, "--fit-window", "0:0.01", "--out", str(tmp_path / "p.toml")], capsys)
+    assert "amadeus-2014-204-05-000.dbd" in err and "widen --fit-window" in err
+    err = _err(["flight-replay", *common, "--profile", "slocum-g2", "--csv", str(tmp_path / "x.csv"),
+                "--window", "0:0.0005"], capsys)
+    assert "fewer than 2 record samples" in err
+
+
 # ------------------------------------------------------------------------------------------ bounds
 def test_bounds_are_physical(record: DiveRecord) -> None:
     p = load_vehicle_profile("slocum-hybrid")
