@@ -298,3 +298,23 @@ def _water(rec: DiveRecord, win: tuple[float, float]) -> WaterTable:
     from hil_bridge.calibrate.replay import water_table
 
     return water_table(rec, *win)
+
+
+def test_the_shipped_profile_is_what_its_command_produces(amadeus: tuple[list[Path], Path], tmp_path: Path) -> None:
+    """Provenance: slocum-g2.toml is the output of the command in its header, nothing edited by hand."""
+    from sim_core.vehicles import profile_to_dict
+    from sim_core.vehicles.profile import profile_path
+
+    files, cac = amadeus
+    shipped = profile_path("slocum-g2").read_text()
+    assert "--fit-window 0:0.5" in shipped and "amadeus-2014-204-05-000.ebd" in shipped
+    out = tmp_path / "slocum-g2.toml"
+    assert main(["calibrate", *map(str, files), "--cache", str(cac), "--fit-window", "0:0.5", "--out", str(out)]) == 0
+    mine = profile_to_dict(load_vehicle_profile(out))
+    ship = profile_to_dict(load_vehicle_profile("slocum-g2"))
+    for sec, table in ship.items():
+        for key, value in table.items():
+            if isinstance(value, float):
+                assert mine[sec][key] == pytest.approx(value, rel=1e-6, abs=1e-12), f"{sec}.{key}"
+            else:
+                assert mine[sec][key] == value, f"{sec}.{key}"
