@@ -14,8 +14,10 @@ What is fitted, and why (the parameters a Slocum's flight is sensitive to and a 
   zero is not its trim point: the record's pitch at zero battery is not zero).
 * ``geometry.ballast_x0_m``: the ballast's lever arm, the pump-to-pitch gain.
 * ``geometry.z_cg_m``: the CG below the CB, the pitch stiffness (pitch per battery travel).
-* ``hull.cm1``: the hull's hydrodynamic pitch moment, which grows with the dynamic pressure: the
-  pitch of a fast climb and a slow dive differ at the same battery and pump lever.
+* ``hull.cm1`` and ``wings.x_m``: the hydrodynamic pitch moments, which grow with the dynamic
+  pressure (the pitch of a fast climb and a slow dive differ at the same battery and pump lever):
+  the hull's (Graver form, not negative, see :func:`bounds`) and the wings' lift at their position
+  (a Slocum's wings sit on the aft hull), which also gives the pitch damping.
 * ``geometry.thermal_expansion_per_k``: the hull's volume change with the water temperature (a
   warm surface layer over cold water makes the hull lighter near the surface): with the in-situ
   density it is the part of the buoyancy change with depth that follows the thermocline, not the
@@ -79,6 +81,7 @@ SIX_DOF = (
     "geometry.z_cg_m",
     "hull.cm1",
     "geometry.thermal_expansion_per_k",
+    "wings.x_m",
 )
 KINEMATIC = (
     "kinematic.pitch_per_battery_rad_m",
@@ -97,6 +100,7 @@ _SCALE = {
     "geometry.z_cg_m": 0.002,
     "hull.cm1": 0.5,
     "geometry.thermal_expansion_per_k": 2e-5,
+    "wings.x_m": 0.1,
     "kinematic.cd0": 0.03,
     "kinematic.lift_slope": 1.0,
 }
@@ -153,12 +157,18 @@ def bounds(profile: VehicleProfile, rec: DiveRecord, name: str) -> tuple[float, 
     if name == "hull.cl1":
         return 0.0, 40.0
     if name == "hull.cm1":
-        # a lifting surface of the wings' area at the tail, at the thin-aerofoil lift slope 2 pi, on the
-        # hull's pi b^2 and length L: 2 pi S (L/2) / (pi b^2 L), +20 %; about 10.6 for a Slocum
+        # at most a lifting surface of the wings' area at the tail, at the thin-aerofoil lift slope 2 pi,
+        # on the hull's pi b^2 and length L: 2 pi S (L/2) / (pi b^2 L), +20 %; about 10.6 for a Slocum.
+        # Not negative: the Graver form C_M = cm1 sin(a) cos(a) is the same for the flow from ahead and
+        # from astern, so a stabilising (negative) value would stabilise flying tail first too, which a
+        # glider with its fins aft cannot do (a fit that tried gave a spurious backward climb); the
+        # direction-aware stabilising moment is the wings' (wings.x_m)
         g = profile.geometry
         w = profile.wings
         lim = 1.2 * 2.0 * math.pi * w.area_m2 * g.half_length_m / (math.pi * g.radius_m**2 * 2.0 * g.half_length_m)
-        return -max(lim, 1.0), max(lim, 1.0)
+        return 0.0, max(lim, 1.0)
+    if name == "wings.x_m":
+        return -profile.geometry.half_length_m, profile.geometry.half_length_m  # the wings are on the hull
     if name == "kinematic.lift_slope":
         return 0.5, 30.0
     if name == "geometry.battery_zero_m":
