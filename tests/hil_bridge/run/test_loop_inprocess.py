@@ -177,7 +177,8 @@ def test_lockstep_applies_each_answer_before_the_next_cycle(tmp_path: Path) -> N
 def test_lockstep_without_answers_is_a_clear_error(tmp_path: Path) -> None:
     fc = FakeFlightComputer(dive_at_s=20.0, answer=False)
     s, _, _ = _run(tmp_path, Mode.LOCKSTEP, fc=fc, lockstep_timeout_s=0.05)
-    assert s["error"] is not None and s["error"].startswith("lockstep: no actuator command for the control cycle at t=1")
+    assert s["error"] is not None
+    assert s["error"].startswith("lockstep: no actuator command for the control cycle at t=1")
     assert s["sim_seconds"] == 1.0  # it never simulated past the unanswered cycle
 
 
@@ -205,7 +206,7 @@ def test_a_flight_computer_ends_the_mission_with_hbend(tmp_path: Path) -> None:
 
 def test_the_watchdog_surfaces_a_silent_glider_in_max_mode(tmp_path: Path) -> None:
     fc = FakeFlightComputer(dive_at_s=0.0, answer=False)
-    s, _, source = _run(tmp_path, Mode.MAX, 45.0, fc=fc)
+    s, _, _ = _run(tmp_path, Mode.MAX, 45.0, fc=fc)
     ev = s["watchdog_events"]
     assert len(ev) == 1 and ev[0]["failsafe"] == "surface" and ev[0]["t_s"] == 30.0  # generic-line: 30 s timeout
     assert ev[0]["setpoints"]["pump_cc"] == 300.0 and ev[0]["setpoints"]["thruster"] == 0.0  # full up, no thrust
