@@ -15,6 +15,7 @@ navigate with it. Re-running the script reproduces the shipped file bit for bit 
 
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -51,9 +52,15 @@ def elevation(lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
     repo = Path(__file__).resolve().parents[1]
-    out = Path(args[0]) if args else repo / "device_profiles" / "bathymetry" / "conception_bay_shelf.nc"
+    default = repo / "device_profiles" / "bathymetry" / "conception_bay_shelf.nc"
+    ap = argparse.ArgumentParser(
+        prog="make_demo_dem.py",
+        description="Generate the synthetic Conception Bay South shelf DEM (deterministic; NOT real bathymetry).",
+    )
+    ap.add_argument("out", nargs="?", type=Path, default=default, metavar="OUT.nc",
+                    help=f"where to write the GEBCO-layout NetCDF (default: {default.relative_to(repo)})")
+    out: Path = ap.parse_args(argv).out
     from hil_bridge.environment.dem import write_gebco_netcdf
 
     lat = LAT[0] + STEP_DEG * np.arange(round((LAT[1] - LAT[0]) / STEP_DEG) + 1)
