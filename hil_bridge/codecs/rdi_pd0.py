@@ -1293,7 +1293,7 @@ def _readonly(x: float) -> np.ndarray[Any, np.dtype[np.float64]]:
 
 
 # 0-d array operands: a ufunc takes them without the per-call Python-float conversion (~0.5 us each)
-_K1000, _HI, _LO = _readonly(1000.0), _readonly(32767.0), _readonly(-32767.0)
+_K1000, _HI_MS, _LO_MS = _readonly(1000.0), _readonly(32.767), _readonly(-32.767)
 _BAD_F = _readonly(float(BAD))
 
 
@@ -1308,10 +1308,12 @@ def _encode_pd0(s: DvlSample, o: Options) -> bytes:
                           f"{plan.frame!r}")
     if len(cells) != plan.cells:
         cells = (tuple(cells) + (_NAN4,) * plan.cells)[: plan.cells]
-    m = np.multiply(np.frombuffer(plan.cells_pack(cells)), _K1000)
+    # saturate in m/s BEFORE scaling, so that a huge finite value cannot overflow the multiply (no
+    # RuntimeWarning); 32.767 * 1000 rounds to exactly 32767, so every byte is what clipping after gave
+    m = np.minimum(np.frombuffer(plan.cells_pack(cells)), _HI_MS)  # nan passes minimum and maximum through
+    np.maximum(m, _LO_MS, out=m)
+    np.multiply(m, _K1000, out=m)
     np.rint(m, out=m)
-    np.minimum(m, _HI, out=m)  # nan passes minimum and maximum through
-    np.maximum(m, _LO, out=m)
     bad_mask = np.isnan(m).tobytes()  # one 0/1 byte per cell and beam
     if bad_mask == plan.good_mask:
         corr, pg = plan.corr_good, plan.pg_good

@@ -18,6 +18,7 @@ import hashlib
 import math
 import random
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -69,6 +70,7 @@ def cases(draw: st.DrawFn) -> tuple[DvlSample, rdi_pd0.Options]:
     return s, o
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # huge cell velocities saturate, they do not overflow
 @SETTINGS
 @given(case=cases())
 def test_fast_encoder_writes_the_table_bytes(case: tuple[DvlSample, rdi_pd0.Options]) -> None:
@@ -183,3 +185,18 @@ def test_finite_values_that_overflow_when_scaled_saturate() -> None:
     assert e.bottom_track.range_cm[0] == 0xFFFFFF and e.bottom_track.range_cm[1:] == (100, 200, 300)
     assert e.variable.depth_m == 6553.5 and e.variable.temperature_c == 327.67
     assert e.variable.pressure_dbar == -(2**31) * 0.001
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_huge_cell_velocities_saturate_silently() -> None:
+    """1e308 m/s * 1000 overflowed to inf (a RuntimeWarning) before the clip; now it clips first: same bytes."""
+    o = rdi_pd0.Options(coord_frame="earth", cells=2)
+    base = dict(t_ns=0, utc_ns=0, ensemble=1, bottom_valid=True, beam_ranges_m=(10.0,) * 4,
+                bt_vel_beam=(0.0,) * 4, bt_vel_instrument=(0.0,) * 4, bt_vel_ship=(0.0,) * 4,
+                bt_vel_earth=(0.0,) * 4, cell_frame="earth", heading_deg=0.0, pitch_deg=0.0, roll_deg=0.0,
+                depth_m=10.0, temperature_c=5.0, salinity_psu=35.0, sound_speed_m_s=1480.0, pressure_dbar=10.0)
+    huge = DvlSample(**base, cell_velocities=((1e308, -1e308, 33.0, -40.0),) * 2)  # type: ignore[arg-type]
+    edge = DvlSample(**base, cell_velocities=((32.767, -32.767, 32.767, -32.767),) * 2)  # type: ignore[arg-type]
+    assert rdi_pd0.encode_pd0(huge, o) == rdi_pd0.encode_pd0(edge, o)
+    e = rdi_pd0.decode(rdi_pd0.encode_pd0(huge, o))
+    assert e is not None
