@@ -15,13 +15,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from hil_bridge.errors import ConfigError
 from sim_core.clock import NS_PER_S
+from sim_core.environment.profile import EnvironmentProfile, load_environment
 from sim_core.fields import PlaneSeabed
 from sim_core.samples import (
     AltimeterSample,
@@ -39,15 +41,33 @@ __all__ = ["DiveSpec", "DiveTruth", "dive_truth", "example_samples", "sample_at"
 FloatArray = npt.NDArray[np.float64]
 
 
+SITE_ENVIRONMENT = "conception_bay"
+"""The environment profile (``device_profiles/environments/``) whose place, start time and magnetic
+declination the canned dive uses: the one source of truth shared with ``hil-bridge run``'s default rig."""
+
+
+def _site() -> EnvironmentProfile:
+    from hil_bridge.paths import PROFILES_DIR
+
+    return load_environment(PROFILES_DIR / "environments" / f"{SITE_ENVIRONMENT}.toml")
+
+
+def _site_start_utc_ns(env: EnvironmentProfile) -> int:
+    if env.start_utc is None:
+        raise ConfigError(f"{env.source}: start_utc: the canned dive needs the environment's start time")
+    return round(env.start_utc.timestamp()) * NS_PER_S
+
+
 @dataclass(frozen=True)
 class DiveSpec:
     """The canned dive's parameters (distances m, speeds m/s, times s, angles deg)."""
 
-    origin_lat_deg: float = 47.50
-    origin_lon_deg: float = -53.00
-    """Off Conception Bay South, Newfoundland, about 47 m deep on the shipped (synthetic) DEM."""
-    start_utc_ns: int = 1_780_315_200 * NS_PER_S
-    """2026-06-01T12:00:00Z."""
+    origin_lat_deg: float = field(default_factory=lambda: _site().origin[0])
+    origin_lon_deg: float = field(default_factory=lambda: _site().origin[1])
+    """Off Conception Bay South, Newfoundland, about 47 m deep on the shipped (synthetic) DEM: the origin
+    of the default mission's environment (:data:`SITE_ENVIRONMENT`)."""
+    start_utc_ns: int = field(default_factory=lambda: _site_start_utc_ns(_site()))
+    """The environment's ``start_utc`` (2024-06-01T12:00:00Z): the time ``hil-bridge run`` starts at there."""
     surface_s: float = 180.0
     yos: int = 3
     top_m: float = 10.0
@@ -62,7 +82,9 @@ class DiveSpec:
     """Where the USBL vessel holds station, relative to the dive's start."""
     vessel_draft_m: float = 2.0
     dt_s: float = 0.1
-    declination_deg: float = 13.1
+    declination_deg: float = field(
+        default_factory=lambda: _site().declination().declination_deg(*_site().origin[:2]))
+    """Magnetic declination (deg, + east): the environment's, so ``emit`` and ``run`` agree (-17.0 W)."""
     dem: str = "conception_bay_shelf.nc"
     """The DEM under ``device_profiles/bathymetry/`` flown over; empty: the plane seabed below."""
     vehicle: str = "slocum-hybrid"
@@ -411,15 +433,15 @@ def sample_at(
         sog = max(0.0, tr["sog_m_s"] + float(rng.normal(0.0, _f(cfg, "noise_speed_m_s", 0.02))))
         return GpsSample(t_ns, utc_ns, lat, lon, alt_msl_m=float(rng.normal(0.0, 2 * sig)), geoid_sep_m=-32.1,
                          fix_quality=1, num_sats=12, hdop=0.8, pdop=1.4, vdop=1.1, sog_m_s=sog,
-                         cog_deg=tr["cog_deg"], mag_var_deg=13.1, sigma_lat_m=sig, sigma_lon_m=sig,
+                         cog_deg=tr["cog_deg"], mag_var_deg=spec.declination_deg, sigma_lat_m=sig, sigma_lon_m=sig,
                          sigma_alt_m=2 * sig, rms_m=sig, sat_ids=(2, 5, 7, 9, 13, 15, 18, 21, 24, 26, 29, 30))
     if kind == "compass":
         hdg = (tr["heading_deg"] + float(rng.normal(_f(cfg, "bias_deg", 0.0), _f(cfg, "noise_deg", 0.3)))) % 360.0
-        var = _f(cfg, "variation_deg", 13.1)
+        var = _f(cfg, "variation_deg", spec.declination_deg)
         return HeadingSample(t_ns, hdg, (hdg - var) % 360.0, 0.0, var)
     if kind == "imu":
         hdg = (tr["heading_deg"] + float(rng.normal(0.0, _f(cfg, "noise_deg", 0.3)))) % 360.0
-        return ImuSample(t_ns, tr["roll_deg"], tr["pitch_deg"], hdg, (hdg - 13.1) % 360.0, (0.0, 0.0, 0.0),
+        return ImuSample(t_ns, tr["roll_deg"], tr["pitch_deg"], hdg, (hdg - spec.declination_deg) % 360.0, (0.0, 0.0, 0.0),
                          (0.0, 0.0, -9.81))
     p_true = _pressure_dbar(tr["depth_m"], tr["lat_deg"])
     temp = 14.0 - 0.12 * tr["depth_m"]

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import sys
@@ -33,7 +34,7 @@ from sim_core.samples import (
 )
 
 __all__ = [
-    "KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid", "sensor_samples",
+    "CAN_SUFFIXES", "KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid", "sensor_samples",
 ]
 
 KIND_OF_SAMPLE: dict[type, str] = {
@@ -57,6 +58,11 @@ TRUTH_COLUMNS = (
 """Columns of the truth CSV: one row per message; ``valid`` says whether the sample behind it was
 (a GPS fix, DVL bottom lock, an altimeter return); ``range_m`` is the true slant range along an
 altimeter's beam (empty for other instruments)."""
+
+
+CAN_SUFFIXES = (".asc", ".blf", ".csv", ".log", ".trc")
+"""What ``--out`` of a CAN instrument may end in: python-can's log formats, ``.log`` as candump lines."""
+_CANDUMP_SUFFIXES = (".log", ".txt", "")
 
 
 def sample_valid(sample: Any) -> bool:
@@ -192,22 +198,29 @@ def emit_dive(
 ) -> EmitReport:
     """Write the dive's stream of one instrument (see :mod:`hil_bridge.commands.emit`)."""
     profile = load_instrument(profile_name)
+    suffix = Path(out).suffix.lower()
+    if profile.is_can and out != "-" and suffix not in (*CAN_SUFFIXES, *_CANDUMP_SUFFIXES):
+        # checked before any file is created: a refused run leaves nothing behind
+        raise ConfigError(f"--out {out}: a CAN instrument writes a CAN log; use one of "
+                          f"{' '.join(CAN_SUFFIXES)} (or - for candump lines on stdout), got {suffix or 'no suffix'!r}")
     spec = DiveSpec()
     report = EmitReport()
     truth_f = None
     writer = None
+    created: list[Path] = []
     if truth is not None:
         try:
             truth_f = open(truth, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed below
+            created.append(Path(truth))
         except OSError as exc:
             raise ConfigError(f"--truth: cannot write {truth}: {exc.strerror}") from None
         writer = csv.writer(truth_f)
         writer.writerow(TRUTH_COLUMNS)
     can_logger = None
-    suffix = Path(out).suffix.lower()
-    use_can_logger = profile.is_can and out != "-" and suffix not in (".log", ".txt", "")
+    use_can_logger = profile.is_can and out != "-" and suffix not in _CANDUMP_SUFFIXES
     fh: IO[bytes] | None = None
     close_fh = False
+    ok = False
     try:
         if use_can_logger:
             import can
@@ -215,6 +228,8 @@ def emit_dive(
             can_logger = can.Logger(out)
         else:
             fh, close_fh = _open_out(out)
+        if out != "-":
+            created.append(Path(out))
         truth_obj = dive_truth(spec, duration_s)
         report.duration_s = truth_obj.duration_s
         for em, tr in dive_messages(profile, seed=seed, truth=truth_obj):
@@ -241,15 +256,21 @@ def emit_dive(
                     [f"{em.t_ns / NS_PER_S:.3f}", em.message, int(sample_valid(em.sample))]
                     + [_fmt(row.get(c, math.nan)) for c in TRUTH_COLUMNS[3:]]
                 )
+        ok = True
     finally:
         if can_logger is not None:
             can_logger.stop()
         if fh is not None:
-            fh.flush()
+            with contextlib.suppress(OSError):  # a reader that went away (BrokenPipeError) is handled above us
+                fh.flush()
             if close_fh:
                 fh.close()
         if truth_f is not None:
             truth_f.close()
+        if not ok:  # nothing half-written: a failed emit removes the files it created
+            for p in created:
+                with contextlib.suppress(OSError):
+                    p.unlink()
     return report
 
 

@@ -45,3 +45,50 @@ def test_every_tool_has_help_and_writes_nothing(tool: Path, tmp_path: Path) -> N
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("usage:")
     assert list(tmp_path.iterdir()) == []  # make_demo_dem.py used to write a 170 kB file named --help
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    from hil_bridge.cli import main
+
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_emit_can_instrument_to_a_wrong_suffix_leaves_nothing(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    rc, _, err = _cli(["emit", "garmin-gps19x-n2k", "--duration", "5s", "--out", str(tmp_path / "foo.nmea"),
+                       "--truth", str(tmp_path / "t.csv")], capsys)
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    for suffix in (".asc", ".blf", ".csv", ".log", ".trc"):
+        assert suffix in err
+    assert list(tmp_path.iterdir()) == []  # no --truth file, no half-written output
+
+
+def test_emit_can_instrument_to_a_python_can_log(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import can
+
+    rc, _, err = _cli(["emit", "garmin-gps19x-n2k", "--duration", "5s", "--out", str(tmp_path / "foo.asc")], capsys)
+    assert rc == 0, err
+    msgs = list(can.ASCReader(str(tmp_path / "foo.asc")))
+    assert len(msgs) > 10
+
+
+def test_emit_and_run_share_the_magnetic_declination_and_the_date(capsys: pytest.CaptureFixture[str]) -> None:
+    """The canned dive's RMC variation and date are the default rig's environment's (-17.0 W, 2024)."""
+    from hil_bridge.emit.canned_dive import DiveSpec
+    from hil_bridge.rig import load_rig
+    from sim_core.environment.profile import load_environment
+
+    env = load_environment(load_rig("loopback").environment)
+    assert env.start_utc is not None
+    dec = env.declination().declination_deg(*env.origin[:2])
+    spec = DiveSpec()
+    assert spec.declination_deg == dec
+    assert spec.start_utc_ns == round(env.start_utc.timestamp()) * 10**9
+    rc, out, _ = _cli(["emit", "ublox-m8n", "--duration", "3s"], capsys)
+    assert rc == 0
+    rmc = next(line for line in out.splitlines() if line[3:6] == "RMC").split(",")
+    assert float(rmc[10]) == abs(dec) and rmc[11][0] == ("W" if dec < 0 else "E")
+    assert rmc[9] == env.start_utc.strftime("%d%m%y")
