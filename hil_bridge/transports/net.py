@@ -26,7 +26,7 @@ from typing import ClassVar
 from hil_bridge.errors import ConfigError, TransportError
 from hil_bridge.transports.base import Option, ParsedUrl, Transport, parse_bool
 
-__all__ = ["TcpTransport", "UdpTransport", "split_host_port"]
+__all__ = ["TcpTransport", "UdpTransport", "resolve", "split_host_port"]
 
 LOOPBACK = "127.0.0.1"
 
@@ -44,6 +44,20 @@ def split_host_port(url: str, location: str, *, default_host: str = LOOPBACK) ->
     if not 0 <= port <= 65535:
         raise ConfigError(f"{url!r}: port must be in 0..65535, got {port}")
     return host, port
+
+
+def resolve(url: str, host: str, port: int, kind: socket.SocketKind) -> tuple[str, int]:
+    """``host`` resolved to a numeric address, once, when the transport opens: a name that does not
+    resolve is a one-line :class:`TransportError` naming the URL (not a stream of silent drops)."""
+    try:
+        infos = socket.getaddrinfo(host, port, type=kind)
+    except socket.gaierror as exc:
+        raise TransportError(f"{url}: cannot resolve host {host!r}: {exc.strerror}") from None
+    except UnicodeError:  # an IDNA label that is too long or empty
+        raise TransportError(f"{url}: {host!r} is not a valid host name") from None
+    # prefer IPv4 (the loopback services of a bench are there), else the first answer
+    fam, _, _, _, addr = next((i for i in infos if i[0] == socket.AF_INET), infos[0])
+    return str(addr[0]), int(addr[1])
 
 
 def _family(host: str) -> socket.AddressFamily:
@@ -104,14 +118,21 @@ class UdpTransport(Transport[bytes]):
         return self._sock.fileno() if self._sock is not None else None
 
     def _open(self) -> None:
-        s = socket.socket(_family(self.host), socket.SOCK_DGRAM)
+        if self.listen:
+            local = self.host
+            if self.peer is not None:
+                self.peer = resolve(self.url, *self.peer, socket.SOCK_DGRAM)
+        else:
+            self.peer = resolve(self.url, self.host, self.port, socket.SOCK_DGRAM)
+            local = self.peer[0]
+        s = socket.socket(_family(local), socket.SOCK_DGRAM)
         try:
             if self.listen:
                 s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
                 s.bind((self.host, self.port))
-            elif _is_loopback(self.host):
+            elif _is_loopback(local):
                 # a client of a local service listens for its answers on loopback only
-                s.bind(("::1" if ":" in self.host else LOOPBACK, 0))
+                s.bind(("::1" if ":" in local else LOOPBACK, 0))
             s.setblocking(False)
         except OSError:
             s.close()
@@ -177,6 +198,7 @@ class TcpTransport(Transport[bytes]):
         self._server: socket.socket | None = None
         self._conns: list[_Conn] = []
         self._connecting: socket.socket | None = None
+        self._target: tuple[str, int] = (host, port)
         self._next_try_ns = 0
         self._rr = 0
         self.connects = 0
@@ -229,12 +251,13 @@ class TcpTransport(Transport[bytes]):
                 raise
             self._server = s
         else:
+            self._target = resolve(self.url, self.host, self.port, socket.SOCK_STREAM)
             self._try_connect()
 
     def _try_connect(self) -> None:
-        s = socket.socket(_family(self.host), socket.SOCK_STREAM)
+        s = socket.socket(_family(self._target[0]), socket.SOCK_STREAM)
         s.setblocking(False)
-        rc = s.connect_ex((self.host, self.port))
+        rc = s.connect_ex(self._target)
         if rc in (0, errno.EINPROGRESS):
             self._connecting = s
             self._check_connecting()

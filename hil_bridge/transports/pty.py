@@ -125,14 +125,48 @@ def _inq(fd: int) -> int:
     return int(struct.unpack("i", buf)[0])
 
 
+def _check_name(url: str, name: str) -> None:
+    """The port name of ``pty://NAME``: one path component (the symlink made in the run directory)."""
+    if not name:
+        raise ConfigError(f"{url}: no port name (expected pty://NAME, e.g. pty://ttyGPS: the symlink NAME "
+                          "made in the run directory)")
+    if "/" in name:
+        raise ConfigError(f"{url}: {name!r} is a path, but a pty is named, not placed: pty://NAME makes the "
+                          "symlink NAME in the run directory (--run-dir); a real device is serial:///dev/...")
+    if name in (".", ".."):
+        raise ConfigError(f"{url}: {name!r} is not a port name (expected pty://NAME, e.g. pty://ttyGPS)")
+    if not _NAME.fullmatch(name):
+        bad = sorted({c for c in name if not _NAME.fullmatch(c)})
+        raise ConfigError(f"{url}: the port name {name!r} has {' '.join(repr(c) for c in bad)}: use letters, "
+                          "digits, '_', '.' or '-'")
+
+
+def _count(lo: int, what: str) -> Callable[[str], int]:
+    """An integer URL option at least ``lo``, with an error that says what it counts."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise ValueError(f"expected {what} (a whole number >= {lo})") from None
+        if v < lo:
+            raise ValueError(f"expected {what} >= {lo}")
+        return v
+
+    return parse
+
+
 class PtyTransport(Transport[bytes]):
     """A paced, non-blocking virtual serial port (see the module docstring)."""
 
     scheme = "pty"
     OPTIONS: ClassVar[dict[str, Option]] = {
-        "min_baud": Option(int, 0, "lowest peer baud rate the stream needs; a lower one is reported"),
-        "max_backlog": Option(int, 4096, "bytes the peer may leave unread before output is dropped"),
-        "max_pending": Option(int, 4096, "bytes queued for pacing before messages are dropped"),
+        "min_baud": Option(_count(0, "a baud rate in bits/s"), 0,
+                           "lowest peer baud rate the stream needs; a lower one is reported"),
+        "max_backlog": Option(_count(1, "a number of bytes"), 4096,
+                              "bytes the peer may leave unread before output is dropped"),
+        "max_pending": Option(_count(1, "a number of bytes"), 4096,
+                              "bytes queued for pacing before messages are dropped"),
     }
 
     def __init__(
@@ -145,8 +179,7 @@ class PtyTransport(Transport[bytes]):
         max_pending: int = 4096,
         url: str | None = None,
     ) -> None:
-        if not _NAME.fullmatch(name):
-            raise ConfigError(f"pty://{name}: the name must be letters, digits, '_', '.' or '-'")
+        _check_name(url or f"pty://{name}", name)
         super().__init__(url or f"pty://{name}")
         self.name = name
         self.link = Path(run_dir) / name
