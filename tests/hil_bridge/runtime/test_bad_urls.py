@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from hil_bridge.errors import ConfigError, HilBridgeError, TransportError
-from hil_bridge.transports import open_transport
+from hil_bridge.transports import TRANSPORTS, open_transport
 
 
 @pytest.mark.parametrize(("url", "words"), [
@@ -32,7 +32,7 @@ def test_bad_pty_urls_say_what_is_wrong(url: str, words: str, tmp_path: Path) ->
 @pytest.mark.parametrize("url", ["udp://nohost.invalid:9999", "tcp://nohost.invalid:9999"])
 def test_unresolvable_hosts_fail_at_open(url: str, tmp_path: Path) -> None:
     """`.invalid` never resolves (RFC 6761): refused at open instead of dropping every message later."""
-    t = open_transport(url, run_dir=tmp_path)
+    t = TRANSPORTS.create(url, tmp_path)
     with pytest.raises(TransportError) as ei:
         t.open()
     assert isinstance(ei.value, HilBridgeError)
