@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 from collections.abc import Sequence
 
@@ -48,10 +49,30 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NEGATIVE = re.compile(r"^-[\d.]")
+_DURATION_OPTIONS = frozenset({"--duration"})
+
+
+def _attach_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--duration -5m`` -> ``--duration=-5m``: argparse takes ``-5m`` for an option and says "expected
+    one argument"; attached, the value reaches the duration parser, which says what is wrong with it."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok in _DURATION_OPTIONS and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``hil-bridge`` script; returns the process exit status."""
     parser = _build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_attach_negative_values(sys.argv[1:] if argv is None else argv))
     if not hasattr(args, "_run"):
         parser.print_help()
         return 2

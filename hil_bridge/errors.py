@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "DecodeError", "HilBridgeError", "LinkTimeoutError", "TransportError"]
+import difflib
+from collections.abc import Iterable
+
+__all__ = [
+    "ConfigError", "DecodeError", "HilBridgeError", "LinkTimeoutError", "TransportError", "unknown_key_message",
+]
 
 
 class HilBridgeError(Exception):
@@ -23,3 +28,13 @@ class TransportError(HilBridgeError, OSError):
 
 class LinkTimeoutError(HilBridgeError, TimeoutError):
     """A peer did not answer in time (lockstep, polled instruments)."""
+
+
+def unknown_key_message(key: str, known: Iterable[str]) -> str:
+    """``no such key; did you mean 'environment'?`` (the nearest known key by :mod:`difflib`), or the
+    known keys when none is near: the tail of a one-line error about a misspelled key."""
+    names = sorted(known)
+    near = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+    if near:
+        return f"no such key; did you mean {near[0]!r}?"
+    return f"no such key (known: {', '.join(names)})"

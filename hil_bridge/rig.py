@@ -48,6 +48,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from hil_bridge.durations import parse_duration as _parse_duration
 from hil_bridge.errors import ConfigError
 from hil_bridge.instruments import InstrumentProfile, load_instrument
 from hil_bridge.links.profile import FlightComputerProfile, load_flight_computer
@@ -124,21 +125,9 @@ def shipped_rigs() -> list[Path]:
     return sorted((PROFILES_DIR / "rigs").glob("*.toml"))
 
 
-def parse_duration(text: str, what: str = "duration") -> float:
-    """``90``, ``90s``, ``10m``, ``2h``, ``1d`` (or a number of seconds) as seconds; one-line error."""
-    t = str(text).strip().lower()
-    units = {"s": 1.0, "m": 60.0, "h": 3600.0, "d": 86400.0}
-    mult = 1.0
-    if t and t[-1] in units:
-        mult = units[t[-1]]
-        t = t[:-1]
-    try:
-        value = float(t) * mult
-    except ValueError:
-        raise ConfigError(f"{what}: expected a duration like 90s, 10m or 2h, got {text!r}") from None
-    if not 0 < value < float("inf"):
-        raise ConfigError(f"{what}: expected a positive duration, got {text!r}")
-    return value
+def parse_duration(text: str | float, what: str = "duration") -> float:
+    """``90``, ``90s``, ``10m``, ``2h``, ``1d``, ``1h30m`` as seconds; one-line error (:mod:`hil_bridge.durations`)."""
+    return _parse_duration(text, what)
 
 
 def parse_utc(text: str, what: str = "start time") -> datetime:
@@ -268,7 +257,7 @@ def load_rig(name_or_path: str | Path) -> Rig:
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise c.fail("seed", "a non-negative integer", seed)
     start_time = parse_utc(raw["start_time"], f"{source}: start_time") if "start_time" in raw else None
-    duration = parse_duration(str(raw["duration"]), f"{source}: duration") if "duration" in raw else None
+    duration = parse_duration(raw["duration"], f"{source}: duration") if "duration" in raw else None
 
     veh = c.table(raw, "vehicle", {"profile", "model", "start"}, required=True)
     model = c.text(veh, "model", "vehicle.model", "6dof")

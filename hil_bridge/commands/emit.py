@@ -12,28 +12,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import sys
 
 HELP = "write the byte stream an instrument profile sends during the canned dive (and its truth as CSV)"
 
 __all__ = ["HELP", "add_arguments", "parse_duration", "run"]
 
-_DURATION = re.compile(r"^(?:(\d+(?:\.\d+)?)h)?(?:(\d+(?:\.\d+)?)m)?(?:(\d+(?:\.\d+)?)s)?$")
-
-
 def parse_duration(text: str) -> float:
-    """``60s``, ``10m``, ``2h``, ``1h30m``, ``1.5s`` to seconds; ConfigError (one line) otherwise."""
-    from hil_bridge.errors import ConfigError
+    """``60s``, ``10m``, ``2h``, ``1h30m``, ``1.5s`` to seconds (:mod:`hil_bridge.durations`: the syntax of
+    every command); ConfigError (one line) otherwise."""
+    from hil_bridge.durations import parse_duration as parse
 
-    m = _DURATION.match(text.strip()) if text else None
-    if not text or m is None or not any(m.groups()):
-        raise ConfigError(f"--duration: expected a duration like 60s, 10m, 2h or 1h30m, got {text!r}")
-    h, mi, s = (float(g) if g else 0.0 for g in m.groups())
-    seconds = 3600.0 * h + 60.0 * mi + s
-    if seconds <= 0:
-        raise ConfigError(f"--duration: expected a duration > 0, got {text!r}")
-    return seconds
+    return parse(text, "--duration")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bridge.codecs.registry import Codec, CodecRegistry, default_registry
-from hil_bridge.errors import ConfigError
+from hil_bridge.errors import ConfigError, unknown_key_message
 from hil_bridge.paths import PROFILES_DIR, resolve_profile
 
 __all__ = [
@@ -177,6 +177,10 @@ class _Errors:
             msg += f", got {got!r}"
         self.lines.append(msg)
 
+    def unknown(self, where: str, key: str, known: set[str] | frozenset[str]) -> None:
+        """A key no table of this kind has: name the nearest known one (difflib) and the rest."""
+        self.lines.append(f"{self.source}: {where}{key}: {unknown_key_message(key, known)}")
+
     def add_line(self, line: str) -> None:
         # codec and sensor validators already name the file; keep their line as it is
         self.lines.append(line if line.startswith(self.source) else f"{self.source}: {line}")
@@ -277,15 +281,20 @@ def load_instrument(name_or_path: str | Path, registry: CodecRegistry | None = N
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InstrumentProfileError([f"{source}: not valid TOML: {exc}"]) from None
-    return profile_from_dict(data, source, registry)
+    return profile_from_dict(data, source, registry, file_stem=path.stem)
 
 
-def profile_from_dict(data: Mapping[str, Any], source: str, registry: CodecRegistry | None = None) -> InstrumentProfile:
-    """Validate a parsed profile table (see :func:`load_instrument`)."""
+def profile_from_dict(data: Mapping[str, Any], source: str, registry: CodecRegistry | None = None, *,
+                      file_stem: str | None = None) -> InstrumentProfile:
+    """Validate a parsed profile table (see :func:`load_instrument`); ``file_stem``: the file's name
+    without ``.toml``, which the profile's ``name`` must equal (profiles are found by file name)."""
     reg = registry or default_registry()
     err = _Errors(source)
+    if file_stem is not None and isinstance(data.get("name"), str) and data["name"] != file_stem:
+        err.add("name", f"the file's name {file_stem!r} (a profile is found by its file name: rename one "
+                        "or the other)", data["name"])
     for key in sorted(set(data) - _TOP_KEYS):
-        err.add(key, f"no such field (known: {', '.join(sorted(_TOP_KEYS))})", None)
+        err.unknown("", key, _TOP_KEYS)
 
     name = _str(data, "name", err, pattern=_NAME, what="a lower-case name of letters, digits, '.', '_' or '-'")
     manufacturer = _str(data, "manufacturer", err)
@@ -383,7 +392,7 @@ def _messages(v: object, codec: Codec | None, rate_hz: float | None, err: _Error
             err.add(where, "a table with name and optionally every or rate_hz", m)
             continue
         for key in sorted(set(m) - {"name", "every", "rate_hz"}):
-            err.add(f"{where}.{key}", "no such field (known: every, name, rate_hz)", None)
+            err.unknown(f"{where}.", key, {"name", "every", "rate_hz"})
         name = m.get("name")
         if not isinstance(name, str) or not name:
             err.add(f"{where}.name", "a message name", name if name is not None else "missing")
@@ -422,7 +431,7 @@ def _link(data: Mapping[str, Any], codec: Codec | None, err: _Errors) -> SerialL
         return None
     if kind == "serial":
         for key in sorted(set(t) - {"baud", "framing"}):
-            err.add(f"serial.{key}", "no such field (known: baud, framing)", None)
+            err.unknown("serial.", key, {"baud", "framing"})
         baud = t.get("baud")
         if baud not in BAUD_RATES or isinstance(baud, bool):
             err.add("serial.baud", "one of " + ", ".join(map(str, BAUD_RATES)), baud if baud is not None else "missing")
@@ -434,7 +443,7 @@ def _link(data: Mapping[str, Any], codec: Codec | None, err: _Errors) -> SerialL
         return SerialLink(int(baud), framing)
     if kind == "can":
         for key in sorted(set(t) - {"bitrate"}):
-            err.add(f"can.{key}", "no such field (known: bitrate)", None)
+            err.unknown("can.", key, {"bitrate"})
         bitrate = t.get("bitrate", 250_000)
         if bitrate not in CAN_BITRATES or isinstance(bitrate, bool):
             err.add("can.bitrate", "one of " + ", ".join(map(str, CAN_BITRATES)), bitrate)
@@ -443,7 +452,7 @@ def _link(data: Mapping[str, Any], codec: Codec | None, err: _Errors) -> SerialL
             err.add("can", f"a [serial] or [network] link for protocol {codec.name}", "can")
         return CanLink(int(bitrate))
     for key in sorted(set(t) - {"transport", "port"}):
-        err.add(f"network.{key}", "no such field (known: port, transport)", None)
+        err.unknown("network.", key, {"transport", "port"})
     transport = t.get("transport")
     if transport not in ("tcp", "udp"):
         err.add("network.transport", "'tcp' or 'udp'", transport)
@@ -478,7 +487,7 @@ def _poll(v: object, polled: bool, codec: Codec | None, err: _Errors) -> tuple[b
         err.add("poll", "a table with commands = [...]", v)
         return ()
     for key in sorted(set(v) - {"commands"}):
-        err.add(f"poll.{key}", "no such field (known: commands)", None)
+        err.unknown("poll.", key, {"commands"})
     cmds = v.get("commands")
     if not isinstance(cmds, list) or not cmds or not all(isinstance(c, str) and c for c in cmds):
         err.add("poll.commands", "a non-empty list of request strings", cmds)

@@ -92,3 +92,24 @@ def test_emit_and_run_share_the_magnetic_declination_and_the_date(capsys: pytest
     rmc = next(line for line in out.splitlines() if line[3:6] == "RMC").split(",")
     assert float(rmc[10]) == abs(dec) and rmc[11][0] == ("W" if dec < 0 else "E")
     assert rmc[9] == env.start_utc.strftime("%d%m%y")
+
+
+@pytest.mark.parametrize(("text", "seconds"), [("1h30m", 5400.0), ("90s", 90.0), ("2h", 7200.0), ("1d", 86400.0),
+                                               ("600", 600.0), ("1.5s", 1.5), ("10m30s", 630.0)])
+def test_one_duration_syntax(text: str, seconds: float) -> None:
+    from hil_bridge.commands.emit import parse_duration as emit_duration
+    from hil_bridge.durations import format_duration, parse_duration
+    from hil_bridge.rig import parse_duration as rig_duration
+
+    assert parse_duration(text) == emit_duration(text) == rig_duration(text) == seconds
+    assert parse_duration(format_duration(seconds)) == seconds
+
+
+@pytest.mark.parametrize("command", [["run"], ["emit", "ublox-m8n"]])
+def test_negative_duration_is_a_clear_error_for_every_command(command: list[str],
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """``--duration -5m`` reached argparse as an option ("expected one argument"); now the parser says why."""
+    rc, out, err = _cli([*command, "--duration", "-5m"], capsys)
+    assert rc == 2 and out == ""
+    assert err.strip() == f"hil-bridge {command[0]}: --duration: expected a duration > 0 (90s, 10m, 2h or 1h30m), " \
+                          "got '-5m'"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import re
 import textwrap
 from pathlib import Path
 from types import SimpleNamespace
@@ -48,8 +49,10 @@ max_range_m = 50.0
 """
 
 
-def _write(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
-    p = tmp_path / name
+def _write(tmp_path: Path, text: str, name: str | None = None) -> Path:
+    """The profile in a file named after it (``name``: another file name, to test that check)."""
+    m = re.search(r'^\s*name\s*=\s*"([^"]*)"', text, re.MULTILINE)
+    p = tmp_path / (name or f"{m.group(1) if m and m.group(1) else 'p'}.toml")
     p.write_text(textwrap.dedent(text))
     return p
 
@@ -149,7 +152,7 @@ def test_missing_fields_and_unknown_top_level_keys(tmp_path: Path) -> None:
     path = _write(tmp_path, 'name = "x"\nprotocl = "nmea0183"\n')
     errs = _errors(path)
     src = str(path)
-    assert errs[0].startswith(f"{src}: protocl: expected no such field (known: ")
+    assert errs[0] == f"{src}: protocl: no such key; did you mean 'protocol'?"
     assert f"{src}: manufacturer: expected a non-empty string, got 'missing'" in errs
     assert f"{src}: protocol: expected a protocol name, got 'missing'" in errs
     assert f"{src}: rate_hz: expected a sample rate in Hz, got 'missing'" in errs
@@ -275,8 +278,10 @@ def test_profiles_check_cli_passes_on_shipped_profiles() -> None:
 
 
 def test_profiles_check_cli_lists_every_error_and_exits_1(tmp_path: Path) -> None:
-    a = _write(tmp_path, GOOD.replace("baud = 9600", "baud = 1"), "a.toml")
-    b = _write(tmp_path, GOOD.replace("rate_hz = 2.0", "rate_hz = 0").replace('"RANGE"', '"NOPE"'), "b.toml")
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a = _write(tmp_path / "a", GOOD.replace("baud = 9600", "baud = 1"))
+    b = _write(tmp_path / "b", GOOD.replace("rate_hz = 2.0", "rate_hz = 0").replace('"RANGE"', '"NOPE"'))
     proc = _cli("profiles", "check", str(a), str(b))
     assert proc.returncode == 1
     lines = proc.stdout.splitlines()
@@ -292,7 +297,7 @@ def test_durations_parse(text: str, seconds: float) -> None:
     assert parse_duration(text) == seconds
 
 
-@pytest.mark.parametrize("text", ["", "60", "10 m", "2hours", "-5s", "0s", "1m1h", "s"])
+@pytest.mark.parametrize("text", ["", "10 m", "2hours", "-5s", "0s", "1m1h", "s", "inf"])
 def test_bad_durations_are_one_line_errors(text: str) -> None:
     with pytest.raises(ConfigError) as info:
         parse_duration(text)
@@ -302,7 +307,7 @@ def test_bad_durations_are_one_line_errors(text: str) -> None:
 def test_emit_bad_duration_is_a_one_line_error_exit_2() -> None:
     proc = _cli("emit", "tritech-pa500", "--duration", "ten minutes")
     assert proc.returncode == 2 and proc.stdout == ""
-    assert proc.stderr.strip() == ("hil-bridge emit: --duration: expected a duration like 60s, 10m, 2h or 1h30m, "
+    assert proc.stderr.strip() == ("hil-bridge emit: --duration: expected a duration like 90s, 10m, 2h or 1h30m, "
                                    "got 'ten minutes'")
 
 
@@ -326,3 +331,15 @@ def test_a_stream_too_fast_for_its_baud_rate_is_rejected(tmp_path: Path) -> None
     # interfaces.md: "a PD0 stream with bottom track at 2 Hz needs at least 19200 baud"
     assert line.startswith(f"{path}: serial.baud: expected at least 19200 baud for this message set (about ")
     assert line.endswith(" B/s at 2 Hz), got 9600")
+
+
+def test_profile_name_must_be_its_file_name(tmp_path: Path) -> None:
+    """The README: a profile is found by its file name, so ``name`` must equal it; ``profiles check`` says so."""
+    path = _write(tmp_path, GOOD, "renamed.toml")
+    proc = _cli("profiles", "check", str(path))
+    assert proc.returncode == 1
+    name = re.search(r'^name = "([^"]+)"', textwrap.dedent(GOOD), re.MULTILINE)
+    assert name is not None
+    assert proc.stdout.splitlines() == [
+        f"{path}: name: expected the file's name 'renamed' (a profile is found by its file name: rename one or "
+        f"the other), got {name.group(1)!r}"]
