@@ -49,8 +49,8 @@ from pathlib import Path
 from typing import Any
 
 from hil_bridge.durations import parse_duration as _parse_duration
-from hil_bridge.errors import ConfigError
-from hil_bridge.instruments import InstrumentProfile, load_instrument
+from hil_bridge.errors import ConfigError, unknown_key_message
+from hil_bridge.instruments import InstrumentProfile, load_instrument, sensor_config_class
 from hil_bridge.links.profile import FlightComputerProfile, load_flight_computer
 from hil_bridge.loopback.controller import Mission
 from hil_bridge.paths import PROFILES_DIR, resolve_profile
@@ -151,17 +151,30 @@ class _Checker:
             msg += f", got {got!r}"
         return ConfigError(msg)
 
-    def table(self, d: Mapping[str, Any], key: str, allowed: set[str], *, required: bool = False) -> dict[str, Any]:
+    def unknown(self, d: Mapping[str, Any], allowed: set[str], prefix: str = "") -> None:
+        """Refuse the first key of ``d`` not in ``allowed``, naming the nearest allowed one."""
+        unknown = set(d) - allowed
+        if unknown:
+            key = sorted(unknown)[0]
+            raise ConfigError(f"{self.source}: {prefix}{key}: {unknown_key_message(key, allowed)}")
+
+    def table(self, d: Mapping[str, Any], key: str, allowed: set[str], *, required: bool = False,
+              fld: str | None = None) -> dict[str, Any]:
+        fld = fld or key
         v = d.get(key)
         if v is None:
             if required:
-                raise self.fail(key, "a table")
+                raise self.fail(fld, "a table")
             return {}
         if not isinstance(v, dict):
-            raise self.fail(key, "a table", v)
-        unknown = set(v) - allowed
-        if unknown:
-            raise self.fail(f"{key}.{sorted(unknown)[0]}", f"one of {sorted(allowed)}", "unknown key")
+            raise self.fail(fld, "a table", v)
+        self.unknown(v, allowed, f"{fld}.")
+        return v
+
+    def flag(self, d: Mapping[str, Any], key: str, fld: str, default: bool) -> bool:
+        v = d.get(key, default)
+        if not isinstance(v, bool):
+            raise self.fail(fld, "true or false", v)
         return v
 
     def text(self, d: Mapping[str, Any], key: str, fld: str, default: str | None = None) -> str:
@@ -171,10 +184,16 @@ class _Checker:
         return v
 
     def number(self, d: Mapping[str, Any], key: str, fld: str, default: float | None = None, *,
-               lo: float = -1e12, hi: float = 1e12) -> float:
+               lo: float, hi: float, unit: str = "") -> float:
+        """A number in [lo, hi] (``unit`` for the message); a missing one without a default is an error."""
         v = d.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= float(v) <= hi:
-            raise self.fail(fld, f"a number in [{lo:g}, {hi:g}]", v)
+        u = f" {unit}" if unit else ""
+        if v is None:
+            raise self.fail(fld, f"a number in [{lo:g}, {hi:g}]{u}", "missing")
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise self.fail(fld, f"a number ({unit})" if unit else "a number", v)
+        if not lo <= float(v) <= hi:
+            raise self.fail(fld, f"a number in [{lo:g}, {hi:g}]{u}", v)
         return float(v)
 
     def latlon_list(self, v: object, fld: str) -> tuple[tuple[float, float], ...]:
@@ -189,13 +208,38 @@ class _Checker:
         return tuple(out)
 
     def start(self, d: Mapping[str, Any], fld: str) -> Start:
-        s = self.table(d, "start", {"lat_deg", "lon_deg", "depth_m", "heading_deg"}, required=True)
+        s = self.table(d, "start", {"lat_deg", "lon_deg", "depth_m", "heading_deg"}, required=True,
+                       fld=f"{fld}.start")
         return Start(
-            self.number(s, "lat_deg", f"{fld}.start.lat_deg", lo=-90, hi=90),
-            self.number(s, "lon_deg", f"{fld}.start.lon_deg", lo=-180, hi=360),
-            self.number(s, "depth_m", f"{fld}.start.depth_m", 0.0, lo=0, hi=11000),
-            self.number(s, "heading_deg", f"{fld}.start.heading_deg", 0.0, lo=-360, hi=360),
+            self.number(s, "lat_deg", f"{fld}.start.lat_deg", lo=-90, hi=90, unit="deg"),
+            self.number(s, "lon_deg", f"{fld}.start.lon_deg", lo=-180, hi=360, unit="deg"),
+            self.number(s, "depth_m", f"{fld}.start.depth_m", 0.0, lo=0, hi=11000, unit="m"),
+            self.number(s, "heading_deg", f"{fld}.start.heading_deg", 0.0, lo=-360, hi=360, unit="deg"),
         )
+
+
+_MISSION_RANGES: dict[str, tuple[float, float, str]] = {
+    # field: (lo, hi, unit) -- what a glider can do: depths within a deep glider's 1000 m rating,
+    # actuator setpoints within any shipped vehicle's travel (the vehicle profile clamps further)
+    "dive_depth_m": (1.0, 1000.0, "m"),
+    "climb_depth_m": (0.0, 999.0, "m"),
+    "min_altitude_m": (0.0, 500.0, "m"),
+    "surface_depth_m": (0.0, 50.0, "m"),
+    "waypoint_radius_m": (1.0, 100_000.0, "m"),
+    "dive_pump_cc": (-2000.0, 0.0, "cc (negative: less buoyant)"),
+    "climb_pump_cc": (0.0, 2000.0, "cc (positive: more buoyant)"),
+    "surface_pump_cc": (0.0, 2000.0, "cc (positive: more buoyant)"),
+    "dive_battery_m": (-0.5, 0.5, "m (+ forward)"),
+    "climb_battery_m": (-0.5, 0.5, "m (+ forward)"),
+    "thruster": (-1.0, 1.0, "(fraction of full scale)"),
+    "assumed_attack_deg": (-20.0, 20.0, "deg"),
+    "heading_gain": (0.0, 10.0, ""),
+    "heading_rate_gain": (0.0, 10.0, ""),
+    "rudder_limit_rad": (0.0, 1.5708, "rad"),
+    "line_gain_per_m": (0.0, 1.0, "per m"),
+}
+"""Physical ranges of the numeric [mission] fields (hil_bridge.loopback.controller.Mission)."""
+_MISSION_COUNTS: dict[str, tuple[int, int]] = {"yos_per_surfacing": (1, 1000), "gps_fixes_per_surfacing": (1, 600)}
 
 
 def _mission(c: _Checker, raw: Mapping[str, Any]) -> Mission | None:
@@ -205,25 +249,52 @@ def _mission(c: _Checker, raw: Mapping[str, Any]) -> Mission | None:
     if not isinstance(m, dict):
         raise c.fail("mission", "a table", m)
     names = {f.name: f for f in dataclasses.fields(Mission)}
+    c.unknown(m, set(names), "mission.")
     kwargs: dict[str, Any] = {}
     for key, value in m.items():
-        if key not in names:
-            raise c.fail(f"mission.{key}", f"one of {sorted(names)}", "unknown key")
         if key == "waypoints":
             kwargs[key] = c.latlon_list(value, "mission.waypoints")
         elif names[key].type in ("int",):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise c.fail(f"mission.{key}", "a positive integer", value)
+            lo_i, hi_i = _MISSION_COUNTS.get(key, (1, 1000))
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise c.fail(f"mission.{key}", "a whole number", value)
+            if not lo_i <= value <= hi_i:
+                raise c.fail(f"mission.{key}", f"a whole number in [{lo_i}, {hi_i}]", value)
             kwargs[key] = value
         elif names[key].type in ("bool",):
             if not isinstance(value, bool):
                 raise c.fail(f"mission.{key}", "true or false", value)
             kwargs[key] = value
         else:
-            kwargs[key] = c.number(m, key, f"mission.{key}")
+            lo, hi, unit = _MISSION_RANGES[key]
+            kwargs[key] = c.number(m, key, f"mission.{key}", lo=lo, hi=hi, unit=unit)
     if "waypoints" not in kwargs:
         raise c.fail("mission.waypoints", "a list of [lat_deg, lon_deg] pairs")
-    return Mission(**kwargs)
+    mission = Mission(**kwargs)
+    # the yo: surface < climb turn < dive turn (a dive turn above the climb turn never dives)
+    if not mission.surface_depth_m < mission.climb_depth_m < mission.dive_depth_m:
+        raise c.fail("mission.dive_depth_m", f"surface_depth_m ({mission.surface_depth_m:g} m) < climb_depth_m "
+                     f"({mission.climb_depth_m:g} m) < dive_depth_m", mission.dive_depth_m)
+    return mission
+
+
+def _check_sensor_overrides(c: _Checker, prof: InstrumentProfile, overrides: Mapping[str, Any], fld: str) -> None:
+    """The profile's [sensor] table with the rig's overrides, through the sensor model's own validation."""
+    if not overrides:
+        return
+    from sim_core.errors import SimCoreError
+
+    cls = sensor_config_class(prof.sensor_kind)
+    if cls is None:
+        return
+    if dataclasses.is_dataclass(cls):
+        c.unknown(overrides, {f.name for f in dataclasses.fields(cls)} - {"rate_hz"}, f"{fld}.")
+    body = {k: v for k, v in {**prof.sensor, **overrides}.items() if k != "kind"}
+    body["rate_hz"] = prof.rate_hz
+    try:
+        cls.from_dict(body, c.source)
+    except (SimCoreError, ConfigError, ValueError, TypeError) as exc:
+        raise ConfigError(str(exc).splitlines()[0].replace(f"{c.source}: sensor.", f"{c.source}: {fld}.", 1)) from None
 
 
 def load_rig(name_or_path: str | Path) -> Rig:
@@ -240,9 +311,7 @@ def load_rig(name_or_path: str | Path) -> Rig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{source}: not valid TOML: {exc}") from None
     c = _Checker(source)
-    unknown = set(raw) - _TOP
-    if unknown:
-        raise c.fail(sorted(unknown)[0], f"one of {sorted(_TOP)}", "unknown key")
+    c.unknown(raw, _TOP)
     try:
         mode = Mode(raw.get("mode", "realtime"))
     except ValueError:
@@ -272,9 +341,7 @@ def load_rig(name_or_path: str | Path) -> Rig:
         fld = f"instrument[{i}]"
         if not isinstance(row, dict):
             raise c.fail(fld, "a table", row)
-        extra = set(row) - {"name", "profile", "port", "sensor", "rate_hz"}
-        if extra:
-            raise c.fail(f"{fld}.{sorted(extra)[0]}", "one of name, profile, port, rate_hz, sensor", "unknown key")
+        c.unknown(row, {"name", "profile", "port", "sensor", "rate_hz"}, f"{fld}.")
         name = c.text(row, "name", f"{fld}.name")
         if any(s.name == name for s in instruments):
             raise c.fail(f"{fld}.name", "a name no other instrument has", name)
@@ -283,17 +350,20 @@ def load_rig(name_or_path: str | Path) -> Rig:
         except ConfigError as exc:
             raise ConfigError(f"{source}: {fld}.profile: {exc}") from None
         if "rate_hz" in row:  # the rig configures the instrument's output rate, as on a real bench
-            prof = dataclasses.replace(prof, rate_hz=c.number(row, "rate_hz", f"{fld}.rate_hz", lo=1e-3, hi=100.0))
+            prof = dataclasses.replace(prof, rate_hz=c.number(row, "rate_hz", f"{fld}.rate_hz", lo=1e-3, hi=100.0,
+                                                              unit="Hz"))
         overrides = row.get("sensor", {})
         if not isinstance(overrides, dict):
             raise c.fail(f"{fld}.sensor", "a table of sensor overrides", overrides)
+        _check_sensor_overrides(c, prof, overrides, f"{fld}.sensor")
         instruments.append(InstrumentSpec(name, prof, c.text(row, "port", f"{fld}.port"), overrides))
 
     vessel = None
     if "vessel" in raw:
         v = c.table(raw, "vessel", {"start", "station", "track", "loop"})
         track = c.latlon_list(v["track"], "vessel.track") if "track" in v else ()
-        vessel = VesselSpec(c.start(v, "vessel"), bool(v.get("station", not track)), track, bool(v.get("loop", False)))
+        vessel = VesselSpec(c.start(v, "vessel"), c.flag(v, "station", "vessel.station", not track), track,
+                            c.flag(v, "loop", "vessel.loop", False))
     if any(s.profile.sensor_kind == "usbl" for s in instruments) and vessel is None:
         raise c.fail("vessel", "a [vessel] table: a USBL instrument needs the surface vessel that carries it")
 
