@@ -441,8 +441,8 @@ def sample_at(
         return HeadingSample(t_ns, hdg, (hdg - var) % 360.0, 0.0, var)
     if kind == "imu":
         hdg = (tr["heading_deg"] + float(rng.normal(0.0, _f(cfg, "noise_deg", 0.3)))) % 360.0
-        return ImuSample(t_ns, tr["roll_deg"], tr["pitch_deg"], hdg, (hdg - spec.declination_deg) % 360.0, (0.0, 0.0, 0.0),
-                         (0.0, 0.0, -9.81))
+        return ImuSample(t_ns, tr["roll_deg"], tr["pitch_deg"], hdg, (hdg - spec.declination_deg) % 360.0,
+                         (0.0, 0.0, 0.0), (0.0, 0.0, -9.81))
     p_true = _pressure_dbar(tr["depth_m"], tr["lat_deg"])
     temp = 14.0 - 0.12 * tr["depth_m"]
     if kind == "pressure":

@@ -34,7 +34,8 @@ from sim_core.samples import (
 )
 
 __all__ = [
-    "CAN_SUFFIXES", "KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid", "sensor_samples",
+    "CAN_SUFFIXES", "KIND_OF_SAMPLE", "TRUTH_COLUMNS", "EmitReport", "dive_messages", "emit_dive", "sample_valid",
+    "sensor_samples",
 ]
 
 KIND_OF_SAMPLE: dict[type, str] = {

@@ -56,7 +56,7 @@ def resolve(url: str, host: str, port: int, kind: socket.SocketKind) -> tuple[st
     except UnicodeError:  # an IDNA label that is too long or empty
         raise TransportError(f"{url}: {host!r} is not a valid host name") from None
     # prefer IPv4 (the loopback services of a bench are there), else the first answer
-    fam, _, _, _, addr = next((i for i in infos if i[0] == socket.AF_INET), infos[0])
+    *_, addr = next((i for i in infos if i[0] == socket.AF_INET), infos[0])
     return str(addr[0]), int(addr[1])
 
 

@@ -7,9 +7,9 @@ run as a real process.
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
-import re
 import textwrap
 from pathlib import Path
 from types import SimpleNamespace

@@ -25,7 +25,7 @@ def test_bad_pty_urls_say_what_is_wrong(url: str, words: str, tmp_path: Path) ->
     with pytest.raises(ConfigError) as ei:
         open_transport(url, run_dir=tmp_path).open()
     msg = str(ei.value)
-    assert "\n" not in msg and url.split("?")[0] in msg and words in msg
+    assert "\n" not in msg and url.split("?", maxsplit=1)[0] in msg and words in msg
     assert list(tmp_path.iterdir()) == []
 
 
