@@ -133,6 +133,21 @@ class CanTransport(Transport[CanFrame]):
             return f"bus refused the frame: {type(exc).__name__}"
         return None
 
+    def send_error_frame(self) -> bool:
+        """Put one CAN error frame on the bus (fault injection; readers of this transport skip them, a
+        python-can reader sees ``is_error_frame``). False if the bus refused it; never raises."""
+        import can
+
+        if not self._is_open or self._bus is None:
+            return False
+        try:
+            self._bus.send(can.Message(is_error_frame=True, is_extended_id=False, arbitration_id=0, data=b""),
+                           timeout=0)
+        except (can.CanError, OSError, ValueError) as exc:
+            self.warn(f"error frame refused: {type(exc).__name__}")
+            return False
+        return True
+
     def _recv(self) -> CanFrame | None:
         import can
 
