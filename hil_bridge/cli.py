@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "bench": "hil_bridge.commands.bench",
     "emit": "hil_bridge.commands.emit",
     "profiles": "hil_bridge.commands.profiles",
+    "faults": "hil_bridge.commands.faults",
 }
 
 

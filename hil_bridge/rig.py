@@ -50,6 +50,7 @@ from typing import Any
 
 from hil_bridge.durations import parse_duration as _parse_duration
 from hil_bridge.errors import ConfigError, unknown_key_message
+from hil_bridge.faults.script import FaultScript, parse_fault_tables
 from hil_bridge.instruments import InstrumentProfile, load_instrument, sensor_config_class
 from hil_bridge.links.profile import FlightComputerProfile, load_flight_computer
 from hil_bridge.loopback.controller import Mission
@@ -59,7 +60,7 @@ from hil_bridge.timing import Mode
 __all__ = ["FlightComputerSpec", "InstrumentSpec", "Rig", "Start", "VesselSpec", "load_rig", "shipped_rigs"]
 
 _TOP = {"name", "description", "mode", "environment", "seed", "start_time", "duration", "vehicle", "instrument",
-        "vessel", "flight_computer", "mission"}
+        "vessel", "flight_computer", "mission", "fault"}
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,8 @@ class Rig:
     vessel: VesselSpec | None
     flight_computer: FlightComputerSpec | None
     mission: Mission | None
+    faults: FaultScript = field(default_factory=FaultScript)
+    """The rig's ``[[fault]]`` tables (hil_bridge/faults/script.py), checked against its ports."""
 
     @property
     def has_external_hardware(self) -> bool:
@@ -398,4 +401,17 @@ def load_rig(name_or_path: str | Path) -> Rig:
         vessel=vessel,
         flight_computer=fc,
         mission=mission,
+        faults=_faults(raw, source, instruments, fc),
     )
+
+
+def _faults(raw: Mapping[str, Any], source: str, instruments: list[InstrumentSpec],
+            fc: FlightComputerSpec | None) -> FaultScript:
+    if "fault" not in raw:
+        return FaultScript()
+    script = FaultScript(parse_fault_tables(raw["fault"], source), 0.0, source)
+    ports = {s.name: (s.profile.sensor_kind, "can" if s.profile.is_can else "bytes") for s in instruments}
+    if fc is not None:
+        ports["flight_computer"] = ("flight_computer", "can" if str(fc.profile.link) == "can" else "bytes")
+    script.check_targets(ports)
+    return script

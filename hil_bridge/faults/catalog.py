@@ -64,7 +64,7 @@ _TABLE: tuple[FaultKind, ...] = (
     FaultKind("dropout", "sample", "the instrument goes silent: no message at all", {"prob": _PROB},
               reaction="carries on without the sensor (dead reckoning, last value) and notices the silence"),
     FaultKind("stuck", "sample", "the reading freezes at its value when the fault starts (time stamps go on)",
-              reaction="should flag a reading that stopped changing"),
+              reaction="flags a reading that stopped changing"),
     FaultKind("bias", "sample", "a step offset plus a drift added to one field",
               {"field": _FIELD, "step": Param(0.0, "offset at the start (field's unit)", -1e6, 1e6),
                "drift_per_s": Param(0.0, "growth of the offset per second (field's unit/s)", -1e4, 1e4)}),
