@@ -3,6 +3,7 @@ opens them) and on python-can's virtual bus; the simulation clock is a number th
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import time
@@ -67,10 +68,8 @@ class PtyPair:
             self.transport.pump()
             r, _, _ = select.select([self.fd], [], [], 0.05)
             if r:
-                try:
+                with contextlib.suppress(BlockingIOError):
                     buf += os.read(self.fd, n - len(buf))
-                except (BlockingIOError, OSError):
-                    pass
         return buf
 
     def write(self, data: bytes) -> None:

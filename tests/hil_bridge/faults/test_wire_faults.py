@@ -295,7 +295,8 @@ def test_one_seed_one_injection(tmp_path: Path) -> None:
 
 
 def test_rng_is_per_fault_and_seed() -> None:
-    s = script_of({"at": 0, "for": 1, "on": "x", "fault": "dropout"}, {"at": 0, "for": 1, "on": "y", "fault": "dropout"})
+    s = script_of({"at": 0, "for": 1, "on": "x", "fault": "dropout"},
+                  {"at": 0, "for": 1, "on": "y", "fault": "dropout"})
     r = [fault_rng(1, f).random(4) for f in s.faults]
     assert not np.array_equal(r[0], r[1])
     assert np.array_equal(fault_rng(1, s.faults[0]).random(4), r[0])
