@@ -50,6 +50,12 @@ class FaultWrapper(Wrapper[Item]):
         self.spec, self.script, self.log = spec, script, log
         self.clock, self.t0_ns, self.rng = clock, t0_ns, rng
 
+    def __getattr__(self, name: str) -> Any:
+        # a transport's own extras (a pty's peer_open and device, a server's local_address) stay reachable
+        if name == "inner":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
     def t_rel_ns(self) -> int:
         return self.clock() - self.t0_ns
 
