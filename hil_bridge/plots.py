@@ -11,7 +11,12 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["run_plots"]
+__all__ = ["ACTUATOR_AXES", "THRUSTER_CMD_LABEL", "THRUST_LABEL", "run_plots"]
+
+ACTUATOR_AXES = (("pump (cc)", 1, 5, 1.0), ("battery (mm)", 2, 6, 1000.0), ("rudder (deg)", 3, 7, 57.29577951308232))
+"""Plot label, command column, achieved column, factor from the row's SI unit (m, rad) to the label's."""
+THRUSTER_CMD_LABEL = "thruster command (%)"
+THRUST_LABEL = "thrust (N)"
 
 
 def run_plots(out: Path, truth_rows: Sequence[Sequence[float]], actuator_rows: Sequence[Sequence[float]],
@@ -76,14 +81,23 @@ def run_plots(out: Path, truth_rows: Sequence[Sequence[float]], actuator_rows: S
     if act.size:
         ta = act[:, 0] / 60.0
         fig, axs = plt.subplots(4, 1, figsize=(10, 8), sharex=True)
-        labels = [("pump (cc)", 1, 5, 1.0), ("battery (mm)", 2, 6, 1000.0), ("rudder (deg)", 3, 7, 57.29577951308232),
-                  ("thruster (cmd, N)", 4, 8, 1.0)]
-        for ax, (lab, ci, ai, k) in zip(axs, labels, strict=True):
+        for ax, (lab, ci, ai, k) in zip(axs[:3], ACTUATOR_AXES, strict=True):
             ax.plot(ta, act[:, ci] * k, lw=0.8, label="command")
             if ai < act.shape[1]:
                 ax.plot(ta, act[:, ai] * k, lw=0.8, label="achieved")
             ax.set_ylabel(lab)
         axs[0].legend(loc="upper right")
+        # the thruster is commanded in % of full scale (the line protocol's unit) and achieves a thrust in
+        # N: two quantities, two axes
+        ax = axs[3]
+        ax.plot(ta, act[:, 4] * 100.0, lw=0.8, label="command (%)")
+        ax.set_ylabel(THRUSTER_CMD_LABEL)
+        if act.shape[1] > 8:
+            twin = ax.twinx()
+            twin.plot(ta, act[:, 8], lw=0.8, color="tab:orange", label="achieved thrust (N)")
+            twin.set_ylabel(THRUST_LABEL)
+            lines = ax.get_lines() + twin.get_lines()
+            ax.legend(lines, [str(ln.get_label()) for ln in lines], loc="upper right")
         axs[-1].set_xlabel("time (min)")
         fig.suptitle("Actuators")
         fig.tight_layout()

@@ -28,6 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rich import box
     from rich.console import Console
     from rich.table import Table
 
@@ -36,11 +37,12 @@ def run(args: argparse.Namespace) -> int:
 
     prof = load_vehicle_profile(args.profile)
     console = Console()
-    table = Table(
-        title=f"{prof.name}: published verification cases",
-        caption="fins removed, 1 N thrust, inputs imposed, from rest 300 m deep; "
-        + "; ".join(f"{c.number} {c.summary}" for c in CASES),
-    )
+    # fits 80 columns: no vertical rules, one space between columns, the verdict and its reason in one
+    # column (rich wraps cells that do not fit, which made every row two lines)
+    table = Table(title=f"{prof.name}: published verification cases", box=box.SIMPLE_HEAD, padding=(0, 1),
+                  collapse_padding=True, pad_edge=False, title_justify="left")
+    legend = ("fins removed, 1 N thrust, inputs imposed, from rest 300 m deep; "
+              + "; ".join(f"{c.number} {c.summary}" for c in CASES))
     for col, just in (
         ("case", "left"),
         ("mode", "left"),
@@ -48,10 +50,9 @@ def run(args: argparse.Namespace) -> int:
         ("dz m", "right"),
         ("pitch", "right"),
         ("U m/s", "right"),
-        ("", "left"),
         ("check", "left"),
     ):
-        table.add_column(col, justify=just)  # type: ignore[arg-type]
+        table.add_column(col, justify=just, no_wrap=True)  # type: ignore[arg-type]
     runs: dict[int, list[CaseRun]] = {}
     failed = 0
     for case in CASES:
@@ -69,11 +70,11 @@ def run(args: argparse.Namespace) -> int:
                     f"{r.depth_m[-1] - START_DEPTH_M:+.1f}",
                     f"{math.degrees(r.pitch_rad[-1]):+.1f}°",
                     f"{r.speed_m_s[-1]:.3f}",
-                    "[green]ok[/green]" if ok else "[bold red]FAIL[/bold red]",
-                    why,
+                    ("[green]ok[/green] " if ok else "[bold red]FAIL[/bold red] ") + why,
                 )
         table.add_section()
     console.print(table)
+    console.print(legend)
     if args.plots:
         _plots(args.plots, prof.name, runs)
         console.print(f"plots written to {args.plots}/")
@@ -101,10 +102,13 @@ def _plots(folder: Path, name: str, runs: dict[int, list[Any]]) -> None:
         axes[1].set_ylabel("pitch deg (nose up +)")
         axes[2].set_ylabel("speed through water m/s")
         axes[2].set_xlabel("time s")
-        for ax in axes:
+        for i, ax in enumerate(axes):
             ax.grid(True, alpha=0.3)
-            ax.axvline(PUBLISHED_S, color="grey", lw=0.8, ls=":")
-        axes[0].legend(title=f"grey line: the published {PUBLISHED_S:.0f} s")
+            # the repository has the published cases' inputs and run length, not their curves: mark where
+            # the published runs end (the checks run at that time and again at STEADY_S)
+            ax.axvline(PUBLISHED_S, color="grey", lw=0.8, ls=":",
+                       label=f"end of the published {PUBLISHED_S:.0f} s run" if i == 0 else None)
+        axes[0].legend(loc="best")
         fig.suptitle(f"{name}: verification case {number}")
         fig.tight_layout()
         fig.savefig(folder / f"case{number}.png", dpi=100)

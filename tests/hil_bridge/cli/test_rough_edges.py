@@ -113,3 +113,39 @@ def test_negative_duration_is_a_clear_error_for_every_command(command: list[str]
     assert rc == 2 and out == ""
     assert err.strip() == f"hil-bridge {command[0]}: --duration: expected a duration > 0 (90s, 10m, 2h or 1h30m), " \
                           "got '-5m'"
+
+
+def test_bench_prints_codec_us_as_a_table() -> None:
+    from hil_bridge.commands.bench import format_figures
+
+    figures = {"codec_us": {f"nmea0183.{m}": {"encode": 10.0 + i, "parse": 50.0 + i}
+                            for i, m in enumerate(("GGA", "RMC", "VTG", "ZDA", "GSA", "GST", "GLL", "HDT"))},
+               "pd0_encode_us_bt_20cells": 12.5, "nmea_gga_rmc_us": {"ours": 1.0, "pynmeagps": 3.0}}
+    lines = format_figures(figures)
+    assert max(map(len, lines)) <= 80
+    assert lines[0] == "codec_us:" and lines[1].split() == ["encode", "parse"]
+    assert lines[2].split() == ["nmea0183.GGA", "10.000", "50.000"]
+    assert len(lines) == 2 + 8 + 2
+    assert lines[-1].split() == ["nmea_gga_rmc_us", '{"ours":', "1.0,", '"pynmeagps":', "3.0}"]
+
+
+def test_actuator_plot_units(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The thruster is commanded in % (the protocol's unit) and achieves a thrust in N: two axes, not 'cmd, N'."""
+    import matplotlib.figure
+
+    from hil_bridge.plots import run_plots
+    from sim_core.environment.geodesy import LocalFrame
+
+    labels: dict[str, list[str]] = {}
+    save = matplotlib.figure.Figure.savefig
+
+    def spy(fig: matplotlib.figure.Figure, path: object, *a: object, **k: object) -> None:
+        labels[Path(str(path)).name] = [ax.get_ylabel() for ax in fig.axes]
+        save(fig, path, *a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    truth = [[float(t), 0, 0, 5, 0, 0, 0, 0, 0, 0, *([0.0] * 10)] for t in range(10)]
+    act = [[float(t), 100, 0.01, 0.1, 0.5, 90, 0.009, 0.09, 3.2, 10] for t in range(10)]
+    run_plots(tmp_path, truth, act, [], LocalFrame(47.5, -53.0))
+    assert labels["actuators.png"] == ["pump (cc)", "battery (mm)", "rudder (deg)", "thruster command (%)",
+                                       "thrust (N)"]

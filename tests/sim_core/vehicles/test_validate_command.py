@@ -9,11 +9,29 @@ import pytest
 from hil_bridge.cli import main
 
 
-def test_validate_passes_and_writes_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_validate_passes_and_writes_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    import matplotlib.figure
+
+    legends: list[list[str]] = []
+    save = matplotlib.figure.Figure.savefig
+
+    def spy(fig: matplotlib.figure.Figure, *a: object, **k: object) -> None:
+        legends.append([t.get_text() for t in fig.axes[0].get_legend().get_texts()])
+        save(fig, *a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    monkeypatch.setenv("COLUMNS", "80")
     assert main(["validate", "--plots", str(tmp_path)]) == 0
     text = capsys.readouterr().out
     assert "all cases pass" in text
     assert "FAIL" not in text
+    # the table fits 80 columns with one line per row (it used to wrap every check into two lines)
+    lines = text.splitlines()
+    assert max(len(line.rstrip()) for line in lines) <= 80
+    assert sum(1 for line in lines if "°" in line and " ok " in line) == 6 * 2 * 2
+    # the legend says in words what the dotted line is
+    assert legends and all(lg == ["6dof", "kinematic", "end of the published 60 s run"] for lg in legends)
     for case in range(1, 7):
         png = tmp_path / f"case{case}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
