@@ -300,3 +300,24 @@ def test_rng_is_per_fault_and_seed() -> None:
     r = [fault_rng(1, f).random(4) for f in s.faults]
     assert not np.array_equal(r[0], r[1])
     assert np.array_equal(fault_rng(1, s.faults[0]).random(4), r[0])
+
+
+@pytest.mark.parametrize("fault", ["truncate", "garbage", "bit_flips"])
+def test_a_capture_tap_on_the_wire_side_records_each_fault_exactly_in_its_window(
+        fault: str, pty_pair: PtyPair, tmp_path: Path) -> None:
+    """With the capture's hook added before the fault peer's (the tap closest to the wire), the .tap file
+    holds the damaged bytes, stamped with their simulation time, inside the window and nowhere else."""
+    from hil_bridge.transports.tap import Direction, Tap, read_tap
+
+    clock = SimClock()
+    tap = Tap(pty_pair.transport, tmp_path / "x.tap", clock).open()
+    w, log = wrap(tap, fault, clock, **({"rate": 0.01} if fault == "bit_flips" else {}))
+    send_all(w, clock)
+    pty_pair.read_exact(pty_pair.transport.stats.bytes_out)
+    tap.close()
+    records = [r for r in read_tap(tmp_path / "x.tap") if r.direction == Direction.SENT]
+    odd = [r for r in records if r.payload not in {line(i) for i in range(N)}]
+    assert odd and all(AT * NS <= r.t_sim_ns < (AT + FOR) * NS for r in odd)
+    clean = {round(r.t_sim_ns / NS) for r in records if r.payload == line(round(r.t_sim_ns / NS))}
+    assert clean >= {i for i in range(N) if not in_window(i)}
+    assert {round(e.t_ns / NS) for e in log.events} == {round(r.t_sim_ns / NS) for r in odd}
