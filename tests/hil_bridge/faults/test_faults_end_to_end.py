@@ -74,5 +74,5 @@ def test_faults_land_where_scripted_and_the_flight_computer_survives(tmp_path: P
     # damaged bytes are caught by the checksum and counted, only on the port that had them
     assert s["streams"]["dvl"]["decode_errors"] > 0
     assert all(v["decode_errors"] == 0 for k, v in s["streams"].items() if k != "dvl")
-    s2, rows2 = _fly(tmp_path, "b")
+    _, rows2 = _fly(tmp_path, "b")
     assert rows2 == rows  # one seed, one injection
