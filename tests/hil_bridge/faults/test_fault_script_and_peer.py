@@ -8,6 +8,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hil_bridge.cli import main
 from hil_bridge.errors import ConfigError
@@ -191,3 +193,25 @@ def test_the_peer_installs_its_hooks_and_reports_every_injection(tmp_path: Path)
 def test_no_faults_no_peer() -> None:
     spec = RunSpec(load_rig("loopback"), RunOptions(mode=Mode.MAX), {})
     assert make_peers(spec) == []
+
+
+_values = st.one_of(st.none(), st.booleans(), st.integers(-10**12, 10**12), st.floats(allow_nan=True),
+                    st.text(max_size=12), st.lists(st.integers(), max_size=3))
+_keys = st.sampled_from(["at", "for", "on", "fault", "rate", "prob", "direction", "field", "step", "range_m",
+                         "jump_s", "x", "gap_s"])
+
+
+@settings(max_examples=400, deadline=None)
+@given(rows=st.one_of(_values, st.lists(st.one_of(
+    _values, st.dictionaries(_keys, st.one_of(_values, st.sampled_from(sorted(FAULTS))))), max_size=4)))
+def test_any_table_is_accepted_or_refused_in_one_line(rows: object) -> None:
+    """Whatever TOML gives the parser, the answer is fault specs or one ConfigError line, never a crash."""
+    from hil_bridge.faults.script import parse_fault_tables
+
+    try:
+        specs = parse_fault_tables(rows, "fuzz.toml")
+    except ConfigError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith("fuzz.toml: ")
+        return
+    for f in specs:
+        assert f.fault in FAULTS and f.for_s > 0 and f.at_s >= 0 and set(f.params) <= set(FAULTS[f.fault].params)
