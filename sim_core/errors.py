@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-__all__ = ["ProfileError", "SimCoreError"]
+import difflib
+from collections.abc import Iterable
+
+__all__ = ["ProfileError", "SimCoreError", "known_key_hint"]
 
 
 class SimCoreError(Exception):
@@ -24,3 +27,13 @@ class ProfileError(SimCoreError, ValueError):
         if got is not None:
             msg += f", got {got!r}"
         super().__init__(msg)
+
+
+def known_key_hint(key: str, known: Iterable[str]) -> str:
+    """What a misspelled ``key`` should have been: ``a known key (did you mean 'noise_m'?)``, or the known
+    keys when none is near (the ``expected`` part of a :class:`ProfileError`)."""
+    names = sorted(known)
+    near = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+    if near:
+        return f"a known key (did you mean {near[0]!r}?)"
+    return f"one of {', '.join(names)}"

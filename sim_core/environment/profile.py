@@ -93,7 +93,7 @@ from sim_core.environment.tides import (
     TideModel,
     read_predictions,
 )
-from sim_core.errors import ProfileError
+from sim_core.errors import ProfileError, known_key_hint
 
 __all__ = ["EnvironmentProfile", "SeabedSpec", "load_environment"]
 
@@ -120,7 +120,7 @@ class _Table:
         extra = sorted(set(data) - allowed)
         if extra:
             raise ProfileError(source, f"{prefix}.{extra[0]}" if prefix else extra[0],
-                               f"one of {sorted(allowed)}", "an unknown key")
+                               known_key_hint(extra[0], allowed), extra[0])
         self.source = source
         self.prefix = prefix
         self.data = data

@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Self, TypeVar
 
-from sim_core.errors import ProfileError
+from sim_core.errors import ProfileError, known_key_hint
 
 __all__ = ["SensorConfig", "check_positive", "check_probability", "strict_from_dict"]
 
@@ -83,7 +83,7 @@ def strict_from_dict(cls: type[D], d: Mapping[str, Any], source: str, table: str
     kwargs: dict[str, Any] = {}
     for key, value in d.items():
         if key not in known:
-            raise ProfileError(source, f"{table}.{key}", f"one of {', '.join(sorted(known))}", key)
+            raise ProfileError(source, f"{table}.{key}", known_key_hint(key, known), key)
         kwargs[key] = _convert(source, f"{table}.{key}", hints[key], value)
     cfg = cls(**kwargs)
     validate = getattr(cfg, "validate", None)

@@ -21,7 +21,7 @@ from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from sim_core.errors import ProfileError
+from sim_core.errors import ProfileError, known_key_hint
 
 __all__ = [
     "Actuators",
@@ -283,7 +283,7 @@ def _section(src: str, key: str, cls: type, table: Any) -> Any:
     known = {f.name: f for f in fields(cls)}
     for k in table:
         if k not in known:
-            raise ProfileError(src, f"{key}.{k}", "one of " + ", ".join(known), "an unknown key")
+            raise ProfileError(src, f"{key}.{k}", known_key_hint(k, known), "an unknown key")
     kwargs: dict[str, Any] = {}
     for name, f in known.items():
         full = f"{key}.{name}"

@@ -138,7 +138,7 @@ def test_unknown_message_and_codec_option_are_named(tmp_path: Path) -> None:
 def test_sensor_table_is_validated_against_the_sensor_model(tmp_path: Path) -> None:
     path = _write(tmp_path, GOOD.replace("max_range_m = 50.0", "max_rnage_m = 50.0"))
     (line,) = _errors(path)
-    assert line.startswith(f"{path}: sensor.max_rnage_m: expected one of ") and "max_range_m" in line
+    assert line == f"{path}: sensor.max_rnage_m: expected a known key (did you mean 'max_range_m'?), got 'max_rnage_m'"
     path = _write(tmp_path, GOOD.replace('kind = "altimeter"', 'kind = "sonar"'))
     (line,) = _errors(path)
     assert line == (f"{path}: sensor.kind: expected one of gps, compass, imu, pressure, ctd, altimeter, dvl, usbl, "

@@ -67,3 +67,14 @@ def test_a_vessel_flag_must_be_a_boolean(tmp_path: Path) -> None:
 def test_the_shipped_rigs_still_load() -> None:
     for p in sorted((REPO / "device_profiles" / "rigs").glob("*.toml")):
         assert load_rig(p).name
+
+
+def test_a_misspelled_environment_or_vehicle_key_names_the_nearest(tmp_path: Path) -> None:
+    from sim_core.environment.profile import load_environment
+    from sim_core.errors import ProfileError
+
+    env = tmp_path / "env.toml"
+    env.write_text('name = "x"\n[magentic]\ndeclination_deg = -17.0\n')
+    with pytest.raises(ProfileError) as ei:
+        load_environment(env)
+    assert str(ei.value) == f"{env}: magentic: expected a known key (did you mean 'magnetic'?), got 'magentic'"
