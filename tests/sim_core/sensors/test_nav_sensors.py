@@ -169,8 +169,8 @@ def test_config_from_dict_is_strict() -> None:
     with pytest.raises(ProfileError) as exc:
         GpsConfig.from_dict({"acquisiton_s": 3}, "rig/gps.toml")
     msg = str(exc.value)
-    assert "\n" not in msg and msg == ("rig/gps.toml: sensor.acquisiton_s: expected a known key (did you mean 'acquisition_s'?), "
-                                   "got 'acquisiton_s'")
+    assert msg == ("rig/gps.toml: sensor.acquisiton_s: expected a known key (did you mean 'acquisition_s'?), "
+                   "got 'acquisiton_s'")
     with pytest.raises(ProfileError, match=r"sensor.rate_hz: expected a finite number"):
         ImuConfig.from_dict({"rate_hz": "fast"}, "imu.toml")
     with pytest.raises(ProfileError, match=r"sensor.rate_hz: expected a number > 0"):
