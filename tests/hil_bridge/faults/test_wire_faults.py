@@ -321,3 +321,48 @@ def test_a_capture_tap_on_the_wire_side_records_each_fault_exactly_in_its_window
     clean = {round(r.t_sim_ns / NS) for r in records if r.payload == line(round(r.t_sim_ns / NS))}
     assert clean >= {i for i in range(N) if not in_window(i)}
     assert {round(e.t_ns / NS) for e in log.events} == {round(r.t_sim_ns / NS) for r in odd}
+
+
+@pytest.mark.parametrize(("profile", "fault", "params"), [
+    ("ublox-m8n", "bit_flips", {"rate": 0.002}),
+    ("rdi-explorer-pd0", "bit_flips", {"rate": 0.0005}),
+    ("valeport-va500", "garbage", {"max_bytes": 12}),
+    ("ublox-m8n", "truncate", {}),
+])
+def test_real_parsers_count_the_damage_and_decode_everything_else(profile: str, fault: str, params: dict[str, Any],
+                                                                   tmp_path: Path) -> None:
+    """An instrument's real bytes (the canned dive) through a fault on a real pty, read back and fed message by
+    message to the instrument's own push parser: every message before the window decodes with no error; the
+    damage is counted (a bad checksum is rejected, not decoded); after the window decoding resumes."""
+    from hil_bridge.codecs.registry import default_registry
+    from hil_bridge.emit.emitter import dive_messages
+    from hil_bridge.instruments import load_instrument
+
+    prof = load_instrument(profile)
+    codec = default_registry().get(prof.protocol)
+    sent = [(em.t_ns, bytes(em.data)) for em, _ in dive_messages(prof, duration_s=40.0)]
+    t_first = sent[0][0]
+    p = PtyPair(tmp_path, "ttyI")
+    clock = SimClock()
+    parser = codec.make_parser(prof.options)
+    rows = []  # (second, decoded now, errors + dropped bytes so far)
+    try:
+        w, log = wrap(p.transport, fault, clock, **params)
+        for t_ns, raw in sent:
+            clock.t = t_ns - t_first
+            before = p.transport.stats.bytes_out
+            w.send(raw)
+            n = len(parser.feed(p.read_exact(p.transport.stats.bytes_out - before)))
+            rows.append((clock.t // NS, n, parser.stats.error_count + parser.stats.bytes_dropped))
+    finally:
+        p.close()
+    assert log.events and all(AT * NS <= e.t_ns < (AT + FOR) * NS for e in log.events)
+    before_w = [r for r in rows if r[0] < AT]
+    inside = [r for r in rows if AT <= r[0] < AT + FOR]
+    after = [r for r in rows if r[0] >= AT + FOR + 1]
+    assert all(n == 1 for _, n, _ in before_w) and before_w[-1][2] == 0  # clean until the fault
+    assert inside[-1][2] > 0  # the damage was seen and counted
+    if fault != "garbage":  # damaged messages are rejected, not decoded as something
+        assert sum(n for _, n, _ in inside) <= len(inside) - len(log.events) + 1
+    assert sum(n for _, n, _ in after) >= len(after) - 1  # and decoding resumes
+    assert after[-1][2] == inside[-1][2] or fault == "truncate"  # no new errors after the window
