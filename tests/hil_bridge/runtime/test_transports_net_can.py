@@ -59,7 +59,7 @@ def recv_one(t: Transport[Any], *others: Transport[Any]) -> Any:
         ("pty://GPS?baud=9600", "unknown option 'baud'"),
         ("pty://GPS?min_baud=fast", "min_baud='fast'"),
         ("pty://GPS?min_baud=1&min_baud=2", "given twice"),
-        ("pty://bad/name", "the name must be"),
+        ("pty://bad/name", "is a path, but a pty is named, not placed"),
         ("udp://localhost", "expected host:port"),
         ("udp://127.0.0.1:99999", "0..65535"),
         ("tcp://127.0.0.1:x", "port must be a number"),
