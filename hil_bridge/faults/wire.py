@@ -422,8 +422,15 @@ class LinkFault(FaultWrapper):
         act = self.active()
         if act is None:
             return self.inner.send(item)
-        units: list[Item] = [item] if isinstance(item, CanFrame) else self._lines(bytes(item))[0] or [item]
-        rest = b"" if isinstance(item, CanFrame) else self._lines(bytes(item))[1]
+        units: list[Item]
+        rest = b""
+        if isinstance(item, CanFrame):
+            units = [item]
+        else:
+            lines, rest = self._lines(bytes(item))
+            units = list(lines) if lines else [bytes(item)]
+            if not lines:
+                rest = b""  # one unterminated sentence: the unit itself
         acks = [u for u in units if self._is_ack(u)]
         if not acks:
             return self.inner.send(item)

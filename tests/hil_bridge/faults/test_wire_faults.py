@@ -366,3 +366,18 @@ def test_real_parsers_count_the_damage_and_decode_everything_else(profile: str, 
         assert sum(n for _, n, _ in inside) <= len(inside) - len(log.events) + 1
     assert sum(n for _, n, _ in after) >= len(after) - 1  # and decoding resumes
     assert after[-1][2] == inside[-1][2] or fault == "truncate"  # no new errors after the window
+
+
+def test_link_fault_on_an_unterminated_ack_sends_it_once_or_not_at_all(tmp_path: Path) -> None:
+    """loop:// (in-process, echoing) stands in for the link here: the unit under test is the line splitting."""
+    clock = SimClock()
+    t = open_transport("loop://acks", run_dir=tmp_path)
+    w, log = wrap(t, "link_drop", clock, direction="acks")
+    clock.at(AT)
+    assert not w.send(b"$HBACK,1,A*00") or t.recv() is None
+    w.send(b"$HBTIM,1,M*00")
+    assert t.recv() == b"$HBTIM,1,M*00"
+    clock.at(AT + FOR)
+    w.send(b"$HBACK,2,A*00")
+    assert t.recv() == b"$HBACK,2,A*00" and t.recv() is None
+    assert [e.detail for e in log.events] == ["ack dropped: $HBACK,1,A*00"]
