@@ -140,6 +140,9 @@ class CanTransport(Transport[CanFrame]):
 
         if not self._is_open or self._bus is None:
             return False
+        if self.interface == "slcan":  # the Lawicel protocol has no error frame: python-can would send id 0
+            self.warn("error frames cannot be sent through an slcan adapter")
+            return False
         try:
             self._bus.send(can.Message(is_error_frame=True, is_extended_id=False, arbitration_id=0, data=b""),
                            timeout=0)
