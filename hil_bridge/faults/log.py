@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -56,6 +57,8 @@ class FaultLog:
         """Port -> bytes the faults put on the wire that the bridge did not send (garbage, a wrong baud's noise)."""
         self.bytes_removed: Counter[str] = Counter()
         """Port -> bytes of the bridge's messages the faults took away (truncations, bus-off, a closed port)."""
+        self.listeners: list[Callable[[FaultEvent], None]] = []
+        """Called with every event as it happens (a bag recorder writes them as messages)."""
 
     def record(self, t_ns: int, spec: FaultSpec, window: int, detail: str = "", event: str = "inject") -> None:
         key = (spec.index, window)
@@ -64,6 +67,8 @@ class FaultLog:
         self.first_ns.setdefault(key, t_ns)
         self.last_ns[key] = t_ns
         ev = FaultEvent(t_ns, spec.on, spec.fault, spec.level, window, event, detail)
+        for listener in self.listeners:
+            listener(ev)
         if self.keep:
             self.events.append(ev)
         if self.csv_path is not None:
