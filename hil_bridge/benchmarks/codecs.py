@@ -134,7 +134,8 @@ def _nmea_vs_pynmeagps(quick: bool) -> dict[str, Any]:
         t_ours.append(median_us(ours, number=number, repeat=1))
         t_theirs.append(median_us(theirs, number=max(number // 10, 20), repeat=1))
     ser = median_us(prebuilt.serialize, number=number, repeat=repeat)
-    a, b = statistics.median(t_ours), statistics.median(t_theirs)
+    # the ratio of the reported (rounded) times, so that the figures agree with each other to the digit
+    a, b = round(statistics.median(t_ours), 3), round(statistics.median(t_theirs), 3)
     return {
         "nmea_encode_speedup_vs_pynmeagps": round(b / a, 2),
         "nmea_gga_rmc_us": {
