@@ -26,6 +26,7 @@ from sim_core.samples import (
     CtdSample,
     DvlSample,
     GpsSample,
+    MultibeamSample,
     HeadingSample,
     ImuSample,
     PressureSample,
@@ -45,6 +46,7 @@ KIND_OF_SAMPLE: dict[type, str] = {
     AltimeterSample: "altimeter",
     DvlSample: "dvl",
     UsblSample: "usbl",
+    MultibeamSample: "multibeam",  # issue 13: swath sonar
 }
 """Which sensor of the canned dive produces each sample class."""
 

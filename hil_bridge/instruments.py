@@ -71,7 +71,7 @@ BAUD_RATES = (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 46080
 CAN_BITRATES = (125_000, 250_000, 500_000, 1_000_000)
 _FRAMING = re.compile(r"^[5-8][NEOMS](1|1\.5|2)$")
 _NAME = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
-SENSOR_KINDS = ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl")
+SENSOR_KINDS = ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl", "multibeam")  # issue 13: +multibeam
 """What a ``[sensor] kind`` may name: the sensor models of :mod:`sim_core` (one per sample type)."""
 
 _TOP_KEYS = {
@@ -216,6 +216,7 @@ SENSOR_CONFIGS: Mapping[str, tuple[str, str]] = {
     "altimeter": ("sim_core.sensors.altimeter", "AltimeterConfig"),
     "dvl": ("sim_core.sensors.dvl", "DvlConfig"),
     "usbl": ("sim_core.sensors.usbl", "UsblConfig"),
+    "multibeam": ("sim_core.sensors.multibeam", "MultibeamConfig"),  # issue 13: swath sonar
 }
 """Sensor kind to the sensor model's config dataclass (module, class) in :mod:`sim_core.sensors`."""
 

@@ -26,6 +26,7 @@ __all__ = [
     "GpsSample",
     "HeadingSample",
     "ImuSample",
+    "MultibeamSample",
     "PressureSample",
     "UsblSample",
     "VehicleTruth",
@@ -279,3 +280,72 @@ class UsblSample:
     vessel_heading_deg: float = 0.0
     propagation_time_s: float = NAN
     rssi_db: float = NAN
+
+
+@dataclass(frozen=True, slots=True)
+class MultibeamSample:
+    """One multibeam ping: the vessel's (or glider's) state at transmit and one sounding per beam.
+
+    Per-beam tuples run from port to starboard (beam 0 the outermost port beam). Sounding positions
+    are relative to the vehicle's reference point at the transmit instant, in the surface coordinate
+    system Kongsberg uses (x forward along the horizontal projection of the heading, y starboard,
+    z down), metres; ``delta_lat_deg``/``delta_lon_deg`` are the same offsets in degrees. A beam
+    without a detection has ``valid`` False and nan range, travel time and position. The seabed depth
+    of a sounding below the sea surface is ``z_m + transducer_depth_m``.
+    """
+
+    t_ns: int
+    utc_ns: int
+    ping: int
+    lat_deg: float
+    lon_deg: float
+    transducer_depth_m: float
+    """Depth of the transducer (the reference point) below the sea surface."""
+    heading_deg: float
+    pitch_deg: float
+    """Positive nose-up (sim_core's convention; KMALL's #SKM pitch is positive bow up as well)."""
+    roll_deg: float
+    """Positive starboard down."""
+    sog_m_s: float
+    cog_deg: float
+    vel_ned_m_s: Vec3
+    rates_deg_s: Vec3
+    """Roll, pitch and yaw rates."""
+    sound_speed_tx_m_s: float
+    """Sound speed at the transducer, as used for beam steering."""
+    ping_rate_hz: float
+    """The ping rate the two-way travel time allowed for this ping (1 / time to the next ping)."""
+    beam_angle_deg: tuple[float, ...]
+    """Across-track pointing angle of each beam re the vertical (positive starboard), as steered."""
+    beam_angle_re_rx_deg: tuple[float, ...]
+    """The same angle re the receive array (differs by the roll when the swath is roll-stabilised)."""
+    valid: tuple[bool, ...]
+    range_m: tuple[float, ...]
+    """Measured slant range (noise included)."""
+    two_way_travel_time_s: tuple[float, ...]
+    x_m: tuple[float, ...]
+    y_m: tuple[float, ...]
+    z_m: tuple[float, ...]
+    delta_lat_deg: tuple[float, ...]
+    delta_lon_deg: tuple[float, ...]
+    footprint_along_m: tuple[float, ...]
+    footprint_across_m: tuple[float, ...]
+    uncertainty_ver_m: tuple[float, ...]
+    uncertainty_hor_m: tuple[float, ...]
+    incidence_deg: tuple[float, ...]
+    """Angle between the ray and the seabed normal (0 = normal incidence, 90 = grazing)."""
+    svp_depth_m: tuple[float, ...] = ()
+    """The sound-speed profile the ping used (depths positive down), for #SVP."""
+    svp_sound_speed_m_s: tuple[float, ...] = ()
+    svp_temperature_c: tuple[float, ...] = ()
+    svp_salinity: tuple[float, ...] = ()
+    altitude_m: float = NAN
+    """Vertical distance from the transducer to the seabed below it (nadir), nan without a nadir return."""
+
+    @property
+    def n_beams(self) -> int:
+        return len(self.valid)
+
+    @property
+    def n_valid(self) -> int:
+        return sum(1 for v in self.valid if v)

@@ -35,6 +35,7 @@ CODEC_MODULES: tuple[str, ...] = (
     "hil_bridge.codecs.pressure",
     "hil_bridge.codecs.usbl",
     "hil_bridge.codecs.nmea2000",
+    "hil_bridge.codecs.kmall",  # issue 13: Kongsberg KMALL multibeam datagrams
 )
 """The modules the default registry loads, in this order (a missing module is simply absent)."""
 

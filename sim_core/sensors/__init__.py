@@ -6,7 +6,7 @@ profile's ``[sensor]`` table strictly) and a seeded ``numpy.random.Generator``. 
 states and gets back a :class:`~sim_core.sensors.batch.SampleBatch` (columns, objects on demand).
 
 Kinds (``SENSOR_KINDS``): ``gps``, ``imu``, ``compass``, ``pressure``, ``ctd``, ``altimeter``, ``dvl``,
-``usbl`` (on the vessel, with targets), ``truth``. Dead reckoning (:mod:`.dead_reckoning`) is fed
+``multibeam``, ``usbl`` (on the vessel, with targets), ``truth``. Dead reckoning (:mod:`.dead_reckoning`) is fed
 by the GPS and runs beside them.
 """
 
@@ -26,6 +26,7 @@ from sim_core.sensors.dead_reckoning import DeadReckoner, DeadReckoningConfig, D
 from sim_core.sensors.dvl import DvlConfig, DvlSensor
 from sim_core.sensors.gps import GpsConfig, GpsSensor
 from sim_core.sensors.inertial import CompassConfig, CompassSensor, ImuConfig, ImuSensor
+from sim_core.sensors.multibeam import MultibeamConfig, MultibeamSensor
 from sim_core.sensors.pressure import PressureConfig, PressureSensor
 from sim_core.sensors.truth import TruthConfig, TruthSensor
 from sim_core.sensors.usbl import UsblConfig, UsblSensor
@@ -48,6 +49,8 @@ __all__ = [
     "GpsSensor",
     "ImuConfig",
     "ImuSensor",
+    "MultibeamConfig",
+    "MultibeamSensor",
     "PressureConfig",
     "PressureSensor",
     "SampleBatch",
@@ -68,6 +71,7 @@ SENSOR_KINDS: dict[str, tuple[type[SensorConfig], type[Sensor[Any, Any]]]] = {
     "ctd": (CtdConfig, CtdSensor),
     "altimeter": (AltimeterConfig, AltimeterSensor),
     "dvl": (DvlConfig, DvlSensor),
+    "multibeam": (MultibeamConfig, MultibeamSensor),  # issue 13: swath sonar (sim_core/sensors/multibeam.py)
     "truth": (TruthConfig, TruthSensor),
 }
 """Sensor kinds built from a config alone (the USBL also needs its targets: build it directly)."""
