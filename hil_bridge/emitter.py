@@ -26,9 +26,9 @@ from sim_core.samples import (
     CtdSample,
     DvlSample,
     GpsSample,
-    MultibeamSample,
     HeadingSample,
     ImuSample,
+    MultibeamSample,
     PressureSample,
     UsblSample,
 )

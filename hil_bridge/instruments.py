@@ -71,7 +71,8 @@ BAUD_RATES = (1200, 2400, 4800, 9600, 19200, 38400, 57600, 115200, 230400, 46080
 CAN_BITRATES = (125_000, 250_000, 500_000, 1_000_000)
 _FRAMING = re.compile(r"^[5-8][NEOMS](1|1\.5|2)$")
 _NAME = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
-SENSOR_KINDS = ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl", "multibeam")  # issue 13: +multibeam
+# issue 13: + "multibeam" (sim_core/sensors/multibeam.py)
+SENSOR_KINDS = ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl", "multibeam")
 """What a ``[sensor] kind`` may name: the sensor models of :mod:`sim_core` (one per sample type)."""
 
 _TOP_KEYS = {

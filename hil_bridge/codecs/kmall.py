@@ -272,7 +272,7 @@ class KmallDatagram:
         return self.time_ns / 1e9
 
 
-def _frame(kind: str, version: int, system_id: int, echo_id: int, time_ns: int, body: bytes) -> bytes:
+def _frame(kind: str, version: int, system_id: int, echo_id: int, time_ns: int, body: bytes) -> bytes:  # noqa: PLR0917
     n = 20 + len(body) + 4
     sec, ns = divmod(int(time_ns), 1_000_000_000)
     head = _pack(HEADER, {"numBytesDgm": n, "dgmType": kind.encode("ascii"), "dgmVersion": version,

@@ -139,7 +139,7 @@ def sound_speed_at(water: Any, depth_m: FloatArray, lat_deg: float, lon_deg: flo
     return np.asarray(gsw.sound_speed(sa, gsw.CT_from_t(sa, t, p), p), dtype=float)
 
 
-def slowness_table(water: Any, z_max_m: float, lat_deg: float, lon_deg: float, default_m_s: float,
+def slowness_table(water: Any, z_max_m: float, lat_deg: float, lon_deg: float, default_m_s: float, *,
                    n: int = 128) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(depths, sound speed, integral of 1/c from the surface) on ``n`` depths from 0 to ``z_max_m``."""
     z = np.linspace(0.0, max(z_max_m, 1.0), n)
@@ -204,7 +204,7 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
         t = self.due(view.t_end_ns)
         return self.measure(view, t, view.rows_at(t))
 
-    def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[MultibeamSample]:  # noqa: PLR0914, PLR0915
+    def measure(self, view: BlockView, t_ns: Times, rows: Rows) -> SampleBatch[MultibeamSample]:
         c = self.config
         g = self.rng
         m = t_ns.shape[0]

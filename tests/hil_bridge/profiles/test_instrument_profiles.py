@@ -138,8 +138,8 @@ def test_sensor_table_is_validated_against_the_sensor_model(tmp_path: Path) -> N
     assert line.startswith(f"{path}: sensor.max_rnage_m: expected one of ") and "max_range_m" in line
     path = _write(tmp_path, GOOD.replace('kind = "altimeter"', 'kind = "sonar"'))
     (line,) = _errors(path)
-    assert line == (f"{path}: sensor.kind: expected one of gps, compass, imu, pressure, ctd, altimeter, dvl, usbl, multibeam, "
-                     "got 'sonar'")
+    assert line == (f"{path}: sensor.kind: expected one of gps, compass, imu, pressure, ctd, altimeter, dvl, usbl, "
+                     "multibeam, got 'sonar'")
     path = _write(tmp_path, GOOD + "rate_hz = 3.0\n")
     (line,) = _errors(path)
     assert line.startswith(f"{path}: sensor.rate_hz: expected no rate here")
