@@ -444,9 +444,20 @@ def open_seabed(
 
 
 def open_profile_seabed(profile: EnvironmentProfile, frame: LocalFrame | None = None) -> TiledBathymetry | None:
-    """The seabed an environment profile names (None if it names none), in ``frame`` (default: its origin)."""
+    """The seabed an environment profile names (None if it names none), in ``frame`` (default: its origin).
+
+    Without a ``[seabed]`` but with an ``[ocean_model]`` (``seabed = true``), the model's depth ``h``.
+    """
     spec = profile.seabed
     if spec is None:
-        return None
+        ocean = profile.ocean_model
+        if ocean is None or not ocean.seabed:
+            return None
+        # no finer DEM: the ocean model's own seabed depth h (issue 13)
+        from hil_bridge.environment.ocean_model import ocean_model_seabed, open_ocean_model, resolve_ocean_path
+
+        src = open_ocean_model(resolve_ocean_path(ocean), tile_nodes=ocean.tile_nodes)
+        return ocean_model_seabed(src, frame or profile.frame(), spacing_m=ocean.seabed_spacing_m,
+                                  half_size_m=ocean.seabed_half_size_m)
     return open_seabed(spec.path, frame or profile.frame(), max_tiles=spec.max_tiles, spacing_m=spec.spacing_m,
                        tile_size_m=spec.tile_size_m, overlap_m=spec.overlap_m)

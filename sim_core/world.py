@@ -65,11 +65,23 @@ _interp: Callable[..., npt.NDArray[np.float64]] = getattr(getattr(np, "_core", N
 
 
 class CurrentSource(Protocol):
-    """The water around one vehicle over time (``CurrentModel`` implements it)."""
+    """The water around one vehicle over time (``CurrentModel`` implements it).
+
+    A source that also has ``profile_near(t_ns, north_m, east_m) -> CurrentProfile`` (the current
+    varies in space: ``sim_core.environment.ocean_field.OceanCurrentSource``) is asked for the column
+    under the vehicle's position at the start of every block instead; one with
+    ``water_near(t_ns, north_m, east_m) -> WaterProfile | None`` gives that vehicle's sensors its
+    temperature and salinity there (None: the world's water).
+    """
 
     def profile_at(self, t_ns: int) -> CurrentProfile:
         """The current profile for a block starting at ``t_ns``."""
         ...
+
+
+def _profile_for(src: CurrentSource, t_ns: int, north_m: float, east_m: float) -> CurrentProfile:
+    near = getattr(src, "profile_near", None)
+    return near(t_ns, north_m, east_m) if near is not None else src.profile_at(t_ns)
 
 
 class DeclinationSource(Protocol):
@@ -111,6 +123,7 @@ class _Slot:
     pending: dict[str, SampleBatch[Any]] = field(default_factory=dict)
     profile: CurrentProfile | None = None
     contacts: int = 0
+    water: WaterProfile | None = None
 
 
 @dataclass
@@ -250,7 +263,8 @@ class World:
         tr.eta[0] = vehicle.eta
         tr.nu[0] = vehicle.nu
         tr.actuators[0] = vehicle.actuators
-        tr.current_ned[0] = src.profile_at(vehicle.t_ns).at(float(tr.eta[0, 2]))
+        tr.current_ned[0] = _profile_for(src, vehicle.t_ns, float(tr.eta[0, 0]), float(tr.eta[0, 1])).at(
+            float(tr.eta[0, 2]))
         tr.length = 1
         if dead_reckoning is not None:
             slot.dead_reckoner = DeadReckoner("dead_reckoning", dead_reckoning)
@@ -324,7 +338,8 @@ class World:
         return BlockView(
             name, tr.t_ns[:n], tr.eta[:n], tr.nu[:n], tr.nu_dot[:n], tr.current_ned[:n], self.frame,
             utc0_ns=self.start_utc_ns, seabed=self.seabed, seabed_grid=slot.grid, actuators=tr.actuators[:n],
-            contact=tr.contact[:n], declination_deg=declination, water=self.water, lat0_deg=lat, lon0_deg=lon,
+            contact=tr.contact[:n], declination_deg=declination,
+            water=slot.water if slot.water is not None else self.water, lat0_deg=lat, lon0_deg=lon,
         )
 
     def _block(self, n_ns: int) -> dict[tuple[str, str], list[SampleBatch[Any]]]:
@@ -334,8 +349,11 @@ class World:
             v = slot.vehicle
             tr = slot.traj
             eta0 = tr.eta[0]
-            profile = slot.current.profile_at(t0)
+            profile = _profile_for(slot.current, t0, float(eta0[0]), float(eta0[1]))
             slot.profile = profile
+            water_near = getattr(slot.current, "water_near", None)
+            if water_near is not None:
+                slot.water = water_near(t0, float(eta0[0]), float(eta0[1]))
             grid = self._grid_for(slot, float(eta0[0]), float(eta0[1]))
             v.set_environment(profile, grid)
             tr.length = 1

@@ -60,6 +60,17 @@ names are relative to the profile file. Errors are :class:`~sim_core.errors.Prof
     declination_deg = -17.0                    # a per-rig value, or
     # model = "dipole"                         # the IGRF dipole (rough: see magnetic.py)
 
+    [ocean_model]                              # currents (and T/S) from ocean-model output, in space and time
+    file = "@shared/data/real/ocean-models/x.nc"   # "@shared/": $HIL_BRIDGE_SHARED or the repository's
+                                               # sibling shared/; other relative paths: beside this file
+    time_policy = "error"                      # or "hold": the nearest field outside the file's times
+    max_tiles = 32                             # tiles (of one time slice) held in memory
+    tile_nodes = 48                            # tile size, model grid nodes a side
+    seabed = true                              # the model's seabed depth h as a coarse DEM when there is
+    seabed_spacing_m = 200.0                   # no [seabed] (opened by hil_bridge.dem.open_profile_seabed)
+    seabed_half_size_m = 20000.0
+    water = true                               # the model's temperature and salinity for the water column
+
 The seabed is only described here (sim_core opens no DEM files); ``hil_bridge.dem.open_seabed``
 opens it.
 """
@@ -95,9 +106,9 @@ from sim_core.environment.tides import (
 )
 from sim_core.errors import ProfileError
 
-__all__ = ["EnvironmentProfile", "SeabedSpec", "load_environment"]
+__all__ = ["EnvironmentProfile", "OceanModelSpec", "SeabedSpec", "load_environment"]
 
-_TOP_KEYS = {"name", "start_utc", "origin", "current", "tide", "seabed", "water", "magnetic"}
+_TOP_KEYS = {"name", "start_utc", "origin", "current", "tide", "seabed", "water", "magnetic", "ocean_model"}
 
 
 @dataclass(frozen=True)
@@ -109,6 +120,25 @@ class SeabedSpec:
     tile_size_m: float = 1500.0
     overlap_m: float = 100.0
     max_tiles: int = 16
+
+
+@dataclass(frozen=True)
+class OceanModelSpec:
+    """An ``[ocean_model]`` entry (opened by ``hil_bridge.environment.ocean_model``; the path is resolved there)."""
+
+    file: str
+    base_dir: Path
+    time_policy: str = "error"
+    max_tiles: int = 32
+    tile_nodes: int = 48
+    seabed: bool = True
+    seabed_spacing_m: float = 200.0
+    seabed_half_size_m: float = 20000.0
+    water: bool = True
+
+
+_OCEAN_KEYS = {"file", "time_policy", "max_tiles", "tile_nodes", "seabed", "seabed_spacing_m", "seabed_half_size_m",
+               "water"}
 
 
 class _Table:
@@ -170,6 +200,7 @@ class EnvironmentProfile:
     raw: dict[str, Any]
     base_dir: Path
     seabed: SeabedSpec | None
+    ocean_model: OceanModelSpec | None = None
 
     def frame(self) -> LocalFrame:
         return LocalFrame(*self.origin)
@@ -305,7 +336,23 @@ def load_environment(path: str | Path) -> EnvironmentProfile:
             s.number("overlap_m", 100.0, lo=0.0),
             int(s.number("max_tiles", 16, lo=1, hi=10_000)),
         )
-    prof = EnvironmentProfile(name, top.text("name", p.stem), start, origin, raw, p.parent, seabed)
+    ocean = None
+    if "ocean_model" in raw:
+        o = _Table(name, "ocean_model", raw["ocean_model"], _OCEAN_KEYS)
+        flags = {}
+        for key in ("seabed", "water"):
+            v = o.data.get(key, True)
+            if not isinstance(v, bool):
+                raise ProfileError(name, f"ocean_model.{key}", "true or false", v)
+            flags[key] = v
+        ocean = OceanModelSpec(
+            o.text("file"), p.parent, o.text("time_policy", "error", ("error", "hold")),
+            int(o.number("max_tiles", 32, lo=4, hi=10_000)), int(o.number("tile_nodes", 48, lo=4, hi=4096)),
+            flags["seabed"], o.number("seabed_spacing_m", 200.0, lo=1.0),
+            o.number("seabed_half_size_m", 20000.0, lo=10.0),
+            flags["water"],
+        )
+    prof = EnvironmentProfile(name, top.text("name", p.stem), start, origin, raw, p.parent, seabed, ocean)
     # validate the tables that do not need files now, so a typo fails at load time
     for key, allowed in (("current", {"profile", "series", "offset_ned_m_s", "noise"}),
                          ("water", {"temperature_c", "salinity_psu", "profile"}),
