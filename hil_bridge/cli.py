@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "bench": "hil_bridge.commands.bench",
     "emit": "hil_bridge.commands.emit",
     "profiles": "hil_bridge.commands.profiles",
+    "env": "hil_bridge.commands.env",  # issue 13: env sample
 }
 
 

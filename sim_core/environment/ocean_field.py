@@ -38,6 +38,7 @@ from typing import Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from sim_core.errors import SimCoreError
 from sim_core.fields import CurrentProfile
 
 __all__ = [
@@ -55,7 +56,7 @@ FloatArray = npt.NDArray[np.float64]
 TIME_POLICIES = ("error", "hold")
 
 
-class OceanTimeError(ValueError):
+class OceanTimeError(SimCoreError, ValueError):
     """A time outside the ocean model's fields (and the policy is not ``hold``)."""
 
 

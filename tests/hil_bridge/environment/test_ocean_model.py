@@ -148,8 +148,9 @@ def test_env_profile_finds_the_shared_file_and_a_glider_drifts_for_hours(monkeyp
     field = profile_ocean_field(env)
     assert field is not None and field.time_policy == "hold"
     frame = env.frame()
-    seabed = open_profile_seabed(env, frame)  # the model's own h: about 180 m at the origin
-    assert seabed is not None and seabed.depth(0.0, 0.0) == pytest.approx(180.2, abs=1.0)
+    seabed = open_profile_seabed(env, frame)  # the model's own h: about 67 m at the origin (node 108, 222)
+    assert seabed is not None and seabed.depth(0.0, 0.0) == pytest.approx(float(field.source.ds.h.values[108, 222]),
+                                                                          abs=0.5)
     start = env.start_utc
     assert start is not None
     src = env_current_source(env, np.random.default_rng(0), start, frame=frame, name="glider", field=field)
