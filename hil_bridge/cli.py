@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "emit": "hil_bridge.commands.emit",
     "profiles": "hil_bridge.commands.profiles",
     "env": "hil_bridge.commands.env",  # issue 13: env sample
+    "map": "hil_bridge.commands.map",  # issue 13: the map a mission makes
 }
 
 
