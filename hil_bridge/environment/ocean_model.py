@@ -242,7 +242,11 @@ class XarrayOceanSource:
             ji = self._interp(np.column_stack([np.atleast_1d(n), np.atleast_1d(e)]))
             return ji[:, 0], ji[:, 1]
         if self._to_grid is not None:
-            x, y = self._to_grid.transform(lon, lat)
+            if lat.size == 1:  # one point a block: PROJ's scalar path costs a fraction of its array path
+                xs, ys = self._to_grid.transform(float(lon.ravel()[0]), float(lat.ravel()[0]))
+                x, y = np.full(lat.shape, xs), np.full(lat.shape, ys)
+            else:
+                x, y = self._to_grid.transform(lon, lat)
             x = np.asarray(x) / self._scale
             y = np.asarray(y) / self._scale
         else:

@@ -35,6 +35,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -128,6 +129,67 @@ def _column_at(depths: FloatArray, values: FloatArray, z: float) -> float:
     return float(np.interp(z, depths[ok], values[ok]))
 
 
+@dataclass(frozen=True)
+class _Prepared:
+    """A tile ready for interpolation: fields stacked [4, nz, ny, nx] with each column's dry levels filled
+    by its nearest wet level (so vertical interpolation is weights only), and which columns are wet."""
+
+    j0: int
+    i0: int
+    depth_m: FloatArray
+    values: FloatArray
+    wet: npt.NDArray[np.bool_]
+    """[4, ny, nx]: the column has at least one wet level."""
+    nbytes: int
+
+
+def _prepare(t: OceanTile) -> _Prepared:
+    shape = t.east_m_s.shape
+    nan = np.full(shape, np.nan)
+    v = np.stack([t.east_m_s, t.north_m_s, nan if t.temperature_c is None else t.temperature_c,
+                  nan if t.salinity is None else t.salinity]).astype(float)
+    ok = np.isfinite(v)
+    nz = shape[0]
+    idx = np.where(ok, np.arange(nz)[None, :, None, None], -1)
+    down = np.maximum.accumulate(idx, axis=1)  # the nearest wet level above (or at) each level
+    rev = np.where(ok, np.arange(nz)[None, :, None, None], nz)
+    up = np.minimum.accumulate(rev[:, ::-1], axis=1)[:, ::-1]  # the nearest wet level below
+    src = np.where(down >= 0, down, np.minimum(up, nz - 1))
+    filled = np.take_along_axis(v, src, axis=1)
+    wet = ok.any(axis=1)
+    return _Prepared(t.j0, t.i0, t.depth_m, filled, wet, filled.nbytes + wet.nbytes + t.depth_m.nbytes)
+
+
+@numba.njit(cache=True)
+def _zlevel_corners(values: FloatArray, wet: npt.NDArray[np.bool_], dep: FloatArray, a: npt.NDArray[np.int64],  # noqa: PLR0917
+                    b: npt.NDArray[np.int64], w4: FloatArray, zq: FloatArray) -> FloatArray:
+    """[4 fields, len(zq)]: z-level columns at 4 corners, linear in depth (ends held), weighted over wet corners."""
+    nf, nz = values.shape[0], values.shape[1]
+    nd = zq.shape[0]
+    out = np.full((nf, nd), np.nan)
+    for f in range(nf):
+        ws = 0.0
+        for c in range(4):
+            if w4[c] > 0.0 and wet[f, a[c], b[c]]:
+                ws += w4[c]
+        if ws <= 0.0:
+            continue
+        for d in range(nd):
+            z = min(max(zq[d], dep[0]), dep[nz - 1])
+            k1 = 1
+            while k1 < nz - 1 and dep[k1] <= z:
+                k1 += 1
+            t = 0.0 if nz == 1 else (z - dep[k1 - 1]) / (dep[k1] - dep[k1 - 1])
+            acc = 0.0
+            for c in range(4):
+                if w4[c] > 0.0 and wet[f, a[c], b[c]]:
+                    lo = values[f, k1 - 1, a[c], b[c]] if nz > 1 else values[f, 0, a[c], b[c]]
+                    hi = values[f, k1, a[c], b[c]] if nz > 1 else lo
+                    acc += w4[c] * (lo * (1.0 - t) + hi * t)
+            out[f, d] = acc / ws
+    return out
+
+
 class OceanField:
     """Interpolated water from an :class:`OceanSource` (see the module docstring)."""
 
@@ -137,20 +199,20 @@ class OceanField:
         self.source = source
         self.max_tiles = max(4, int(max_tiles))
         self.time_policy = time_policy
-        self._cache: OrderedDict[tuple[int, int, int], OceanTile] = OrderedDict()
+        self._cache: OrderedDict[tuple[int, int, int], _Prepared] = OrderedDict()
         self.tiles_loaded = 0
 
     @property
     def bytes_in_memory(self) -> int:
         return sum(t.nbytes for t in self._cache.values())
 
-    def _tile(self, tj: int, ti: int, k: int) -> OceanTile:
+    def _tile(self, tj: int, ti: int, k: int) -> _Prepared:
         key = (tj, ti, k)
         t = self._cache.get(key)
         if t is not None:
             self._cache.move_to_end(key)
             return t
-        t = self.source.load(tj, ti, k)
+        t = _prepare(self.source.load(tj, ti, k))
         self.tiles_loaded += 1
         self._cache[key] = t
         while len(self._cache) > self.max_tiles:
@@ -194,25 +256,25 @@ class OceanField:
         tn = self.source.tile_nodes
         j0, i0 = corners[0][0], corners[0][1]
         tile = self._tile(j0 // tn, i0 // tn, k)
-        acc = np.zeros((4, depths_q.shape[0]))
-        wsum = np.zeros((4, depths_q.shape[0]))
-        fields = (tile.east_m_s, tile.north_m_s, tile.temperature_c, tile.salinity)
-        for j, i, w in corners:
-            if w == 0.0:
-                continue
-            a, b = j - tile.j0, i - tile.i0
-            dep = tile.depth_m if tile.depth_m.ndim == 1 else tile.depth_m[:, a, b]
-            for c, f in enumerate(fields):
-                if f is None:
-                    continue
-                col = f[:, a, b]
-                ok = np.isfinite(col)
-                if not ok.any():
-                    continue
-                acc[c] += w * np.interp(depths_q, dep[ok], col[ok])
-                wsum[c] += w
+        a = np.array([c[0] - tile.j0 for c in corners], dtype=np.int64)
+        b = np.array([c[1] - tile.i0 for c in corners], dtype=np.int64)
+        w4 = np.array([c[2] for c in corners])
+        if tile.depth_m.ndim == 1:
+            return _zlevel_corners(tile.values, tile.wet, tile.depth_m, a, b, w4,
+                                   np.ascontiguousarray(depths_q, dtype=np.float64))
+        # s-levels: each corner column has its own level depths
+        cols = tile.values[:, :, a, b]  # [4 fields, nz, 4 corners], dry levels filled
+        vals = np.empty((4, depths_q.shape[0], 4))
+        for c in range(4):
+            dep = tile.depth_m[:, a[c], b[c]]
+            for f in range(4):
+                vals[f, :, c] = np.interp(depths_q, dep, cols[f, :, c])
+        ww = tile.wet[:, a, b] * w4  # [4 fields, 4 corners]
+        wsum = ww.sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(wsum > 0, acc / np.where(wsum > 0, wsum, 1.0), np.nan)
+            out = np.einsum("fdc,fc->fd", np.where(ww[:, None, :] > 0, vals, 0.0), ww) / wsum[:, None]
+        out[wsum <= 0] = np.nan
+        return out
 
     def column(self, t_utc_ns: int, lat_deg: float, lon_deg: float, depths_m: FloatArray) -> tuple[FloatArray, bool]:
         """[4, len(depths_m)] (east, north, T, S) at one place and time, and whether it is land.

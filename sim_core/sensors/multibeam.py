@@ -193,11 +193,34 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
         frac = np.abs(self._theta_deg) / half if half > 0 else np.zeros_like(self._theta_deg)
         ramp = np.clip((frac - config.edge_dropout_start) / (1.0 - config.edge_dropout_start), 0.0, 1.0)
         self._edge_p = config.edge_dropout_prob * ramp**2
+        self._svp_depths = np.arange(0.0, config.svp_max_depth_m + 0.5 * config.svp_step_m, config.svp_step_m)
 
     def _body_dirs(self, theta_rad: FloatArray) -> FloatArray:
         """Unit beam directions in the body frame for across angles (any shape, last axis added)."""
         d = np.stack([np.zeros_like(theta_rad), np.sin(theta_rad), np.cos(theta_rad)], axis=-1)
         return np.asarray(d @ self._mount.T)
+
+    @staticmethod
+    def _slopes(view: BlockView, hn: FloatArray, he: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Seabed slope (d depth / d north, / d east) at points: the block's grid, else central differences."""
+        gn = np.full(hn.shape, np.nan)
+        ge = np.full(hn.shape, np.nan)
+        g = view.seabed_grid
+        if g is not None:
+            from sim_core.sensors._multibeam_kernels import grid_gradient
+
+            ok = np.isfinite(hn)
+            gn, ge = grid_gradient(g.depth_m, g.north0_m, g.east0_m, g.dn_m, g.de_m, np.where(ok, hn, np.inf),
+                                   np.where(ok, he, np.inf))
+        miss = np.isnan(gn) & np.isfinite(hn)
+        if miss.any() and view.seabed is not None:
+            h = 1.0
+            n0, e0 = hn[miss], he[miss]
+            dz = _seabed_depth(view, np.concatenate([n0 + h, n0 - h, n0, n0]),
+                               np.concatenate([e0, e0, e0 + h, e0 - h])).reshape(4, -1)
+            gn[miss] = (dz[0] - dz[1]) / (2 * h)
+            ge[miss] = (dz[2] - dz[3]) / (2 * h)
+        return gn, ge
 
     def sample_block(self, view: BlockView) -> SampleBatch[MultibeamSample]:
         """Every ping the travel time allows among the block's candidates, after dropouts."""
@@ -220,7 +243,7 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
             att[:, 1] = 0.0
         r_beam = rotation_body_to_ned(att)
         origin = eta[:, 0:3] + r_true_att @ self._lever
-        dirs = np.einsum("mij,bj->mbi", r_beam, self._beams_body)
+        dirs = np.matmul(self._beams_body[None, :, :], r_beam.transpose(0, 2, 1))  # [m, nb, 3]
         o_rep = np.repeat(origin, nb, axis=0)
         r_true = raycast_many(view.seabed, o_rep, dirs.reshape(-1, 3), c.max_range_m, view.seabed_grid).reshape(m, nb)
         hit = origin[:, None, :] + r_true[..., None] * dirs
@@ -259,18 +282,10 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
             if m == 0:
                 return SampleBatch.empty(view.vehicle, self.name, _mb, _N_COLUMNS)
 
-        # incidence on the seabed from the DEM's slope at each hit (central differences)
-        hn, he = hit[..., 0].ravel(), hit[..., 1].ravel()
-        h = 1.0
-        ok = np.isfinite(hn)
-        hn0, he0 = np.where(ok, hn, 0.0), np.where(ok, he, 0.0)
-        pts_n = np.concatenate([hn0 + h, hn0 - h, hn0, hn0])
-        pts_e = np.concatenate([he0, he0, he0 + h, he0 - h])
-        dz = _seabed_depth(view, pts_n, pts_e).reshape(4, -1)
-        dzdn = ((dz[0] - dz[1]) / (2 * h)).reshape(m, nb)
-        dzde = ((dz[2] - dz[3]) / (2 * h)).reshape(m, nb)
-        dzdn = np.where(np.isfinite(dzdn), dzdn, 0.0)
-        dzde = np.where(np.isfinite(dzde), dzde, 0.0)
+        # incidence on the seabed from the DEM's slope at each hit
+        dzdn, dzde = self._slopes(view, hit[..., 0].ravel(), hit[..., 1].ravel())
+        dzdn = np.where(np.isfinite(dzdn), dzdn, 0.0).reshape(m, nb)
+        dzde = np.where(np.isfinite(dzde), dzde, 0.0).reshape(m, nb)
         nrm = np.stack([-dzdn, -dzde, np.ones_like(dzdn)], axis=-1)
         nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
         cos_inc = np.clip(np.abs(np.sum(nrm * dirs, axis=-1)), 0.0, 1.0)
@@ -282,7 +297,7 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
         r_meas = r_true + sig_r * noise[0]
         theta = np.broadcast_to(self._theta_deg, (m, nb))
         theta_meas = theta + c.angle_std_deg * noise[1]
-        dirs_meas = np.einsum("mij,mbj->mbi", r_beam, self._body_dirs(np.radians(theta_meas)))
+        dirs_meas = np.matmul(self._body_dirs(np.radians(theta_meas)), r_beam.transpose(0, 2, 1))
         snd = origin[:, None, :] + r_meas[..., None] * dirs_meas
         edge_drop = g.random((m, nb)) < self._edge_p
         valid = (np.isfinite(r_true) & (r_true >= c.min_range_m) & (r_true <= c.max_range_m)
@@ -328,9 +343,8 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
         nad = np.argmin(ay, axis=1)
         alt = np.where(np.isfinite(ay[np.arange(m), nad]), z[np.arange(m), nad], np.nan)
 
-        # the profile the ping used, for #SVP (the same every ping of the block)
-        zmax_svp = min(c.svp_max_depth_m, z_max)
-        svd = np.arange(0.0, zmax_svp + c.svp_step_m, c.svp_step_m)
+        # the profile the ping used, for #SVP: the same depths every block (batches concatenate)
+        svd = self._svp_depths
         svc = sound_speed_at(view.water, svd, lat0, lon0, c.sound_speed_m_s)
         if view.water is not None:
             svt, svs = (np.asarray(v, dtype=float) for v in view.water.at(svd))

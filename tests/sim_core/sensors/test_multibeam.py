@@ -157,3 +157,17 @@ def test_config_is_checked_and_the_kind_is_registered() -> None:
         MultibeamConfig.from_dict({"n_beams": 2000})
     s = build_sensor("multibeam", "mb", {"n_beams": 16}, np.random.default_rng(0))
     assert isinstance(s, MultibeamSensor) and s.config.n_beams == 16
+
+
+def test_pings_of_several_blocks_in_a_world_concatenate() -> None:
+    from sim_core.environment.geodesy import LocalFrame
+    from sim_core.vessel import SurfaceVessel
+    from sim_core.world import World
+
+    world = World(LocalFrame(47.5, -53.0), seabed=PlaneSeabed(30.0, 0.002, 0.0), block_s=10.0)
+    world.add_vehicle(SurfaceVessel("ship", dt_s=1.0))
+    world.add_sensor("ship", "multibeam", {"n_beams": 32, "rate_hz": 1.0, "latency_s": 0.5})
+    step = world.advance(60.0)
+    pings = list(step[("ship", "multibeam")])
+    assert len(pings) == 60 and all(p.n_beams == 32 for p in pings)
+    assert len({len(p.svp_depth_m) for p in pings}) == 1
