@@ -54,7 +54,6 @@ __all__ = [
     "DgmType",
     "KmallDatagram",
     "KmallParser",
-    "KmallWriter",
     "Options",
     "decode",
     "encode_datagram",
@@ -645,59 +644,3 @@ def soundings_geographic(d: KmallDatagram) -> tuple[npt.NDArray[np.float64], npt
     depth = s["z_reRefPoint_m"].astype(float) - pi["z_waterLevelReRefPoint_m"]
     valid = (s["detectionType"] == 0) & (s["detectionMethod"] != 0)
     return lat, lon, depth, valid
-
-
-class KmallWriter:
-    """Writes the datagrams of one multibeam's pings to a ``.kmall`` file (for ``--capture`` and ``emit``).
-
-    ``open()`` then ``write(sample)`` per ping and ``close()``: the installation and runtime datagrams
-    go first, a #SVP whenever the profile changes, then #SPO, #SKM and #MRZ for every ping, the order
-    K-Controller logs them in.
-    """
-
-    def __init__(self, path: str, options: KmallOptions | None = None) -> None:
-        self.path = path
-        self.options = options or KmallOptions()
-        self._fh: Any = None
-        self._svp: tuple[tuple[float, ...], tuple[float, ...]] | None = None
-        self.pings = 0
-        self.bytes = 0
-
-    def open(self) -> KmallWriter:
-        from hil_bridge.errors import ConfigError
-
-        try:
-            self._fh = open(self.path, "wb")  # noqa: SIM115 - closed by close()
-        except OSError as exc:
-            raise ConfigError(f"cannot write {self.path}: {exc.strerror}") from None
-        return self
-
-    def write(self, s: MultibeamSample) -> int:
-        """Append one ping's datagrams; returns the bytes written."""
-        if self._fh is None:
-            raise RuntimeError("KmallWriter.write before open()")
-        o = self.options
-        out = []
-        if self.pings == 0:
-            out += [encode_iip(s, o), encode_iop(s, o)]
-        svp = (s.svp_depth_m, s.svp_sound_speed_m_s)
-        if svp != self._svp and s.svp_depth_m:
-            out.append(encode_svp(s, o))
-            self._svp = svp
-        out += [encode_spo(s, o), encode_skm(s, o), encode_mrz(s, o)]
-        data = b"".join(out)
-        self._fh.write(data)
-        self.pings += 1
-        self.bytes += len(data)
-        return len(data)
-
-    def close(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-
-    def __enter__(self) -> KmallWriter:
-        return self.open()
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

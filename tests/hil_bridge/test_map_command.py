@@ -18,8 +18,8 @@ DEM = PROFILES_DIR / "bathymetry" / "conception_bay_shelf.nc"
 
 def _capture(folder: Path, seconds: float = 600.0) -> int:
     from hil_bridge.canned_dive import DiveSpec, dive_truth
-    from hil_bridge.codecs.kmall import KmallWriter
     from hil_bridge.instruments import load_instrument
+    from hil_bridge.kmall_capture import KmallWriter
     from sim_core.sensors.multibeam import MultibeamSensor
 
     folder.mkdir()

@@ -158,6 +158,7 @@ def test_pykmall_reads_our_file_and_its_soundings_match_the_dem(tmp_path: Path) 
     kmall_reader = pytest.importorskip("KMALL", reason="pykmall is in the test extra").kmall
     from hil_bridge.canned_dive import DiveSpec, dive_truth
     from hil_bridge.instruments import load_instrument
+    from hil_bridge.kmall_capture import KmallWriter
     from sim_core.environment.geodesy import LocalFrame
     from sim_core.sensors.multibeam import MultibeamSensor
 
@@ -168,7 +169,7 @@ def test_pykmall_reads_our_file_and_its_soundings_match_the_dem(tmp_path: Path) 
     pings = [p for p in sensor.sample_block(truth.block_view()) if p.transducer_depth_m > 5.0]
     assert len(pings) > 50
     path = tmp_path / "dive.kmall"
-    with kmall.KmallWriter(str(path), prof.options) as w:
+    with KmallWriter(str(path), prof.options) as w:
         for p in pings:
             w.write(p)
     k = kmall_reader(str(path))
