@@ -192,3 +192,26 @@ def test_pykmall_reads_our_file_and_its_soundings_match_the_dem(tmp_path: Path) 
     iip = k.read_first_datagram("IIP")["install_txt"]
     assert iip["sonar_model_number"] == "EM2040C" and iip["pu_serial_number"] == "4501"
     assert not math.isnan(k.read_first_datagram("SPO")["sensorData"]["correctedLat_deg"])
+
+
+def test_datagrams_over_udp_one_per_packet(tmp_path: Path) -> None:
+    """As an EM processing unit sends them: each datagram one UDP packet, to a listener (a plain socket here)."""
+    import socket
+
+    from hil_bridge.transports import open_transport
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(5.0)
+    tx = open_transport(f"udp://127.0.0.1:{rx.getsockname()[1]}", run_dir=tmp_path)
+    s = _sample(256)
+    sent = [enc(s, OPT) for enc in kmall.ENCODERS.values()]
+    assert len(sent[-1]) == 20 + 4 + 12 + 144 + 36 + 32 + 256 * 120 + 4  # 30,972 bytes: one packet
+    for d in sent:
+        assert tx.send(d)
+    got = [rx.recv(65536) for _ in sent]
+    tx.close()
+    rx.close()
+    assert got == sent
+    p = kmall.make_parser()
+    assert [d.kind for g in got for d in p.feed(g)] == ["#" + k for k in kmall.ENCODERS]
