@@ -4,9 +4,10 @@ Figures (``hil-bridge bench --only mapping``):
 
 * ``rtf_6dof_sensors_multibeam``: the world of ``rtf_6dof_sensors`` (:mod:`.sensors`: one 6-DOF glider
   with the full suite, the vessel with a USBL, 60 s blocks, DEM, currents and tide) with a 256-beam
-  multibeam added (the ``glider-mbes-kmall`` profile: up to 4 Hz, fewer pings where the two-way
+  multibeam added (the ``glider-mbes-kmall`` profile: up to 1 Hz, fewer pings where the two-way
   travel time says so); ``rtf_6dof_sensors_nomultibeam`` the same run without it, measured beside
-  it so the two compare on the same machine load; ``multibeam_pings_per_sim_s``.
+  it so the two compare on the same machine load; ``multibeam_pings_per_sim_s``; ``_cpu`` variants
+  per second of this process's CPU time (steadier on a shared machine).
 * ``ocean_current_lookup_us``: wall time of one vehicle's current lookup per block
   (``OceanCurrentSource.profile_near``: the column under the vehicle at the model's 12 levels, two
   fields in time), the vehicle moving 10 m between calls, tiles cached (the NorKyst-800m subset).
@@ -28,11 +29,12 @@ __all__ = ["run"]
 NORKYST = "data/real/ocean-models/norkyst800-z-2016-01-14/NorKyst-800m_ZDEPTHS_his_00_3Dsubset.nc"
 
 
-def _timed(world: Any, yoyo: Any, sim_s: float) -> float:
+def _timed(world: Any, yoyo: Any, sim_s: float) -> tuple[float, float]:
+    """(wall-clock RTF, process-CPU RTF) of ``sim_s`` after a 120 s warm-up."""
     world.advance(120.0, on_block=yoyo)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     world.advance(sim_s, on_block=yoyo)
-    return sim_s / (time.perf_counter() - t0)
+    return sim_s / (time.perf_counter() - t0), sim_s / (time.process_time() - c0)
 
 
 def _multibeam(sim_s: float) -> dict[str, Any]:
@@ -42,11 +44,13 @@ def _multibeam(sim_s: float) -> dict[str, Any]:
     cfg = load_instrument("glider-mbes-kmall").sensor_config
     world, yoyo = build_world(60.0)
     world.add_sensor("glider", "multibeam", cfg)
-    with_mb = _timed(world, yoyo, sim_s)
+    with_mb, with_cpu = _timed(world, yoyo, sim_s)
     pings = world.advance(600.0, on_block=yoyo)[("glider", "multibeam")]
     world0, yoyo0 = build_world(60.0)
-    without = _timed(world0, yoyo0, sim_s)
+    without, without_cpu = _timed(world0, yoyo0, sim_s)
     return {"rtf_6dof_sensors_multibeam": round(with_mb, 1), "rtf_6dof_sensors_nomultibeam": round(without, 1),
+            "rtf_6dof_sensors_multibeam_cpu": round(with_cpu, 1),
+            "rtf_6dof_sensors_nomultibeam_cpu": round(without_cpu, 1),
             "multibeam_beams": cfg.n_beams, "multibeam_pings_per_sim_s": round(len(pings) / 600.0, 2)}
 
 
@@ -95,8 +99,9 @@ def _ocean(sim_s: float) -> dict[str, Any]:
     world.add_vehicle(ship, OceanCurrentSource(field, frame, t0_ns, name="ship"))
     world.add_usbl("ship", {"glider": 1}, UsblConfig(rate_hz=0.1))
     depth = float(seabed.depth(0.0, 0.0))
-    rtf = _timed(world, _YoYo("glider", min(depth - 20.0, 150.0)), sim_s)
+    rtf, rtf_cpu = _timed(world, _YoYo("glider", min(depth - 20.0, 150.0)), sim_s)
     return {"ocean_current_lookup_us": round(lookup_us, 1), "rtf_6dof_sensors_ocean": round(rtf, 1),
+            "rtf_6dof_sensors_ocean_cpu": round(rtf_cpu, 1),
             "ocean_tiles_bytes": field.bytes_in_memory}
 
 
