@@ -555,4 +555,16 @@ def example_samples(seed: int = 0) -> dict[type, Any]:
     for kind in ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl"):
         s = sample_at(kind, truth, surface if kind == "gps" else mid, rng, {}, ensemble=42)
         out[type(s)] = s
+    out.update(_multibeam_example(truth, mid, rng))  # issue 13: one 256-beam ping, mid-dive
     return out
+
+
+def _multibeam_example(truth: DiveTruth, k: int, rng: np.random.Generator) -> dict[type, Any]:
+    """One ping of the sim_core multibeam model (defaults: 256 beams over 130 deg) at row ``k``."""
+    from sim_core.sensors.multibeam import MultibeamConfig, MultibeamSensor
+
+    view = truth.block_view()
+    sensor = MultibeamSensor("multibeam", MultibeamConfig(), rng)
+    t = view.t_ns[k : k + 1]
+    batch = sensor.measure(view, t, view.rows_at(t))
+    return {type(batch[0]): batch[0]} if len(batch) else {}
