@@ -4,10 +4,11 @@ Soundings come from a capture folder (``hil-bridge run --capture DIR``):
 
 * ``*.kmall``: every valid #MRZ sounding (position and depth below the waterline as the datagram
   gives them), read with this project's KMALL decoder;
-* ``samples_<dvl>.csv`` (a DVL's samples: ``altitude_m``) and ``samples_<altimeter>.csv``
-  (``range_m``, ``transducer_depth_m``): one sounding each, at the vehicle's true position at the
-  sample's time (``truth.csv``), depth = vehicle depth + altitude (the altimeter's range is taken as
-  vertical: its tilt is not in the capture).
+* ``samples_<dvl>.csv`` (a DVL's samples: ``altitude_m``, the vertical distance to the seabed):
+  one sounding each, below the vehicle's true position at the sample's time (``truth.csv``);
+* ``samples_<altimeter>.csv`` (``range_m``, ``transducer_depth_m``): one sounding each, along the
+  vehicle's body z axis from its true position and attitude (``truth.csv``; an altimeter mounted
+  with a tilt is not described by the capture, so the beam is taken as untilted).
 
 :func:`grid_soundings` bins them into square cells of a UTM grid (the zone of the soundings'
 centre, WGS84): the bathymetry raster is the mean depth per cell, the coverage raster the count.
@@ -45,6 +46,8 @@ class Soundings:
     lon: FloatArray = field(default_factory=lambda: np.zeros(0))
     depth: FloatArray = field(default_factory=lambda: np.zeros(0))
     by_source: dict[str, int] = field(default_factory=dict)
+    source: npt.NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """Index into ``by_source``'s keys (in insertion order) of every sounding."""
     track_lat: FloatArray = field(default_factory=lambda: np.zeros(0))
     track_lon: FloatArray = field(default_factory=lambda: np.zeros(0))
 
@@ -54,6 +57,8 @@ class Soundings:
         self.lon = np.concatenate([self.lon, lon[ok]])
         self.depth = np.concatenate([self.depth, depth[ok]])
         self.by_source[source] = self.by_source.get(source, 0) + int(ok.sum())
+        k = list(self.by_source).index(source)
+        self.source = np.concatenate([self.source, np.full(int(ok.sum()), k, dtype=np.int64)])
 
     def __len__(self) -> int:
         return int(self.depth.shape[0])
@@ -111,19 +116,29 @@ def read_capture(folders: list[Path]) -> Soundings:
             name = path.stem.removeprefix("samples_")
             if not cols or "t_ns" not in cols:
                 continue
-            if "altitude_m" in cols and "bottom_valid" in cols:
-                alt, depth_v = cols["altitude_m"], cols.get("depth_m")
-            elif "range_m" in cols and "transducer_depth_m" in cols:
-                alt, depth_v = cols["range_m"], cols["transducer_depth_m"]
-            else:
+            dvl = "altitude_m" in cols and "bottom_valid" in cols
+            if not dvl and not ("range_m" in cols and "transducer_depth_m" in cols):
                 continue
             if not truth:
                 raise ConfigError(f"{folder}: {path.name} has soundings but there is no truth.csv to place them")
             t = cols["t_ns"] / 1e9
             lat = np.interp(t, truth["t_s"], truth["lat_deg"])
             lon = np.interp(t, truth["t_s"], truth["lon_deg"])
-            veh = depth_v if depth_v is not None else np.interp(t, truth["t_s"], truth["depth_m"])
-            s.add(name, lat, lon, veh + alt)
+            if dvl:
+                s.add(name, lat, lon, cols["depth_m"] + cols["altitude_m"])
+                continue
+            # the altimeter's slant range along the body z axis (R_nb's third column, zyx Euler)
+            r = cols["range_m"]
+            phi = np.radians(np.interp(t, truth["t_s"], truth.get("roll_deg", np.zeros_like(truth["t_s"]))))
+            th = np.radians(np.interp(t, truth["t_s"], truth.get("pitch_deg", np.zeros_like(truth["t_s"]))))
+            hdg = np.unwrap(np.radians(truth.get("heading_deg", np.zeros_like(truth["t_s"]))))
+            psi = np.interp(t, truth["t_s"], hdg)
+            dn = r * (np.cos(psi) * np.sin(th) * np.cos(phi) + np.sin(psi) * np.sin(phi))
+            de = r * (np.sin(psi) * np.sin(th) * np.cos(phi) - np.cos(psi) * np.sin(phi))
+            dd = r * np.cos(th) * np.cos(phi)
+            lat = lat + np.degrees(dn / 6_371_000.0)
+            lon = lon + np.degrees(de / (6_371_000.0 * np.cos(np.radians(lat))))
+            s.add(name, lat, lon, cols["transducer_depth_m"] + dd)
     if not len(s):
         names = ", ".join(str(f) for f in folders)
         raise ConfigError(f"{names}: no soundings (no .kmall, no DVL altitudes or altimeter ranges in the capture)")
@@ -191,19 +206,29 @@ def _dem_depth(seabed: Any, frame: Any, lat: FloatArray, lon: FloatArray) -> Flo
     return np.asarray(seabed.depth_many(np.asarray(n), np.asarray(e)), dtype=float)
 
 
-def compare_to_dem(s: Soundings, seabed: Any, frame: Any) -> dict[str, float]:
-    """Sounding minus DEM depth (m): mean, std, p95 of the magnitude; ConfigError when the DEM misses the track."""
+def compare_to_dem(s: Soundings, seabed: Any, frame: Any) -> dict[str, Any]:
+    """Sounding minus DEM depth (m): mean, std, p95 of the magnitude, overall and ``by_source``.
+
+    ConfigError when the DEM misses the track (more than 1 % of the soundings off it).
+    """
     dem = _dem_depth(seabed, frame, s.lat, s.lon)
     inside = np.isfinite(dem)
     if inside.mean() < 0.99:
         raise ConfigError(f"the DEM does not cover the track: {100 * (1 - inside.mean()):.1f} % of the "
                           f"{len(s)} soundings are outside it (is this the run's environment?)")
     d = s.depth[inside] - dem[inside]
-    return {"mean_m": float(d.mean()), "std_m": float(d.std()), "p95_abs_m": float(np.percentile(np.abs(d), 95)),
-            "soundings_compared": int(d.size)}
+    src = s.source[inside]
+
+    def stats(x: FloatArray) -> dict[str, Any]:
+        return {"mean_m": round(float(x.mean()), 4), "std_m": round(float(x.std()), 4),
+                "p95_abs_m": round(float(np.percentile(np.abs(x), 95)), 4), "soundings_compared": int(x.size)}
+
+    out = stats(d)
+    out["by_source"] = {name: stats(d[src == k]) for k, name in enumerate(s.by_source) if np.any(src == k)}
+    return out
 
 
-def _numbers(s: Soundings, g: Grid, diff: dict[str, float]) -> dict[str, Any]:
+def _numbers(s: Soundings, g: Grid, diff: dict[str, Any]) -> dict[str, Any]:
     covered = g.covered_km2
     return {
         "soundings": len(s),
@@ -213,12 +238,12 @@ def _numbers(s: Soundings, g: Grid, diff: dict[str, float]) -> dict[str, Any]:
         "coverage_km2": round(covered, 6),
         "sounding_density_per_m2": round(len(s) / (covered * 1e6), 4) if covered else 0.0,
         "soundings_per_covered_cell_median": float(np.median(g.count[g.count > 0])) if covered else 0.0,
-        "difference_to_dem": {k: (round(v, 4) if isinstance(v, float) else v) for k, v in diff.items()},
+        "difference_to_dem": diff,
     }
 
 
 def write_map(out: Path, s: Soundings, g: Grid, seabed: Any, frame: Any,  # noqa: PLR0917
-              diff: dict[str, float]) -> dict[str, Any]:
+              diff: dict[str, Any]) -> dict[str, Any]:
     """``bathymetry.tif``, ``coverage.tif``, ``map.png``, ``map.json`` in ``out``; returns the numbers."""
     import rasterio
     from rasterio.transform import from_origin

@@ -103,3 +103,17 @@ def test_bad_input_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(["map", str(far), "--dem", str(DEM)]) == 2
     err = capsys.readouterr().err
     assert "the DEM does not cover the track: 100.0 % of the 2 soundings" in err and err.count("\n") == 1
+
+
+def test_map_of_a_loopback_run_capture(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A real run's capture (the loopback mission, 10 min): DVL altitudes and altimeter ranges on its truth."""
+    cap = tmp_path / "cap"
+    assert main(["run", "--duration", "10m", "--capture", str(cap)]) == 0
+    capsys.readouterr()
+    assert main(["map", str(cap), "--cell-m", "5"]) == 0
+    numbers = json.loads(capsys.readouterr().out)
+    by = numbers["difference_to_dem"]["by_source"]
+    assert set(by) == {"dvl", "altimeter"} and numbers["coverage_km2"] > 0
+    # the DVL's altitude is vertical, the altimeter's range along the attitude's body z: both land on the DEM
+    for src in ("dvl", "altimeter"):
+        assert abs(by[src]["mean_m"]) < 0.05 and by[src]["std_m"] < 0.1, (src, by[src])
