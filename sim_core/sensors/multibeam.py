@@ -25,14 +25,16 @@ pinged only when the previous ping's echoes are all in: its longest two-way trav
 as a real swath sonar's does.
 
 Sound speed. From the block's water column (temperature and salinity, TEOS-10 through gsw) or
-``sound_speed_m_s`` without one. Rays are STRAIGHT (no refraction): the sounding is where the
-straight beam meets the seabed, and its two-way travel time is the slowness of the profile
-integrated along that straight path, ``2 r <1/c>`` with ``<1/c>`` the profile's mean slowness
-between the transducer's and the sounding's depths (exact for a straight ray through horizontal
-layers). A reader that re-traces the travel times along straight rays with the #SVP profile gets
-the soundings back; one that bends the rays (Snell's law) places the outer beams differently by
-the refraction the simulation leaves out (centimetres to decimetres over 100 m of a typical
-coastal profile).
+``sound_speed_m_s`` without one. ``refraction = "snell"`` (the default) BENDS the rays through the
+profile: Snell's law in ``refraction_layers`` horizontal layers (see :meth:`MultibeamSensor._refract`),
+the sounding where the bent ray meets the seabed and its two-way travel time along that path; what
+an EM does with its #SVP, so a reader that ray-traces the #SVP from the beam angle and the travel
+time lands on the sounding. ``"straight"`` casts straight rays and integrates the profile's
+slowness along them (``2 r <1/c>``, exact for a straight ray through horizontal layers): cheaper,
+and off by the refraction (centimetres to decimetres at the outer beams over 100 m of coastal
+water). Without a water column (uniform sound speed) the two are the same and nothing bends.
+The noise is applied to the range from the transducer to the echo and to the angle of that chord
+within the fan's plane.
 """
 
 from __future__ import annotations
@@ -56,6 +58,7 @@ __all__ = ["MultibeamConfig", "MultibeamSensor", "beam_angles_deg", "slowness_ta
 FloatArray = npt.NDArray[np.float64]
 SPACINGS = ("equiangular", "equidistant")
 STABILISATIONS = ("none", "roll", "roll_pitch")
+REFRACTIONS = ("straight", "snell")
 _WGS84_A = 6378137.0
 _WGS84_E2 = 6.69437999014e-3
 _N_COLUMNS = 39
@@ -86,6 +89,8 @@ class MultibeamConfig(SensorConfig):
     processing_s: float = 0.005
     svp_step_m: float = 10.0
     svp_max_depth_m: float = 500.0
+    refraction: str = "snell"
+    refraction_layers: int = 48
 
     def validate(self, source: str = "<sensor>") -> None:
         SensorConfig.validate(self, source)
@@ -95,6 +100,10 @@ class MultibeamConfig(SensorConfig):
             raise ProfileError(source, "sensor.swath_deg", "an angle in (0, 180) degrees", self.swath_deg)
         if self.spacing not in SPACINGS:
             raise ProfileError(source, "sensor.spacing", "one of " + ", ".join(SPACINGS), self.spacing)
+        if self.refraction not in REFRACTIONS:
+            raise ProfileError(source, "sensor.refraction", "one of " + ", ".join(REFRACTIONS), self.refraction)
+        if not 4 <= self.refraction_layers <= 1000:
+            raise ProfileError(source, "sensor.refraction_layers", "4 to 1000 layers", self.refraction_layers)
         if self.stabilisation not in STABILISATIONS:
             raise ProfileError(source, "sensor.stabilisation", "one of " + ", ".join(STABILISATIONS),
                                self.stabilisation)
@@ -222,6 +231,77 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
             ge[miss] = (dz[2] - dz[3]) / (2 * h)
         return gn, ge
 
+    def _refract(self, view: BlockView, origin: FloatArray, dirs: FloatArray, hit: FloatArray, zt: FloatArray,  # noqa: PLR0917
+                 ct: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Snell's law through horizontal layers: (hit [m, nb, 3], chord range, direction at the seabed, one-way time).
+
+        The ray keeps its azimuth and its ray parameter ``p = sin(theta) / c``; in each of
+        ``refraction_layers`` layers (sound speed at the layer's middle) it runs straight, so the
+        horizontal distance to depth z is ``sum dz tan(theta_i)`` and the time ``sum dz / (c_i cos
+        theta_i)``. The seabed is found by casting the chord from the transducer to the refracted path's
+        point at the last hit's depth, three times from the straight ray's hit (exact on a flat seabed
+        after one; on a slope the curved path and its chord meet the seabed within the path's sagitta).
+        A ray that turns back before the seabed (``p c >= 1``) has no return.
+        """
+        c = self.config
+        m, nb = dirs.shape[0], dirs.shape[1]
+        n_l = c.refraction_layers
+        zl = np.linspace(0.0, float(zt[-1]), n_l + 1)
+        cl = np.interp(0.5 * (zl[1:] + zl[:-1]), zt, ct)
+        z0 = origin[:, 2][:, None]
+        hz = np.hypot(dirs[..., 0], dirs[..., 1])
+        safe = np.where(hz > 1e-12, hz, 1.0)
+        hu = np.where(hz[..., None] > 1e-12, dirs[..., :2] / safe[..., None], np.array([1.0, 0.0]))
+        p = hz / np.interp(z0, zt, ct)  # [m, nb]
+        s = p[..., None] * cl  # sin(theta) in each layer
+        turns = s >= 1.0
+        cos_l = np.sqrt(np.clip(1.0 - s**2, 1e-12, None))
+        tan_l = s / cos_l
+
+        # distance and time from the surface to every layer boundary, per ray, once
+        dzl = np.diff(zl)
+        zero = np.zeros((m, nb, 1))
+        cum_x = np.concatenate([zero, np.cumsum(dzl * tan_l, axis=-1)], axis=-1)
+        slow_l = 1.0 / (cos_l * cl)
+        cum_t = np.concatenate([zero, np.cumsum(dzl * slow_l, axis=-1)], axis=-1)
+        z_turn = np.where(turns.any(axis=-1), zl[np.argmax(turns, axis=-1)], np.inf)
+
+        def from_surface(zq: FloatArray) -> tuple[FloatArray, FloatArray]:
+            k = np.clip(np.searchsorted(zl, zq, side="right") - 1, 0, n_l - 1)[..., None]
+            frac = zq - zl[k[..., 0]]  # beyond the table's last boundary: its last layer goes on
+            x = np.take_along_axis(cum_x, k, -1)[..., 0] + frac * np.take_along_axis(tan_l, k, -1)[..., 0]
+            t = np.take_along_axis(cum_t, k, -1)[..., 0] + frac * np.take_along_axis(slow_l, k, -1)[..., 0]
+            return x, t
+
+        x0, t0 = from_surface(np.broadcast_to(z0, (m, nb)))
+
+        def trace(zq: FloatArray) -> tuple[FloatArray, FloatArray, npt.NDArray[np.bool_]]:
+            x, t = from_surface(zq)
+            return x - x0, t - t0, zq > z_turn
+
+        o_rep = np.repeat(origin, nb, axis=0)
+        zs = hit[..., 2]
+        for _ in range(3):
+            zq = np.where(np.isfinite(zs), zs, z0)
+            x, _, _ = trace(zq)
+            pts = np.concatenate([origin[:, None, :2] + x[..., None] * hu, zq[..., None]], axis=-1)
+            chord = pts - origin[:, None, :]
+            rc = np.linalg.norm(chord, axis=-1)
+            u = chord / np.where(rc > 0, rc, 1.0)[..., None]
+            r = raycast_many(view.seabed, o_rep, u.reshape(-1, 3), 1.5 * c.max_range_m,
+                             view.seabed_grid).reshape(m, nb)
+            zs = np.where(np.isfinite(zs), origin[:, None, 2] + r * u[..., 2], np.nan)
+        zq = np.where(np.isfinite(zs), zs, z0)
+        x, t, blocked = trace(zq)
+        hit = np.concatenate([origin[:, None, :2] + x[..., None] * hu, zq[..., None]], axis=-1)
+        lost = ~np.isfinite(zs) | blocked
+        hit[lost] = np.nan
+        r_chord = np.linalg.norm(hit - origin[:, None, :], axis=-1)
+        t = np.where(lost, np.nan, t)
+        sh = np.clip(p * np.interp(zq, zt, ct), 0.0, 1.0)
+        d_hit = np.concatenate([sh[..., None] * hu, np.sqrt(1.0 - sh**2)[..., None]], axis=-1)
+        return hit, r_chord, d_hit, t
+
     def sample_block(self, view: BlockView) -> SampleBatch[MultibeamSample]:
         """Every ping the travel time allows among the block's candidates, after dropouts."""
         t = self.due(view.t_end_ns)
@@ -252,14 +332,27 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
         z_max = max(z_max, float(origin[:, 2].max()) + c.max_range_m * 0.1) + 1.0
         zt, ct, st = slowness_table(view.water, z_max, lat0, lon0, c.sound_speed_m_s)
         c_tx = np.interp(origin[:, 2], zt, ct)
+        z0 = origin[:, 2:3]
+        bends = c.refraction == "snell" and float(ct.max() - ct.min()) > 1e-9
+        if bends:
+            hit, r_true, dirs_hit, t_path = self._refract(view, origin, dirs, hit, zt, ct)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                chord = (hit - origin[:, None, :]) / r_true[..., None]
+        else:
+            # straight rays: the profile's mean slowness between the two depths, times the range
+            z1 = np.where(np.isfinite(hit[..., 2]), hit[..., 2], 0.0)
+            dzz = z1 - z0
+            with np.errstate(invalid="ignore", divide="ignore"):
+                slow = np.where(np.abs(dzz) > 1e-6, (np.interp(z1, zt, st) - np.interp(z0, zt, st)) / dzz,
+                                1.0 / c_tx[:, None])
+            t_path = r_true * slow
+            chord = dirs_hit = dirs
 
         # which candidates ping: each waits for the previous ping's longest echo
-        with np.errstate(invalid="ignore"):
-            listen_r = np.where(np.isfinite(r_true), r_true, np.nan)
-        finite_any = np.isfinite(listen_r).any(axis=1)
-        listen = np.where(finite_any, np.nanmax(np.where(np.isfinite(listen_r), listen_r, -1.0), axis=1),
-                          c.max_range_m)
-        wait_s = 2.0 * listen / c_tx + c.processing_s
+        finite_any = np.isfinite(t_path).any(axis=1)
+        listen = np.where(finite_any, np.nanmax(np.where(np.isfinite(t_path), t_path, -1.0), axis=1),
+                          c.max_range_m / c_tx)
+        wait_s = 2.0 * listen + c.processing_s
         keep = np.zeros(m, dtype=bool)
         rate = np.zeros(m)
         ready = self._ready_ns if self._ready_ns is not None else int(t_ns[0])
@@ -277,6 +370,7 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
             idx = np.nonzero(keep)[0]
             t_ns, rows, eta, origin, dirs, r_true, hit, c_tx, rate = (
                 t_ns[idx], rows[idx], eta[idx], origin[idx], dirs[idx], r_true[idx], hit[idx], c_tx[idx], rate[idx])
+            chord, dirs_hit, t_path, z0 = chord[idx], dirs_hit[idx], t_path[idx], z0[idx]
             r_true_att, r_beam = r_true_att[idx], r_beam[idx]
             m = t_ns.shape[0]
             if m == 0:
@@ -288,30 +382,30 @@ class MultibeamSensor(Sensor[MultibeamConfig, MultibeamSample]):
         dzde = np.where(np.isfinite(dzde), dzde, 0.0).reshape(m, nb)
         nrm = np.stack([-dzdn, -dzde, np.ones_like(dzdn)], axis=-1)
         nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
-        cos_inc = np.clip(np.abs(np.sum(nrm * dirs, axis=-1)), 0.0, 1.0)
+        cos_inc = np.clip(np.abs(np.sum(nrm * dirs_hit, axis=-1)), 0.0, 1.0)
         incidence = np.degrees(np.arccos(cos_inc))
 
-        # the measurement: noisy range along a noisy angle
+        # the measurement: the range from the transducer to the echo, noisy, along the chord to it turned
+        # in the fan's plane by the pointing noise
         noise = g.standard_normal((2, m, nb))
         sig_r = c.range_std_m + c.range_std_frac * np.where(np.isfinite(r_true), r_true, 0.0)
         r_meas = r_true + sig_r * noise[0]
         theta = np.broadcast_to(self._theta_deg, (m, nb))
-        theta_meas = theta + c.angle_std_deg * noise[1]
-        dirs_meas = np.matmul(self._body_dirs(np.radians(theta_meas)), r_beam.transpose(0, 2, 1))
+        delta = np.radians(c.angle_std_deg) * noise[1]
+        theta_meas = theta + np.degrees(delta)
+        fan_x = r_beam @ (self._mount @ np.array([1.0, 0.0, 0.0]))  # the fan plane's normal, [m, 3]
+        side = np.cross(chord, fan_x[:, None, :])  # +theta direction within the fan plane
+        with np.errstate(invalid="ignore", divide="ignore"):
+            side /= np.linalg.norm(side, axis=-1, keepdims=True)
+        dirs_meas = np.cos(delta)[..., None] * chord + np.sin(delta)[..., None] * side
         snd = origin[:, None, :] + r_meas[..., None] * dirs_meas
         edge_drop = g.random((m, nb)) < self._edge_p
         valid = (np.isfinite(r_true) & (r_true >= c.min_range_m) & (r_true <= c.max_range_m)
                  & (90.0 - incidence >= c.min_grazing_deg) & ~edge_drop)
 
-        # two-way travel time: the profile's slowness along the straight ray
-        z0 = origin[:, 2:3]
-        z1 = snd[..., 2]
-        s0 = np.interp(z0, zt, st)
-        s1 = np.interp(np.where(np.isfinite(z1), z1, 0.0), zt, st)
-        dzz = z1 - z0
+        # two-way travel time: the path's, scaled by the range noise
         with np.errstate(invalid="ignore", divide="ignore"):
-            mean_slow = np.where(np.abs(dzz) > 1e-6, (s1 - s0) / dzz, 1.0 / c_tx[:, None])
-        twtt = 2.0 * r_meas * mean_slow
+            twtt = 2.0 * t_path * r_meas / r_true
 
         psi = eta[:, 5:6]
         cp, sp = np.cos(psi), np.sin(psi)

@@ -140,7 +140,7 @@ def test_noise_matches_its_configuration_and_the_reported_uncertainty(make_view:
 
 def test_travel_time_integrates_the_water_columns_sound_speed(make_view: Callable[..., BlockView]) -> None:
     water = WaterColumn(np.array([0.0, 100.0]), np.array([15.0, 2.0]), np.array([35.0, 35.0]), 60.0, 5.0)
-    (p, *_) = _pings(make_view, {**QUIET, "n_beams": 3, "swath_deg": 90.0}, depth=0.0,
+    (p, *_) = _pings(make_view, {**QUIET, "n_beams": 3, "swath_deg": 90.0, "refraction": "straight"}, depth=0.0,
                      seabed=PlaneSeabed(100.0, 0.0, 0.0), water=water)
     z = np.linspace(0.0, 100.0, 20001)
     slowness = np.trapezoid(1.0 / water.sound_speed(z), z) / 100.0  # the profile's mean slowness
@@ -171,3 +171,44 @@ def test_pings_of_several_blocks_in_a_world_concatenate() -> None:
     pings = list(step[("ship", "multibeam")])
     assert len(pings) == 60 and all(p.n_beams == 32 for p in pings)
     assert len({len(p.svp_depth_m) for p in pings}) == 1
+
+
+class _LinearSound:
+    """A water column whose sound speed is exactly c0 + g z (a known answer for ray bending)."""
+
+    def __init__(self, c0: float, g: float) -> None:
+        self.c0, self.g = c0, g
+
+    def at(self, depth_m: Any) -> tuple[Any, Any]:
+        d = np.asarray(depth_m, dtype=float)
+        return np.full(d.shape, 8.0), np.full(d.shape, 35.0)
+
+    def sound_speed(self, depth_m: Any) -> Any:
+        return self.c0 + self.g * np.asarray(depth_m, dtype=float)
+
+
+@pytest.mark.parametrize("seabed_slope", [0.0, 0.1])
+def test_rays_bend_as_snells_law_says_in_a_linear_profile(make_view: Callable[..., BlockView],
+                                                          seabed_slope: float) -> None:
+    # c = 1450 + 0.5 z: rays are circular arcs. From the surface at theta0 to depth z:
+    # x = (cos theta0 - cos theta) / (p g), t = ln(c (1 + cos theta0) / (c0 (1 + cos theta))) / g, sin theta = p c
+    c0, g = 1450.0, 0.5
+    water = _LinearSound(c0, g)
+    seabed = PlaneSeabed(100.0, 0.0, seabed_slope)  # deepening to starboard on the second run
+    cfg = {**QUIET, "n_beams": 3, "swath_deg": 120.0, "refraction": "snell", "refraction_layers": 400,
+           "max_range_m": 1000.0}
+    (p, *_) = _pings(make_view, cfg, depth=0.0, seabed=seabed, water=water)
+    (q, *_) = _pings(make_view, {**cfg, "refraction": "straight"}, depth=0.0, seabed=seabed, water=water)
+    th0 = math.radians(60.0)
+    pp = math.sin(th0) / c0
+    depth = float(p.z_m[2])  # the starboard beam's sounding depth (transducer at the surface)
+    c = c0 + g * depth
+    th = math.asin(pp * c)
+    x = (math.cos(th0) - math.cos(th)) / (pp * g)
+    t = math.log(c * (1 + math.cos(th0)) / (c0 * (1 + math.cos(th)))) / g
+    assert p.y_m[2] == pytest.approx(x, abs=0.02)  # 400 layers of 0.3 m: centimetres
+    assert p.two_way_travel_time_s[2] == pytest.approx(2 * t, rel=2e-5)
+    assert depth == pytest.approx(100.0 + seabed_slope * p.y_m[2], abs=1e-3)  # on the seabed (3 iterations)
+    # speed rising with depth bends the rays away from the vertical: further out than the straight ray
+    assert p.y_m[2] > q.y_m[2] + 1.0 and p.y_m[0] < q.y_m[0] - 1.0
+    assert p.y_m[1] == pytest.approx(0.0, abs=1e-9) and p.z_m[1] == pytest.approx(100.0)
