@@ -7,7 +7,9 @@ Figures (``hil-bridge bench --only mapping``):
   multibeam added (the ``glider-mbes-kmall`` profile: up to 1 Hz, fewer pings where the two-way
   travel time says so); ``rtf_6dof_sensors_nomultibeam`` the same run without it, measured beside
   it so the two compare on the same machine load; ``multibeam_pings_per_sim_s``; ``_cpu`` variants
-  per second of this process's CPU time (steadier on a shared machine).
+  per second of this process's CPU time (steadier on a shared machine). That world has no water
+  column, so the sound speed is uniform and the rays straight; ``rtf_6dof_sensors_multibeam_refracting_cpu``
+  adds the shipped temperature/salinity column, and the rays bend (Snell's law, 48 layers).
 * ``ocean_current_lookup_us``: wall time of one vehicle's current lookup per block
   (``OceanCurrentSource.profile_near``: the column under the vehicle at the model's 12 levels, two
   fields in time), the vehicle moving 10 m between calls, tiles cached (the NorKyst-800m subset).
@@ -48,9 +50,18 @@ def _multibeam(sim_s: float) -> dict[str, Any]:
     pings = world.advance(600.0, on_block=yoyo)[("glider", "multibeam")]
     world0, yoyo0 = build_world(60.0)
     without, without_cpu = _timed(world0, yoyo0, sim_s)
+    # the same with the shipped temperature/salinity column: the rays bend (the world above has none)
+    from hil_bridge.paths import PROFILES_DIR
+    from sim_core.environment.seawater import WaterColumn
+
+    world1, yoyo1 = build_world(60.0)
+    world1.water = WaterColumn.read_csv(PROFILES_DIR / "environments" / "ts_conception_bay.csv")
+    world1.add_sensor("glider", "multibeam", cfg)
+    _, bent_cpu = _timed(world1, yoyo1, sim_s / 2)
     return {"rtf_6dof_sensors_multibeam": round(with_mb, 1), "rtf_6dof_sensors_nomultibeam": round(without, 1),
             "rtf_6dof_sensors_multibeam_cpu": round(with_cpu, 1),
             "rtf_6dof_sensors_nomultibeam_cpu": round(without_cpu, 1),
+            "rtf_6dof_sensors_multibeam_refracting_cpu": round(bent_cpu, 1),
             "multibeam_beams": cfg.n_beams, "multibeam_pings_per_sim_s": round(len(pings) / 600.0, 2)}
 
 
