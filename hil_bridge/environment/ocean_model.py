@@ -380,7 +380,9 @@ def env_current_source(env: EnvironmentProfile, rng: np.random.Generator, start_
         raise ConfigError(f"{env.source}: start_utc: expected a UTC start time with an ocean model")
     if env.raw.get("current") is not None:
         warnings.warn(f"{env.source}: [current] is ignored: the ocean model gives the current", stacklevel=2)
-    return OceanCurrentSource(fld, frame or env.frame(), int(start.timestamp()) * 1_000_000_000, name=name)
+    use_water = env.ocean_model.water if env.ocean_model is not None else True
+    return OceanCurrentSource(fld, frame or env.frame(), int(start.timestamp()) * 1_000_000_000, name=name,
+                              water=use_water)
 
 
 def ocean_model_seabed(source: XarrayOceanSource, frame: LocalFrame, *, spacing_m: float = 200.0,

@@ -335,15 +335,16 @@ class OceanCurrentSource:
     gets the column under it at the model's levels (a :class:`~sim_core.fields.CurrentProfile` the
     integrator interpolates in depth); :meth:`profile_at` is the column at the frame's origin.
     :meth:`water_near` gives the same column's temperature and salinity (None where the model has
-    none, or on land). ``start_utc_ns`` is the UTC of simulation time 0.
+    none, on land, or with ``water=False``). ``start_utc_ns`` is the UTC of simulation time 0.
     """
 
     def __init__(self, field: OceanField, frame: _Frame, start_utc_ns: int, *, name: str = "vehicle",
-                 levels_m: npt.ArrayLike | None = None) -> None:
+                 levels_m: npt.ArrayLike | None = None, water: bool = True) -> None:
         self.field = field
         self.frame = frame
         self.start_utc_ns = int(start_utc_ns)
         self.name = name
+        self.water = water
         self.levels_m = np.asarray(field.source.levels_m if levels_m is None else levels_m, dtype=float)
         self.land_blocks = 0
         self.on_land = False
@@ -383,6 +384,6 @@ class OceanCurrentSource:
         """Temperature and salinity under a local position (None without them or on land)."""
         v = self._column(t_ns, north_m, east_m)
         ok = np.isfinite(v[2]) & np.isfinite(v[3])
-        if not self.field.source.has_ts or not ok.any():
+        if not self.water or not self.field.source.has_ts or not ok.any():
             return None
         return _ColumnWater(self.levels_m[ok], v[2][ok], v[3][ok])
