@@ -29,6 +29,8 @@ COMMANDS: dict[str, str] = {
     "calibrate": "hil_bridge.commands.calibrate",
     "flight-replay": "hil_bridge.commands.flight_replay",
     "faults": "hil_bridge.commands.faults",
+    "env": "hil_bridge.commands.env",  # issue 13: env sample
+    "map": "hil_bridge.commands.map",  # issue 13: the map a mission makes
 }
 
 

@@ -20,6 +20,7 @@ AREAS: dict[str, str] = {
     "loopback": "hil_bridge.benchmarks.loopback",
     "calibrate": "hil_bridge.benchmarks.calibrate",
     "soak": "hil_bridge.benchmarks.soak",
+    "mapping": "hil_bridge.benchmarks.mapping",  # issue 13: multibeam cost, ocean-model currents
 }
 DEFAULT_OFF = frozenset({"soak"})
 """Areas that run only when asked for with --only (the soak flies a simulated week)."""

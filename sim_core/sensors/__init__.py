@@ -6,7 +6,7 @@ profile's ``[sensor]`` table strictly) and a seeded ``numpy.random.Generator``. 
 states and gets back a :class:`~sim_core.sensors.batch.SampleBatch` (columns, objects on demand).
 
 Kinds (``SENSOR_KINDS``): ``gps``, ``imu``, ``compass``, ``pressure``, ``ctd``, ``altimeter``, ``dvl``,
-``usbl`` (on the vessel, with targets), ``truth``. Dead reckoning (:mod:`.dead_reckoning`) is fed
+``multibeam``, ``usbl`` (on the vessel, with targets), ``truth``. Dead reckoning (:mod:`.dead_reckoning`) is fed
 by the GPS and runs beside them.
 """
 
@@ -25,6 +25,7 @@ from sim_core.samples import (
     GpsSample,
     HeadingSample,
     ImuSample,
+    MultibeamSample,
     PressureSample,
     UsblSample,
     VehicleTruth,
@@ -38,6 +39,7 @@ from sim_core.sensors.dead_reckoning import DeadReckoner, DeadReckoningConfig, D
 from sim_core.sensors.dvl import DvlConfig, DvlSensor
 from sim_core.sensors.gps import GpsConfig, GpsSensor
 from sim_core.sensors.inertial import CompassConfig, CompassSensor, ImuConfig, ImuSensor
+from sim_core.sensors.multibeam import MultibeamConfig, MultibeamSensor
 from sim_core.sensors.pressure import PressureConfig, PressureSensor
 from sim_core.sensors.truth import TruthConfig, TruthSensor
 from sim_core.sensors.usbl import UsblConfig, UsblSensor
@@ -60,6 +62,8 @@ __all__ = [
     "GpsSensor",
     "ImuConfig",
     "ImuSensor",
+    "MultibeamConfig",
+    "MultibeamSensor",
     "PressureConfig",
     "PressureSensor",
     "SampleBatch",
@@ -93,6 +97,7 @@ SENSOR_KINDS: dict[str, SensorKind] = {
     "altimeter": SensorKind(AltimeterConfig, AltimeterSensor, AltimeterSample),
     "dvl": SensorKind(DvlConfig, DvlSensor, DvlSample),
     "usbl": SensorKind(UsblConfig, UsblSensor, UsblSample, targets=True),
+    "multibeam": SensorKind(MultibeamConfig, MultibeamSensor, MultibeamSample),
     "truth": SensorKind(TruthConfig, TruthSensor, VehicleTruth),
 }
 """The one registry of sensor kinds: instrument profiles (``[sensor] kind``), the world and the canned

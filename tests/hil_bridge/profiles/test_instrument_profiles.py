@@ -142,7 +142,7 @@ def test_sensor_table_is_validated_against_the_sensor_model(tmp_path: Path) -> N
     path = _write(tmp_path, GOOD.replace('kind = "altimeter"', 'kind = "sonar"'))
     (line,) = _errors(path)
     assert line == (f"{path}: sensor.kind: expected one of gps, compass, imu, pressure, ctd, altimeter, dvl, usbl, "
-                     "got 'sonar'")
+                     "multibeam, got 'sonar'")
     path = _write(tmp_path, GOOD + "rate_hz = 3.0\n")
     (line,) = _errors(path)
     assert line.startswith(f"{path}: sensor.rate_hz: expected no rate here")
