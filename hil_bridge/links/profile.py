@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
+from dataclasses import field as dc_field
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -41,6 +43,22 @@ LINK_FIELDS = tuple(f.name for f in ACT_FIELDS)
 class LinkKind(StrEnum):
     LINE = "line"
     CAN = "can"
+    PX4 = "px4"                       # MAVLink HIL (hil_bridge/links/px4.py): fields control0..control15
+    ARDUPILOT_JSON = "ardupilot_json"  # ArduPilot's JSON physics (hil_bridge/links/ardupilot_json.py)
+
+
+LINK_SETTINGS = {LinkKind.PX4: "px4", LinkKind.ARDUPILOT_JSON: "ardupilot"}
+"""The table of link-specific settings a kind reads (validated by its link module, kept raw here)."""
+
+
+def link_fields(link: LinkKind, settings: dict[str, Any]) -> tuple[str, ...]:
+    """The link fields a profile of kind ``link`` may map (the autopilot links name channels or axes)."""
+    if link is LinkKind.PX4:
+        return tuple(f"control{i}" for i in range(16))
+    if link is LinkKind.ARDUPILOT_JSON:
+        axes = settings.get("axes", {})
+        return (*(f"servo{i}" for i in range(1, 33)), *(axes if isinstance(axes, dict) else ()))
+    return LINK_FIELDS
 
 
 class Failsafe(StrEnum):
@@ -93,6 +111,8 @@ class FlightComputerProfile:
     failsafe: Failsafe
     mapping: tuple[FieldMap, ...]
     can: CanSettings | None
+    settings: Mapping[str, Any] = dc_field(default_factory=dict)
+    """The link kind's own table (``[px4]``, ``[ardupilot]``), checked by its link module."""
 
     def field_map(self, setpoint: str) -> FieldMap:
         for m in self.mapping:
@@ -166,7 +186,7 @@ def load_flight_computer(name_or_path: str | Path) -> FlightComputerProfile:
 def parse_flight_computer(raw: dict[str, Any], src: str, base_dir: Path) -> FlightComputerProfile:
     """Validate an already-parsed profile table (``src`` names it in errors; ``base_dir`` resolves the DBC)."""
     _check_keys(raw, {"name", "description", "link", "control_period_s", "lockstep", "out_of_range",
-                      "watchdog", "mapping", "can"}, src, "")
+                      "watchdog", "mapping", "can", *LINK_SETTINGS.values()}, src, "")
     name = raw.get("name")
     if not isinstance(name, str) or not name:
         raise _err(src, "name", "a non-empty string", name)
@@ -182,6 +202,15 @@ def parse_flight_computer(raw: dict[str, Any], src: str, base_dir: Path) -> Flig
     timeout = _number(wd, "timeout_s", src, "watchdog.", positive=True)
     failsafe = _choice(wd, "failsafe", src, "watchdog.", Failsafe)
 
+    settings_key = LINK_SETTINGS.get(link)
+    for key in LINK_SETTINGS.values():
+        if key in raw and key != settings_key:
+            raise _err(src, key, f"no [{key}] table for a {link.value!r} link", None)
+    settings = raw.get(settings_key, {}) if settings_key else {}
+    if not isinstance(settings, dict):
+        raise _err(src, str(settings_key), "a table", settings)
+    fields = link_fields(link, settings)
+
     mp = _table(raw, "mapping", src)
     maps: list[FieldMap] = []
     for sp in SETPOINT_FIELDS:
@@ -191,8 +220,8 @@ def parse_flight_computer(raw: dict[str, Any], src: str, base_dir: Path) -> Flig
             raise _err(src, f"mapping.{sp}", "a table (every actuator setpoint must be mapped)", m)
         _check_keys(m, {"field", "scale", "offset", "min", "max"}, src, pre)
         fld = m.get("field")
-        if fld not in LINK_FIELDS:
-            raise _err(src, pre + "field", "one of " + ", ".join(LINK_FIELDS), fld)
+        if fld not in fields:
+            raise _err(src, pre + "field", "one of " + ", ".join(fields), fld)
         scale = _number(m, "scale", src, pre)
         if scale == 0:
             raise _err(src, pre + "scale", "a non-zero number", scale)
@@ -224,4 +253,5 @@ def parse_flight_computer(raw: dict[str, Any], src: str, base_dir: Path) -> Flig
         if not dbc.is_file():
             raise _err(src, "can.dbc", "an existing DBC file", str(dbc))
         can = CanSettings(dbc, vals["command"], vals["time"])
-    return FlightComputerProfile(name, src, link, period, lockstep, oor, timeout, failsafe, tuple(maps), can)
+    return FlightComputerProfile(name, src, link, period, lockstep, oor, timeout, failsafe, tuple(maps), can,
+                                 settings)

@@ -46,6 +46,8 @@ PEER_MODULES: tuple[str, ...] = (
 LINK_KINDS: Mapping[str, str] = {
     "line": "hil_bridge.links.line_peer",
     "can": "hil_bridge.links.can_peer",
+    "px4": "hil_bridge.links.px4",
+    "ardupilot_json": "hil_bridge.links.ardupilot_json",
 }
 
 

@@ -1,0 +1,330 @@
+"""ArduPilot (ArduSub) as the flight computer: the bridge is the physics behind SITL's JSON backend.
+
+Protocol (``libraries/SITL/SIM_JSON.cpp`` and ``SIM_JSON.h`` upstream, observed with ArduSub SITL:
+``../shared/tools/ardupilot/README.md``):
+
+* SITL sends servo packets to UDP 127.0.0.1:9002 (+10 per ``-I`` instance): little-endian
+  ``<HHI16H`` (magic 18458, 40 bytes) or ``<HHI32H`` (magic 29569, 72 bytes, ``SERVO_32_ENABLE``):
+  magic, frame_rate (Hz), frame_count, PWM (us). ArduSub runs at 1200 Hz. It re-sends a frame
+  unchanged (same count) after about 1 s without a reply; frame_count restarts when SITL restarts.
+* The physics replies to the packet's source with one JSON object framed ``"\\n" + json + "\\n"``.
+  SITL's parser is strstr/sscanf based: ``p += strlen(key) + 2`` lands right after ``"key":`` and
+  ``sscanf(p, "[%f, %f, %f]")`` needs the ``[`` there, so the separators must be compact
+  (``json.dumps(obj, separators=(",", ":"))``; the default ``": "`` breaks every vector).
+  Required: ``timestamp`` (s, physics time: it drives SITL's clock), ``imu.gyro`` (rad/s body),
+  ``imu.accel_body`` (m/s^2 specific force, body), ``velocity`` (NED m/s); then ``position`` (NED m
+  from home) and ``attitude`` (roll, pitch, yaw rad); optional ``rng_1`` (m).
+
+Exactly one frame per servo packet: ArduPilot drives the clock, lockstep by construction. Frame j's
+time is ``base + j / frame_rate`` from an integer counter (:class:`~hil_bridge.links.frames.FrameClock`),
+never a sum of 1/rate; a frame-rate change rebases the clock at the last frame's time; a restart of
+SITL (frame_count going back) keeps the physics' timeline (SITL takes a jump of timestamp as
+elapsed time) and is counted; a re-sent frame gets the same reply again (no step).
+
+Frames map onto the run loop's control cycles as :mod:`hil_bridge.links.frames` says: a frame whose
+time falls in the cycle already simulated is answered at once from the interpolated state; the first
+frame beyond it waits until the loop has simulated the next cycle (with the setpoints from the PWM
+of the latest frame). 1200 Hz and a 0.2 s cycle: 240 frames per cycle, exactly.
+
+PWM to the glider (``[ardupilot]`` of the profile): a mapping field is a raw ``servoN`` (us) or a
+named axis ``sum(weight * (pwm - pwm_neutral) / pwm_half_range)`` over servos, so the profile can
+undo ArduSub's motor mixer (``ardusub-json.toml`` demixes the vectored frame).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+from typing import Any, ClassVar
+
+from hil_bridge.errors import ConfigError
+from hil_bridge.links.autopilot import AutopilotLink, Settings
+from hil_bridge.links.frames import FrameClock, Kinematics
+from hil_bridge.links.mavlink_hil import ChannelMap
+from hil_bridge.links.profile import FlightComputerProfile
+from hil_bridge.run.peer import Hold, RunContext
+from hil_bridge.transports.base import Transport
+
+__all__ = [
+    "MAGIC_16",
+    "MAGIC_32",
+    "ArduPilotJsonLink",
+    "JsonSettings",
+    "ServoPacket",
+    "encode_state",
+    "make_link",
+    "parse_servo_packet",
+]
+
+MAGIC_16, MAGIC_32 = 18458, 29569
+_PKT16 = struct.Struct("<HHI16H")
+_PKT32 = struct.Struct("<HHI32H")
+_SEPARATORS = (",", ":")
+
+
+class ServoPacket:
+    """One decoded servo packet."""
+
+    __slots__ = ("frame_count", "frame_rate", "pwm")
+
+    def __init__(self, frame_rate: int, frame_count: int, pwm: tuple[int, ...]) -> None:
+        self.frame_rate = frame_rate
+        self.frame_count = frame_count
+        self.pwm = pwm
+
+
+def parse_servo_packet(data: bytes) -> ServoPacket | str:
+    """The packet, or why it is not one (``bad_size``, ``bad_magic``, ``bad_rate``)."""
+    n = len(data)
+    if n == _PKT16.size:
+        magic, rate, count, *pwm = _PKT16.unpack(data)
+        want = MAGIC_16
+    elif n == _PKT32.size:
+        magic, rate, count, *pwm = _PKT32.unpack(data)
+        want = MAGIC_32
+    else:
+        return "bad_size"
+    if magic != want:
+        return "bad_magic"
+    if rate == 0:
+        return "bad_rate"
+    return ServoPacket(rate, count, tuple(pwm))
+
+
+def _finite(x: float) -> float:
+    return x if math.isfinite(x) else 0.0
+
+
+def encode_state(timestamp_s: float, k: Kinematics, home_ne: tuple[float, float],
+                 rng_m: float | None) -> bytes:
+    """The JSON reply for one frame (compact separators, framed by newlines)."""
+    p, v, f, w, a = k.position_ned_m, k.velocity_ned_m_s, k.specific_force_body_m_s2, k.rates_body_rad_s, \
+        k.attitude_rad
+    obj: dict[str, Any] = {
+        "timestamp": timestamp_s,
+        "imu": {"gyro": [_finite(w[0]), _finite(w[1]), _finite(w[2])],
+                "accel_body": [_finite(f[0]), _finite(f[1]), _finite(f[2])]},
+        "position": [_finite(p[0] - home_ne[0]), _finite(p[1] - home_ne[1]), _finite(p[2])],
+        "velocity": [_finite(v[0]), _finite(v[1]), _finite(v[2])],
+        "attitude": [_finite(a[0]), _finite(a[1]), _finite(a[2])],
+    }
+    if rng_m is not None:
+        obj["rng_1"] = _finite(rng_m)
+    return b"\n" + json.dumps(obj, separators=_SEPARATORS).encode("ascii") + b"\n"
+
+
+class JsonSettings:
+    """The ``[ardupilot]`` table of a flight-computer profile."""
+
+    def __init__(self, profile: FlightComputerProfile) -> None:
+        s = Settings(profile, "ardupilot")
+        self.instance = s.integer("instance", 0, lo=0, hi=100)
+        """SITL's ``-I N``: the UDP port is the port's plus 10 N."""
+        self.pwm_neutral = s.number("pwm_neutral", 1500.0, lo=800.0, hi=2200.0)
+        self.pwm_half_range = s.number("pwm_half_range", 400.0, lo=1.0, hi=1000.0)
+        self.vanish_s = s.number("vanish_s", 3.0, lo=0.1, hi=600.0)
+        """Wall seconds without a servo packet before SITL counts as gone (the run waits for it)."""
+        self.rangefinder = s.flag("rangefinder", True)
+        """Send ``rng_1`` from the altimeter (-1 when it has no return: SITL's "no data")."""
+        axes = s.raw.get("axes", {})
+        s.used.add("axes")
+        if not isinstance(axes, dict):
+            raise ConfigError(f"{profile.source}: ardupilot.axes: expected a table of axes, got {axes!r}")
+        self.axes: dict[str, tuple[tuple[int, float], ...]] = {}
+        for name, weights in axes.items():
+            if not isinstance(weights, dict) or not weights:
+                raise ConfigError(f"{profile.source}: ardupilot.axes.{name}: expected a table servoN = weight, "
+                                  f"got {weights!r}")
+            terms = []
+            for key, w in weights.items():
+                idx = int(key[5:]) if key.startswith("servo") and key[5:].isdigit() else 0
+                if not 1 <= idx <= 32 or isinstance(w, bool) or not isinstance(w, int | float):
+                    raise ConfigError(f"{profile.source}: ardupilot.axes.{name}.{key}: expected servo1..servo32 "
+                                      f"= a number, got {w!r}")
+                terms.append((idx - 1, float(w)))
+            self.axes[name] = tuple(terms)
+        s.done()
+
+
+def _with_instance(url: str, instance: int) -> str:
+    from urllib.parse import urlsplit, urlunsplit
+
+    parts = urlsplit(url)
+    if instance == 0 or parts.scheme != "udp" or parts.port is None:
+        return url
+    return urlunsplit((parts.scheme, f"{parts.hostname}:{parts.port + 10 * instance}", parts.path, parts.query,
+                       parts.fragment))
+
+
+class ArduPilotJsonLink(AutopilotLink):
+    """The bridge as ArduPilot's JSON physics backend (see the module docstring)."""
+
+    kind: ClassVar[str] = "flight_computer"
+
+    def __init__(self, name: str, profile: FlightComputerProfile, port: str) -> None:
+        super().__init__(name, profile, port)
+        self.cfg = JsonSettings(profile)
+        index = {f"servo{i}": i - 1 for i in range(1, 33)}
+        index.update({a: 32 + n for n, a in enumerate(self.cfg.axes)})
+        self.channels = ChannelMap(profile, index)
+        self.port: Transport[Any] | None = None
+        self.clock: FrameClock | None = None
+        self._world_ns: int | None = None
+        self._pending: ServoPacket | None = None
+        self._last_count: int | None = None
+        self._last_reply = b""
+        self._last_packet_wall = 0
+        self._gone = False
+        self._home: tuple[float, float] | None = None
+        self.rate_hz: int | None = None
+        self.frames = 0
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self, ctx: RunContext) -> None:
+        super().open(ctx)
+        self.port = ctx.open_port(self.name, _with_instance(self.port_url, self.cfg.instance))
+        self.clock = FrameClock(ctx.t0_ns)
+        ctx.log(f"{self.name}: ArduPilot JSON physics on udp {self.port.address} (waiting for SITL's servo packets)")
+
+    def ready(self) -> bool:
+        self.service(self.context.sim_clock())
+        return self._pending is not None or self.frames > 0
+
+    def waitables(self) -> list[int]:
+        fd = self.port.fileno() if self.port is not None else None
+        return [fd] if fd is not None else []
+
+    def close(self) -> None:
+        if self.port is not None:
+            try:
+                self.port.close()
+            except Exception:  # noqa: BLE001 (close never raises)
+                pass
+            self.port = None
+
+    # ------------------------------------------------------------------ frames
+    def cycle_ready(self, t_ns: int) -> None:
+        self._world_ns = t_ns
+        if self._home is None and self.interp.ready:
+            k = self.interp.at(self.interp.t1_ns or 0)
+            self._home = (k.position_ned_m[0], k.position_ned_m[1])
+        self._answer_pending()
+
+    def _answer_pending(self) -> None:
+        pkt = self._pending
+        c = self.clock
+        if pkt is None or c is None or self._world_ns is None or not self.interp.ready:
+            return
+        j = c.index + 1
+        if not c.due(j, self._world_ns):
+            return
+        self._pending = None
+        num, den = c.time(j)
+        k = self.interp.at(num, den)
+        c.index = j
+        rng: float | None = None
+        if self.cfg.rangefinder and self.altimeter is not None:
+            a = self.altimeter
+            rng = a.range_m if a.valid and math.isfinite(a.range_m) else -1.0
+        home = self._home or (0.0, 0.0)
+        reply = encode_state(c.time_s(j), k, home, rng)
+        self._last_reply = reply
+        assert self.port is not None
+        if not self.port.send(reply):
+            self.counts["dropped_out"] += 1
+        self.frames += 1
+        self._acked_ns = k.t_ns
+
+    def _packet(self, pkt: ServoPacket, t_ns: int) -> None:
+        c = self.clock
+        assert c is not None
+        last = self._last_count
+        if last is not None and pkt.frame_count == last:
+            self.counts["resent_frames"] += 1
+            if self._pending is None and self._last_reply and self.port is not None:
+                self.port.send(self._last_reply)  # our reply was lost: the same one again, no step
+            return
+        if last is not None and pkt.frame_count < last:
+            self.counts["restarts"] += 1
+            self.events.append(f"t={t_ns / 1e9:.3f}s: SITL restarted (frame_count {last} -> {pkt.frame_count})")
+        elif last is not None and pkt.frame_count > last + 1:
+            self.counts["frames_skipped"] += pkt.frame_count - last - 1
+        if self._pending is not None:
+            self.counts["overrun_packets"] += 1  # a new frame before we answered the last: replace it
+        self._last_count = pkt.frame_count
+        if pkt.frame_rate != self.rate_hz:
+            if self.rate_hz is not None:
+                self.counts["rate_changes"] += 1
+                self.events.append(f"t={t_ns / 1e9:.3f}s: frame rate {self.rate_hz} -> {pkt.frame_rate} Hz")
+            self.rate_hz = pkt.frame_rate
+            c.set_rate_hz(pkt.frame_rate)
+        self.counts["packets"] += 1
+        values = self._values(pkt.pwm)
+        sp, clamped, why = self.channels.apply(values)
+        if sp is None:
+            self.counts["commands_rejected"] += 1
+        else:
+            if clamped:
+                self.counts["commands_clamped"] += 1
+            self.command(c.time_ns(c.index), sp)
+        self._pending = pkt
+        self._answer_pending()
+
+    def _values(self, pwm: tuple[int, ...]) -> list[float]:
+        vals = [float(x) for x in pwm] + [math.nan] * (32 - len(pwm))
+        n0, hr = self.cfg.pwm_neutral, self.cfg.pwm_half_range
+        for terms in self.cfg.axes.values():
+            acc = 0.0
+            for i, w in terms:
+                x = vals[i]
+                # an output SITL does not drive (0 us) counts as neutral
+                acc += 0.0 if not x else w * (x - n0) / hr
+            vals.append(acc)
+        return vals
+
+    # ------------------------------------------------------------------ input
+    def service(self, t_ns: int) -> None:
+        p = self.port
+        if p is None:
+            return
+        while True:
+            data = p.recv()
+            if data is None:
+                break
+            got = parse_servo_packet(data)
+            if isinstance(got, str):
+                self.counts[got] += 1
+                continue
+            self._last_packet_wall = self.wall_ns()
+            if self._gone:
+                self._gone = False
+                self.events.append(f"t={t_ns / 1e9:.3f}s: SITL is back")
+            self._packet(got, t_ns)
+        if (not self._gone and self.frames and self._pending is None
+                and self.wall_ns() - self._last_packet_wall > self.cfg.vanish_s * 1e9):
+            self._gone = True
+            self.counts["vanished"] += 1
+            self.events.append(f"t={t_ns / 1e9:.3f}s: no servo packet for {self.cfg.vanish_s:g} s: SITL gone")
+
+    def holds(self, t_ns: int) -> Hold | None:
+        c = self.clock
+        if c is None or self._world_ns is None:
+            return None
+        if self._pending is not None:
+            return None  # its frame is beyond the simulated cycle: the loop simulates the next one
+        if c.due(c.index + 1, self._world_ns):
+            if self._gone:
+                return Hold("flow", "ArduPilot SITL gone: waiting for it to come back")
+            return Hold("lockstep", f"ArduPilot frame {c.index + 1}")
+        return None
+
+    def summary(self) -> dict[str, Any]:
+        return {"links": {self.name: {
+            "kind": "ardupilot_json", "port": self.port.address if self.port is not None else self.port_url,
+            "frame_rate_hz": self.rate_hz, "frames": self.frames, **self.base_summary()}}}
+
+
+def make_link(spec: Any, fc: Any) -> ArduPilotJsonLink:
+    """The link kind ``ardupilot_json`` (``hil_bridge.run.registry.LINK_KINDS``)."""
+    return ArduPilotJsonLink("ardupilot", fc.profile, fc.port)

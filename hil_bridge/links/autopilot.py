@@ -1,0 +1,189 @@
+"""What the autopilot links (PX4 over MAVLink HIL, ArduPilot's JSON physics) share: one small base class.
+
+:class:`AutopilotLink` is a :class:`~hil_bridge.run.peer.FlightComputer` that keeps the latest
+samples the autopilot's sensors are made from, the cycle interpolator (:mod:`hil_bridge.links.frames`),
+the setpoints with the profile's watchdog (``timeout_s`` of simulation time without a valid command,
+then ``hold`` or ``surface``), and the per-link counters of the summary. Subclasses implement the wire.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any, ClassVar
+
+from hil_bridge.errors import ConfigError
+from hil_bridge.links.frames import CycleInterpolator
+from hil_bridge.links.profile import Failsafe, FlightComputerProfile
+from hil_bridge.run.peer import CycleState, Delivered, FlightComputer, RunContext
+from sim_core.samples import AltimeterSample, DvlSample, GpsSample, HeadingSample, ImuSample, PressureSample
+from sim_core.vehicles.base import ActuatorSetpoints
+
+__all__ = ["AutopilotLink", "Settings"]
+
+WATER_DENSITY_KG_M3 = 1025.0
+ATMOSPHERE_HPA = 1013.25
+
+
+class Settings:
+    """Strict reader of a link's settings table (one-line errors naming the profile and the key)."""
+
+    def __init__(self, profile: FlightComputerProfile, table: str) -> None:
+        self.src = profile.source
+        self.table = table
+        self.raw = dict(profile.settings)
+        self.used: set[str] = set()
+
+    def _fail(self, key: str, expected: str, got: object) -> ConfigError:
+        return ConfigError(f"{self.src}: {self.table}.{key}: expected {expected}, got {got!r}")
+
+    def number(self, key: str, default: float, *, lo: float, hi: float) -> float:
+        self.used.add(key)
+        v = self.raw.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
+            raise self._fail(key, f"a number in [{lo:g}, {hi:g}]", v)
+        return float(v)
+
+    def integer(self, key: str, default: int, *, lo: int, hi: int) -> int:
+        self.used.add(key)
+        v = self.raw.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise self._fail(key, f"an integer in [{lo}, {hi}]", v)
+        return v
+
+    def flag(self, key: str, default: bool) -> bool:
+        self.used.add(key)
+        v = self.raw.get(key, default)
+        if not isinstance(v, bool):
+            raise self._fail(key, "true or false", v)
+        return v
+
+    def text(self, key: str, default: str) -> str:
+        self.used.add(key)
+        v = self.raw.get(key, default)
+        if not isinstance(v, str) or not v:
+            raise self._fail(key, "a non-empty string", v)
+        return v
+
+    def done(self, extra: set[str] = frozenset()) -> None:  # type: ignore[assignment]
+        unknown = set(self.raw) - self.used - extra
+        if unknown:
+            k = sorted(unknown)[0]
+            raise ConfigError(f"{self.src}: {self.table}.{k}: expected one of {sorted(self.used | extra)}, "
+                              f"got 'unknown key'")
+
+
+class AutopilotLink(FlightComputer):
+    """Samples, state interpolation, setpoints and watchdog for an autopilot's simulator link."""
+
+    kind: ClassVar[str] = "flight_computer"
+    vehicle = "glider"
+
+    def __init__(self, name: str, profile: FlightComputerProfile, port: str) -> None:
+        super().__init__(name)
+        self.profile = profile
+        self.port_url = port
+        self.subscriptions = frozenset({("glider", "*")})
+        self.interp = CycleInterpolator()
+        self.counts: Counter[str] = Counter()
+        self._setpoints = ActuatorSetpoints()
+        self._commanded = ActuatorSetpoints()
+        self._last_cmd_ns: int | None = None
+        self._failsafe_active = False
+        self._acked_ns: int | None = None
+        self.gps: GpsSample | None = None
+        self.gps_new: list[GpsSample] = []
+        self.pressure: PressureSample | None = None
+        self.altimeter: AltimeterSample | None = None
+        self.alt_new: list[AltimeterSample] = []
+        self.dvl_new: list[DvlSample] = []
+        self.declination_deg: float | None = None
+        self.temperature_c = 10.0
+        self.events: list[str] = []
+
+    # --------------------------------------------------------------------- FlightComputer
+    @property
+    def setpoints(self) -> ActuatorSetpoints:
+        return self._setpoints
+
+    @property
+    def acked_ns(self) -> int | None:
+        return self._acked_ns
+
+    def command(self, t_ns: int, sp: ActuatorSetpoints) -> None:
+        """A valid command from the autopilot at simulation time ``t_ns``."""
+        self._commanded = sp
+        self._last_cmd_ns = t_ns
+        if self._failsafe_active:
+            self._failsafe_active = False
+            self.events.append(f"t={t_ns / 1e9:.3f}s: commands resumed, failsafe cleared")
+        self._setpoints = sp
+
+    def check_watchdog(self, t_ns: int) -> str | None:
+        if self._failsafe_active:
+            return None
+        since = self._last_cmd_ns if self._last_cmd_ns is not None else self.context.t0_ns
+        if t_ns - since < self.profile.watchdog_timeout_ns:
+            return None
+        self._failsafe_active = True
+        self.counts["watchdog_events"] += 1
+        if self.profile.failsafe is Failsafe.SURFACE:
+            pump = self.profile.field_map("pump_cc").max
+            self._setpoints = replace(self._commanded, pump_cc=pump, thruster=0.0)
+        sentence = (f"t={t_ns / 1e9:.3f}s: no valid command for {self.profile.watchdog_timeout_s:g} s: "
+                    f"failsafe {self.profile.failsafe.value}")
+        self.events.append(sentence)
+        return sentence
+
+    # --------------------------------------------------------------------- samples
+    def on_samples(self, t_ns: int, items: Sequence[Delivered]) -> None:
+        for d in items:
+            if d.vehicle != self.vehicle:
+                continue
+            s = d.sample
+            if isinstance(s, GpsSample):
+                self.gps = s
+                self.gps_new.append(s)
+            elif isinstance(s, PressureSample):
+                self.pressure = s
+                if math.isfinite(s.temperature_c):
+                    self.temperature_c = s.temperature_c
+            elif isinstance(s, AltimeterSample):
+                self.altimeter = s
+                self.alt_new.append(s)
+            elif isinstance(s, DvlSample):
+                self.dvl_new.append(s)
+            elif isinstance(s, HeadingSample):
+                self.declination_deg = s.variation_deg
+            elif isinstance(s, ImuSample) and self.declination_deg is None:
+                self.declination_deg = s.heading_true_deg - s.heading_mag_deg
+
+    def on_cycle(self, t_ns: int, state: CycleState) -> None:
+        self.interp.push(state)
+        self.cycle_ready(t_ns)
+
+    def cycle_ready(self, t_ns: int) -> None:
+        """The cycle ending at ``t_ns`` is simulated: its frames may be played."""
+
+    def abs_pressure_hpa(self, depth_m: float) -> float:
+        """The water pressure the autopilot's barometer reads: the pressure sensor's latest sample, or
+        hydrostatic from the true depth (rho 1025 kg/m^3) when the rig has no pressure sensor."""
+        p = self.pressure
+        if p is not None and math.isfinite(p.pressure_dbar):
+            return p.absolute_dbar * 100.0
+        return ATMOSPHERE_HPA + WATER_DENSITY_KG_M3 * 9.80665 * max(0.0, depth_m) / 100.0
+
+    def base_summary(self) -> dict[str, Any]:
+        return {"counts": dict(sorted(self.counts.items())), "events": self.events[-20:],
+                "setpoints": vars(self._setpoints) if hasattr(self._setpoints, "__dict__") else
+                {k: getattr(self._setpoints, k) for k in ("pump_cc", "battery_m", "rudder_rad", "thruster")}}
+
+    @staticmethod
+    def wall_ns() -> int:
+        return time.monotonic_ns()
+
+    def open(self, ctx: RunContext) -> None:
+        super().open(ctx)

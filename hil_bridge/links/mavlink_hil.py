@@ -1,0 +1,358 @@
+"""MAVLink 2 for a simulator link (PX4's HIL/SITL): encoders from the simulation, the actuator decoder,
+a counting parser and a ``.tlog`` writer.
+
+Sources (PX4-Autopilot ``src/modules/simulation/simulator_mavlink/SimulatorMavlink.cpp``, main):
+
+* HIL_SENSOR: PX4 takes a sensor group only when ALL its ``fields_updated`` bits are set (accel
+  0x007, gyro 0x038, mag 0x1C0, baro 0x1A00 = abs_pressure + pressure_alt + temperature, diff pressure
+  0x400); ``abs_pressure`` in hPa (PX4 multiplies by 100); ``time_usec`` of sensor id 0 SETS PX4's
+  clock in lockstep (``px4_clock_settime``), so it is simulation time; mag in gauss, body frame.
+* HIL_GPS: lat/lon degE7, alt mm, eph/epv cm, vel/vn/ve/vd cm/s, cog cdeg (65535 unknown). We send
+  ``fix_type`` 0 while the antenna is under water, as a real receiver reports.
+* ODOMETRY: PX4's simulator handles ODOMETRY (``handle_message_odometry``: child_frame_id
+  MAV_FRAME_BODY_FRD velocities, NaN position/attitude ignored, estimator_type VISION published as
+  ``vehicle_visual_odometry``, the EKF2 external-vision input) and VISION_POSITION_ESTIMATE, but NOT
+  VISION_SPEED_ESTIMATE (only the GCS-side mavlink receiver parses that): so the DVL goes out as
+  ODOMETRY with body-frame velocity only.
+* HIL_ACTUATOR_CONTROLS: ``controls[16]`` (PX4's actuator outputs, zero while disarmed), ``mode``
+  1 | 128 when armed, ``flags`` bit 0 = lockstep.
+* DISTANCE_SENSOR: cm, orientation 25 (MAV_SENSOR_ROTATION_PITCH_270, down).
+
+The dialect object is built directly (``dialects.v20.common.MAVLink(None, sys, comp)``): no
+process-wide ``MAVLINK20`` or ``mavutil.set_dialect``. Encoders are pure functions of the
+simulation's typed values; :class:`MavlinkCodec` owns the sequence numbers and the counters.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections import Counter
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, BinaryIO
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hil_bridge.links.frames import Kinematics
+from hil_bridge.links.profile import FieldMap, FlightComputerProfile, OutOfRange
+from sim_core.samples import AltimeterSample, DvlSample, GpsSample
+from sim_core.vehicles.base import ActuatorSetpoints
+
+__all__ = [
+    "FIELDS_ACCEL",
+    "FIELDS_BARO",
+    "FIELDS_GYRO",
+    "FIELDS_MAG",
+    "ActuatorDecode",
+    "ChannelMap",
+    "EarthField",
+    "MavlinkCodec",
+    "TlogWriter",
+    "distance_sensor",
+    "heartbeat",
+    "hil_gps",
+    "hil_sensor",
+    "hil_state_quaternion",
+    "odometry_from_dvl",
+    "read_tlog",
+]
+
+FIELDS_ACCEL = 0x007
+FIELDS_GYRO = 0x038
+FIELDS_MAG = 0x1C0
+FIELDS_BARO = 0x1A00
+"""abs_pressure (0x200), pressure_alt (0x800), temperature (0x1000): PX4 wants all three."""
+MODE_ARMED = 128
+FLAG_LOCKSTEP = 1
+ORIENTATION_DOWN = 25  # MAV_SENSOR_ROTATION_PITCH_270
+MAV_DISTANCE_SENSOR_ULTRASOUND = 1
+MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_BODY_FRD = 12
+MAV_ESTIMATOR_TYPE_VISION = 3
+UINT16_UNKNOWN = 65535
+NAN = math.nan
+_NAN21 = [NAN] * 21
+_NAN4 = [NAN] * 4
+
+MAVLinkMessage = mavlink2.MAVLink_message
+
+
+@dataclass(frozen=True, slots=True)
+class EarthField:
+    """The geomagnetic field at the site in NED, gauss (PX4's mag unit)."""
+
+    north_g: float
+    east_g: float
+    down_g: float
+
+    @classmethod
+    def dipole(cls, lat_deg: float, lon_deg: float, declination_deg: float | None = None) -> EarthField:
+        """The IGRF-13 (2020) centred dipole's intensity and inclination at the site (within about 10 %
+        and a few degrees of the full model at mid latitudes), turned to ``declination_deg`` when given
+        (the world's declination, so PX4's heading matches the simulated compass)."""
+        g10, g11, h11 = -29404.8, -1450.9, 4652.5  # nT, as sim_core.environment.magnetic
+        b0 = math.sqrt(g10 * g10 + g11 * g11 + h11 * h11)
+        plat = math.asin(-g10 / b0)
+        plon = math.atan2(-h11, -g11)
+        la, lo = math.radians(lat_deg), math.radians(lon_deg)
+        # geomagnetic latitude: angular distance to the dipole's north pole
+        cos_c = math.sin(la) * math.sin(plat) + math.cos(la) * math.cos(plat) * math.cos(lo - plon)
+        mlat = math.asin(max(-1.0, min(1.0, cos_c)))
+        horiz = b0 * math.cos(mlat)
+        down = 2 * b0 * math.sin(mlat)
+        if declination_deg is None:
+            dlon = plon - lo
+            declination_deg = math.degrees(math.atan2(math.sin(dlon) * math.cos(plat), math.cos(la) * math.sin(plat)
+                                                      - math.sin(la) * math.cos(plat) * math.cos(dlon)))
+        d = math.radians(declination_deg)
+        return cls(horiz * math.cos(d) * 1e-5, horiz * math.sin(d) * 1e-5, down * 1e-5)
+
+    def body(self, k: Kinematics) -> tuple[float, float, float]:
+        """The field in the body frame at the attitude of ``k`` (R_nb^T B_ned)."""
+        roll, pitch, yaw = k.attitude_rad
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        n, e, dn = self.north_g, self.east_g, self.down_g
+        x = cy * cp * n + sy * cp * e - sp * dn
+        y = (cy * sp * sr - sy * cr) * n + (sy * sp * sr + cy * cr) * e + cp * sr * dn
+        z = (cy * sp * cr + sy * sr) * n + (sy * sp * cr - cy * sr) * e + cp * cr * dn
+        return x, y, z
+
+
+# ---------------------------------------------------------------------------------------------- encoders
+def heartbeat() -> MAVLinkMessage:
+    """The simulator's HEARTBEAT (MAV_TYPE_GENERIC, MAV_AUTOPILOT_INVALID), as PX4's simulators send."""
+    return mavlink2.MAVLink_heartbeat_message(0, 8, 0, 0, 0, 3)
+
+
+def hil_sensor(time_usec: int, k: Kinematics, mag_body: tuple[float, float, float], *,
+               abs_pressure_hpa: float | None, temperature_c: float, depth_m: float,
+               sensor_id: int = 0) -> MAVLinkMessage:
+    """HIL_SENSOR with accel, gyro and mag, and the baro group when ``abs_pressure_hpa`` is given."""
+    fields = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG
+    f, w = k.specific_force_body_m_s2, k.rates_body_rad_s
+    if abs_pressure_hpa is None:
+        abs_p, alt, temp = 0.0, 0.0, temperature_c
+    else:
+        abs_p, alt, temp = abs_pressure_hpa, -depth_m, temperature_c
+        fields |= FIELDS_BARO
+    return mavlink2.MAVLink_hil_sensor_message(
+        time_usec, f[0], f[1], f[2], w[0], w[1], w[2], mag_body[0], mag_body[1], mag_body[2],
+        abs_p, 0.0, alt, temp, fields, sensor_id)
+
+
+def _cdeg(deg: float) -> int:
+    return UINT16_UNKNOWN if not math.isfinite(deg) else round(deg % 360.0 * 100) % 36000
+
+
+def _clip_u16(x: float) -> int:
+    return UINT16_UNKNOWN if not math.isfinite(x) else max(0, min(UINT16_UNKNOWN - 1, round(x)))
+
+
+def _clip_i16(x: float) -> int:
+    return 0 if not math.isfinite(x) else max(-32768, min(32767, round(x)))
+
+
+def hil_gps(time_usec: int, gps: GpsSample | None, velocity_ned_m_s: tuple[float, float, float]) -> MAVLinkMessage:
+    """HIL_GPS from a receiver epoch: 3D fix while the antenna is out, ``fix_type`` 0 otherwise.
+
+    ``fix_quality`` (GGA) 1 -> 3 (3D), 2 -> 4 (DGPS), 4/5 -> 6/5 (RTK fixed/float). The velocity is
+    the receiver's own (course and speed over ground) with the vertical from the simulation.
+    """
+    if gps is None or not gps.valid or not (math.isfinite(gps.lat_deg) and math.isfinite(gps.lon_deg)):
+        return mavlink2.MAVLink_hil_gps_message(time_usec, 0, 0, 0, 0, UINT16_UNKNOWN, UINT16_UNKNOWN, UINT16_UNKNOWN,
+                                                0, 0, 0, UINT16_UNKNOWN, 0, 0, 0)
+    fix = {1: 3, 2: 4, 4: 6, 5: 5}.get(gps.fix_quality, 3)
+    sog = gps.sog_m_s if math.isfinite(gps.sog_m_s) else 0.0
+    cog = gps.cog_deg
+    if math.isfinite(cog):
+        vn, ve = sog * math.cos(math.radians(cog)), sog * math.sin(math.radians(cog))
+    else:
+        vn, ve = velocity_ned_m_s[0], velocity_ned_m_s[1]
+    eph = gps.hdop * 100 if math.isfinite(gps.hdop) else NAN
+    epv = gps.vdop * 100 if math.isfinite(gps.vdop) else NAN
+    return mavlink2.MAVLink_hil_gps_message(
+        time_usec, fix, round(gps.lat_deg * 1e7), round(gps.lon_deg * 1e7), round(gps.alt_msl_m * 1000),
+        _clip_u16(eph), _clip_u16(epv), _clip_u16(sog * 100), _clip_i16(vn * 100), _clip_i16(ve * 100),
+        _clip_i16(velocity_ned_m_s[2] * 100), _cdeg(cog), max(0, min(254, gps.num_sats)), 0, 0)
+
+
+def distance_sensor(time_boot_ms: int, alt: AltimeterSample, *, min_m: float, max_m: float,
+                    sensor_id: int = 0) -> MAVLinkMessage:
+    """DISTANCE_SENSOR, facing down; no return: current_distance = max + 1 cm (MAVLink's "no object")."""
+    cur = alt.range_m * 100 if alt.valid and math.isfinite(alt.range_m) else max_m * 100 + 1
+    return mavlink2.MAVLink_distance_sensor_message(
+        time_boot_ms & 0xFFFFFFFF, round(min_m * 100), round(max_m * 100), max(0, min(65535, round(cur))),
+        MAV_DISTANCE_SENSOR_ULTRASOUND, sensor_id, ORIENTATION_DOWN, 255, 0.0, 0.0, _NAN4, 0)
+
+
+def hil_state_quaternion(time_usec: int, k: Kinematics, lat_deg: float, lon_deg: float) -> MAVLinkMessage:
+    """Ground truth: attitude, rates, position (alt = -depth, mm), NED velocity cm/s, accel mG."""
+    v, a = k.velocity_ned_m_s, k.accel_ned_m_s2
+    # xacc..zacc: PX4 reads them as mm/s^2 / 1000 (lpos.ax = xacc / 1000); MAVLink says mG
+    return mavlink2.MAVLink_hil_state_quaternion_message(
+        time_usec, list(k.quaternion), k.rates_body_rad_s[0], k.rates_body_rad_s[1], k.rates_body_rad_s[2],
+        round(lat_deg * 1e7), round(lon_deg * 1e7), round(-k.position_ned_m[2] * 1000),
+        _clip_i16(v[0] * 100), _clip_i16(v[1] * 100), _clip_i16(v[2] * 100), 0, 0,
+        _clip_i16(a[0] * 1000 / 9.80665), _clip_i16(a[1] * 1000 / 9.80665), _clip_i16(a[2] * 1000 / 9.80665))
+
+
+def odometry_from_dvl(time_usec: int, dvl: DvlSample, *, std_m_s: float = 0.01) -> MAVLinkMessage | None:
+    """ODOMETRY carrying the DVL's bottom-track velocity in the body frame (FRD); None without bottom lock.
+
+    Position and attitude are NaN (PX4 ignores non-finite parts); the velocity covariance diagonal is
+    ``std_m_s**2`` (or the DVL's figure of merit squared).
+    """
+    if not dvl.bottom_valid:
+        return None
+    stbd, fwd, up = dvl.bt_vel_ship[0], dvl.bt_vel_ship[1], dvl.bt_vel_ship[2]
+    if not (math.isfinite(stbd) and math.isfinite(fwd) and math.isfinite(up)):
+        return None
+    s = dvl.fom_m_s if math.isfinite(dvl.fom_m_s) else std_m_s
+    cov = [NAN] * 21
+    cov[0] = cov[6] = cov[11] = s * s
+    return mavlink2.MAVLink_odometry_message(
+        time_usec, MAV_FRAME_LOCAL_NED, MAV_FRAME_BODY_FRD, NAN, NAN, NAN, [NAN, NAN, NAN, NAN],
+        fwd, stbd, -up, NAN, NAN, NAN, _NAN21, cov, 0, MAV_ESTIMATOR_TYPE_VISION, 100)
+
+
+# ---------------------------------------------------------------------------------------------- decoding
+@dataclass(frozen=True, slots=True)
+class ActuatorDecode:
+    """One HIL_ACTUATOR_CONTROLS turned into setpoints (None when rejected)."""
+
+    time_usec: int
+    armed: bool
+    lockstep: bool
+    setpoints: ActuatorSetpoints | None
+    clamped: tuple[str, ...] = ()
+    rejected: str = ""
+
+
+class ChannelMap:
+    """A profile's mapping of link fields (``control0..15``, ``servo1..32`` or named axes) to setpoints:
+    ``setpoint = value * scale + offset``, limited to ``[min, max]`` (clamped or rejected)."""
+
+    def __init__(self, profile: FlightComputerProfile, index: Mapping[str, int] | None = None) -> None:
+        self.profile = profile
+        self.reject = profile.out_of_range is OutOfRange.REJECT
+        maps: list[tuple[FieldMap, int]] = []
+        for m in profile.mapping:
+            if index is not None:
+                maps.append((m, index[m.field]))
+            else:
+                maps.append((m, int(m.field.removeprefix("control"))))
+        self._maps = tuple(maps)
+
+    def apply(self, values: Sequence[float]) -> tuple[ActuatorSetpoints | None, tuple[str, ...], str]:
+        """Setpoints from the channel values; (setpoints or None, names clamped, why rejected)."""
+        out: dict[str, float] = {}
+        clamped: list[str] = []
+        for m, i in self._maps:
+            v = values[i] if i < len(values) else NAN
+            if not math.isfinite(v):
+                return None, (), f"{m.field} not finite"
+            sp = v * m.scale + m.offset
+            if sp < m.min or sp > m.max:
+                if self.reject:
+                    return None, (), f"{m.setpoint} {sp:g} outside [{m.min:g}, {m.max:g}]"
+                sp = m.min if sp < m.min else m.max
+                clamped.append(m.setpoint)
+            out[m.setpoint] = sp
+        return ActuatorSetpoints(**out), tuple(clamped), ""
+
+
+# ---------------------------------------------------------------------------------------------- the codec
+class MavlinkCodec:
+    """One MAVLink 2 endpoint: packs our messages (own sequence numbers), parses theirs and counts.
+
+    Counters (``counts``): ``frames_in``, ``crc_errors``, ``bad_frames`` (bad prefix, truncated,
+    bad length), ``unknown_ids``, ``ignored`` (known but unused by us) and per-type ``in_<TYPE>``.
+    """
+
+    def __init__(self, system_id: int = 1, component_id: int = 51) -> None:
+        self.mav = mavlink2.MAVLink(None, system_id, component_id)
+        self.mav.robust_parsing = True
+        self.counts: Counter[str] = Counter()
+
+    def pack(self, msg: MAVLinkMessage) -> bytes:
+        return bytes(msg.pack(self.mav))
+
+    def parse(self, data: bytes) -> Iterator[MAVLinkMessage]:
+        """The good messages in ``data`` (any chunking); bad input is counted and skipped."""
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception as exc:  # pymavlink raises on a few malformed payloads even when robust
+            self.counts["bad_frames"] += 1
+            self.counts["parser_exceptions"] += 1
+            self.last_error = str(exc)
+            return
+        for m in msgs:
+            t = m.get_type()
+            if t == "BAD_DATA":
+                reason = str(getattr(m, "reason", ""))
+                if "CRC" in reason:
+                    self.counts["crc_errors"] += 1
+                elif "unknown MAVLink message ID" in reason:
+                    self.counts["unknown_ids"] += 1
+                else:
+                    self.counts["bad_frames"] += 1
+                continue
+            if t.startswith("UNKNOWN"):
+                self.counts["unknown_ids"] += 1
+                continue
+            self.counts["frames_in"] += 1
+            self.counts["in_" + t] += 1
+            yield m
+
+
+def decode_actuators(msg: MAVLinkMessage, channels: ChannelMap) -> ActuatorDecode:
+    """HIL_ACTUATOR_CONTROLS through the channel map."""
+    sp, clamped, why = channels.apply(list(msg.controls))
+    return ActuatorDecode(int(msg.time_usec), bool(msg.mode & MODE_ARMED), bool(msg.flags & FLAG_LOCKSTEP),
+                          sp, clamped, why)
+
+
+# ---------------------------------------------------------------------------------------------- tlog
+class TlogWriter:
+    """A ``.tlog``: each record ``struct.pack('>Q', usec) + msgbuf`` (what mavutil replays).
+
+    ``usec`` is the simulation time (UTC of the run's start plus simulation time): two runs with one
+    seed write the same bytes.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._f: BinaryIO | None = path.open("wb")
+        self.records = 0
+
+    def write(self, usec: int, msgbuf: bytes) -> None:
+        if self._f is None:
+            return
+        self._f.write(struct.pack(">Q", usec) + msgbuf)
+        self.records += 1
+
+    def close(self) -> None:
+        if self._f is not None:
+            self._f.close()
+            self._f = None
+
+
+def read_tlog(path: Path) -> list[Any]:
+    """Every message of a tlog through pymavlink's own reader (tests, tools)."""
+    from pymavlink import mavutil
+
+    conn = mavutil.mavlink_connection(str(path))
+    out = []
+    try:
+        while True:
+            m = conn.recv_match(blocking=False)
+            if m is None:
+                break
+            out.append(m)
+    finally:
+        conn.close()
+    return out

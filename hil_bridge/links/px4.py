@@ -1,0 +1,358 @@
+"""PX4 as the flight computer: the bridge is PX4's simulator over MAVLink HIL (SITL on TCP, HITL on serial).
+
+PX4 SITL connects as a TCP client to the simulator on 4560 + instance (``-i N``); HITL is the same
+link on the Pixhawk's USB port (``serial:///dev/ttyACM0?baud=921600``). The simulator owns time
+(``src/modules/simulation/simulator_mavlink/SimulatorMavlink.cpp``):
+
+1. PX4 sends HEARTBEAT and COMMAND_LONG SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 5000 us); we ack
+   and honour the interval for ground truth (and for HIL_SENSOR if asked: that sets the step);
+2. per autopilot step the bridge sends HIL_SENSOR (``time_usec`` = simulation time: PX4 sets its
+   clock from it), and when due HIL_GPS, DISTANCE_SENSOR, ODOMETRY (DVL), HIL_STATE_QUATERNION;
+3. PX4 answers HIL_ACTUATOR_CONTROLS; with its lockstep flag (``flags`` bit 0) the bridge sends the
+   next step only once the answer for this one is in. Before PX4's first answer (it boots, its
+   outputs are not yet published) steps go out at the profile's ``boot_step_wall_s`` of wall time.
+
+Steps map onto the run loop's control cycles as :mod:`hil_bridge.links.frames` describes: every
+step whose time falls in the cycle just simulated is played against the interpolated state; the
+last answer of a cycle sets the glider's actuators for the next cycle. ``control_period_s`` = the
+step (0.004 s, with a vehicle ``dt_s`` of 0.004) is exact classic lockstep; the shipped profile
+uses a 0.2 s cycle (50 PX4 steps per model step) so the 6-DOF model runs at its own step.
+
+Every MAVLink message both ways is written to ``<run_dir>/<name>.tlog`` (simulation-time stamps).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, ClassVar
+from urllib.parse import urlsplit, urlunsplit
+
+from hil_bridge.links.autopilot import AutopilotLink, Settings
+from hil_bridge.links.frames import FrameClock, Kinematics
+from hil_bridge.links.mavlink_hil import (
+    ChannelMap,
+    EarthField,
+    MavlinkCodec,
+    TlogWriter,
+    decode_actuators,
+    distance_sensor,
+    heartbeat,
+    hil_gps,
+    hil_sensor,
+    hil_state_quaternion,
+    odometry_from_dvl,
+)
+from hil_bridge.links.profile import FlightComputerProfile
+from hil_bridge.run.peer import Hold, RunContext
+from hil_bridge.transports.base import Transport
+
+__all__ = ["Px4Link", "Px4Settings", "make_link"]
+
+MSG_HIL_SENSOR = 107
+MSG_HIL_STATE_QUATERNION = 115
+MSG_HIL_GPS = 113
+MSG_DISTANCE_SENSOR = 132
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED = 0, 3
+
+
+class Px4Settings:
+    """The ``[px4]`` table of a flight-computer profile (every key optional)."""
+
+    def __init__(self, profile: FlightComputerProfile) -> None:
+        s = Settings(profile, "px4")
+        self.sensor_interval_us = s.integer("sensor_interval_us", 4000, lo=500, hi=1_000_000)
+        """The autopilot step: one HIL_SENSOR per step (PX4 SITL's default 250 Hz)."""
+        self.instance = s.integer("instance", 0, lo=0, hi=100)
+        """PX4's ``-i N``: the TCP port is the port's plus N."""
+        self.baro_interval_us = s.integer("baro_interval_us", 20000, lo=500, hi=10_000_000)
+        self.gps_interval_us = s.integer("gps_interval_us", 100_000, lo=1000, hi=10_000_000)
+        """HIL_GPS re-sends the latest receiver epoch this often (the GPS instrument's own rate is slower)."""
+        self.state_interval_us = s.integer("state_interval_us", 0, lo=0, hi=10_000_000)
+        """HIL_STATE_QUATERNION interval until PX4 asks (0: only once PX4 sets it)."""
+        self.boot_step_wall_s = s.number("boot_step_wall_s", 0.004, lo=0.0, hi=1.0)
+        self.answer_timeout_s = s.number("answer_timeout_s", 2.0, lo=0.01, hi=60.0)
+        """Wall seconds to wait for a lockstep answer before counting a timeout and going on."""
+        self.system_id = s.integer("system_id", 1, lo=1, hi=255)
+        self.component_id = s.integer("component_id", 51, lo=0, hi=255)
+        self.rangefinder_min_m = s.number("rangefinder_min_m", 0.3, lo=0.0, hi=100.0)
+        self.rangefinder_max_m = s.number("rangefinder_max_m", 100.0, lo=0.1, hi=655.0)
+        self.dvl_std_m_s = s.number("dvl_std_m_s", 0.01, lo=0.0, hi=10.0)
+        self.tlog = s.flag("tlog", True)
+        s.done()
+        if self.sensor_interval_us * 1000 > profile.control_period_ns:
+            raise s._fail("sensor_interval_us", f"at most the control period ({profile.control_period_s:g} s)",
+                          self.sensor_interval_us)
+
+
+def _with_instance(url: str, instance: int) -> str:
+    if instance == 0:
+        return url
+    parts = urlsplit(url)
+    if parts.scheme not in ("tcp", "udp") or parts.port is None:
+        return url
+    host = parts.hostname or ""
+    return urlunsplit((parts.scheme, f"{host}:{parts.port + instance}", parts.path, parts.query, parts.fragment))
+
+
+class Px4Link(AutopilotLink):
+    """The bridge as PX4's MAVLink simulator (see the module docstring)."""
+
+    kind: ClassVar[str] = "flight_computer"
+
+    def __init__(self, name: str, profile: FlightComputerProfile, port: str) -> None:
+        super().__init__(name, profile, port)
+        self.cfg = Px4Settings(profile)
+        self.channels = ChannelMap(profile)
+        self.codec = MavlinkCodec(self.cfg.system_id, self.cfg.component_id)
+        self.port: Transport[Any] | None = None
+        self.tlog: TlogWriter | None = None
+        self.clock: FrameClock | None = None
+        self.earth: EarthField | None = None
+        self.interval_us = self.cfg.sensor_interval_us
+        self.state_interval_us = self.cfg.state_interval_us
+        self._next_state_us = 0
+        self._next_baro_us = 0
+        self._next_gps_us = 0
+        self._world_ns: int | None = None
+        self._awaiting = False
+        self._sent_wall_ns = 0
+        self._answered_first = False
+        self._lockstep_peer = False
+        self._heartbeats = 0
+        self._connected = False
+        self._disconnects_seen = 0
+        self.armed = False
+        self._gcs_seen = False
+        self._last_hb_wall = 0
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self, ctx: RunContext) -> None:
+        super().open(ctx)
+        self.port = ctx.open_port(self.name, _with_instance(self.port_url, self.cfg.instance))
+        if self.cfg.tlog:
+            self.tlog = TlogWriter(Path(ctx.run_dir) / f"{self.name}.tlog")
+        self.clock = FrameClock(ctx.t0_ns)
+        self.clock.set_period(self.interval_us * 1000)
+        lat, lon, _ = ctx.frame.to_geodetic(0.0, 0.0, 0.0)
+        self.earth = EarthField.dipole(float(lat), float(lon))
+        ctx.log(f"{self.name}: PX4 simulator link on {self.port.address} (waiting for PX4 to connect)")
+
+    def ready(self) -> bool:
+        """The clock starts once PX4 has connected and sent its HEARTBEAT."""
+        self.service(self.context.sim_clock())
+        return self._heartbeats > 0
+
+    def waitables(self) -> list[int]:
+        fd = self.port.fileno() if self.port is not None else None
+        return [fd] if fd is not None else []
+
+    def close(self) -> None:
+        if self.tlog is not None:
+            self.tlog.close()
+        if self.port is not None:
+            try:
+                self.port.close()
+            except Exception:  # noqa: BLE001 (close never raises)
+                pass
+            self.port = None
+
+    # ------------------------------------------------------------------ time
+    def _usec(self, t_ns: int) -> int:
+        return t_ns // 1000
+
+    def _tlog_usec(self, t_ns: int) -> int:
+        return self.context.start_utc_ns // 1000 + (t_ns - self.context.t0_ns) // 1000
+
+    def _send(self, msg: Any, t_ns: int) -> None:
+        assert self.port is not None
+        buf = self.codec.pack(msg)
+        if self.tlog is not None:
+            self.tlog.write(self._tlog_usec(t_ns), buf)
+        if not self.port.send(buf):
+            self.counts["dropped_out"] += 1
+
+    # ------------------------------------------------------------------ frames
+    def cycle_ready(self, t_ns: int) -> None:
+        self._world_ns = t_ns
+        if not self.profile.lockstep:  # HITL: PX4 runs on its own clock, every due step goes out now
+            while self._frame_due():
+                self._play_frame()
+
+    def _lockstep_wanted(self) -> bool:
+        return self.profile.lockstep and self._answered_first and self._lockstep_peer
+
+    def _frame_due(self) -> bool:
+        c = self.clock
+        return c is not None and self._world_ns is not None and c.due(c.index + 1, self._world_ns)
+
+    def _play_frame(self) -> None:
+        """Send the next step's messages (HIL_SENSOR last: it is what PX4 steps on)."""
+        c = self.clock
+        assert c is not None and self.earth is not None
+        j = c.index + 1
+        num, den = c.time(j)
+        k = self.interp.at(num, den)
+        c.index = j
+        t_ns = k.t_ns
+        us = self._usec(t_ns)
+        depth = k.position_ned_m[2]
+        if self.state_interval_us and us >= self._next_state_us:
+            lat, lon, _ = self.context.frame.to_geodetic(k.position_ned_m[0], k.position_ned_m[1], 0.0)
+            self._send(hil_state_quaternion(us, k, float(lat), float(lon)), t_ns)
+            self._next_state_us = us + self.state_interval_us
+        self._gps_messages(us, t_ns, k)
+        for a in self._take(self.alt_new, t_ns):
+            self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
+                                       max_m=self.cfg.rangefinder_max_m), t_ns)
+        for d in self._take(self.dvl_new, t_ns):
+            m = odometry_from_dvl(us, d, std_m_s=self.cfg.dvl_std_m_s)
+            if m is not None:
+                self._send(m, t_ns)
+            else:
+                self.counts["dvl_without_bottom"] += 1
+        baro = None
+        if us >= self._next_baro_us:
+            baro = self.abs_pressure_hpa(depth)
+            self._next_baro_us = us + self.cfg.baro_interval_us
+        self._send(hil_sensor(us, k, self.earth.body(k), abs_pressure_hpa=baro, temperature_c=self.temperature_c,
+                              depth_m=depth), t_ns)
+        self.counts["steps"] += 1
+        self._awaiting = True
+        self._sent_wall_ns = self.wall_ns()
+
+    @staticmethod
+    def _take(queue: list[Any], t_ns: int) -> Iterator[Any]:
+        while queue and queue[0].t_ns <= t_ns:
+            yield queue.pop(0)
+
+    def _gps_messages(self, us: int, t_ns: int, k: Kinematics) -> None:
+        fresh = list(self._take(self.gps_new, t_ns))
+        if self.gps is None or self.gps.t_ns > t_ns:
+            return
+        if fresh or us >= self._next_gps_us:
+            self._send(hil_gps(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s), t_ns)
+            self._next_gps_us = us + self.cfg.gps_interval_us
+
+    # ------------------------------------------------------------------ input
+    def service(self, t_ns: int) -> None:
+        p = self.port
+        if p is None:
+            return
+        p.pump()
+        st = p.status()
+        disc = int(st.get("disconnects", 0) or 0)
+        if disc != self._disconnects_seen:
+            self.counts["disconnects"] += disc - self._disconnects_seen
+            self._disconnects_seen = disc
+            self._awaiting = False
+            self._answered_first = False
+            self._heartbeats = 0
+            self.events.append(f"t={t_ns / 1e9:.3f}s: PX4 disconnected")
+        while True:
+            data = p.recv()
+            if data is None:
+                break
+            for msg in self.codec.parse(data):
+                self._handle(msg, t_ns)
+        # steps are played here while lockstep paces them (one per answer) or PX4 still boots
+        if self._world_ns is not None and self._heartbeats:
+            if self._lockstep_wanted():
+                if not self._awaiting and self._frame_due():
+                    self._play_frame()
+                elif self._awaiting and self.wall_ns() - self._sent_wall_ns > self.cfg.answer_timeout_s * 1e9:
+                    self.counts["lockstep_timeouts"] += 1
+                    self._awaiting = False
+            elif self._frame_due() and self.wall_ns() - self._sent_wall_ns >= self.cfg.boot_step_wall_s * 1e9:
+                self._play_frame()
+
+    def _handle(self, msg: Any, t_ns: int) -> None:
+        if self.tlog is not None:
+            self.tlog.write(self._tlog_usec(self._last_frame_ns()), bytes(msg.get_msgbuf()))
+        t = msg.get_type()
+        if t == "HEARTBEAT":
+            self._heartbeats += 1
+            self.armed = bool(msg.base_mode & 128)
+        elif t == "HIL_ACTUATOR_CONTROLS":
+            dec = decode_actuators(msg, self.channels)
+            self._lockstep_peer = dec.lockstep
+            self.armed = dec.armed
+            if dec.setpoints is None:
+                self.counts["commands_rejected"] += 1
+            else:
+                if dec.clamped:
+                    self.counts["commands_clamped"] += 1
+                self.counts["commands"] += 1
+                self.command(self._last_frame_ns(), dec.setpoints)
+            if not self._answered_first:
+                self._answered_first = True
+                self.events.append(f"t={self._last_frame_ns() / 1e9:.3f}s: first HIL_ACTUATOR_CONTROLS "
+                                   f"(lockstep {'on' if dec.lockstep else 'off'})")
+            if self._awaiting:
+                self._awaiting = False
+                self._acked_ns = self._last_frame_ns()
+        elif t == "COMMAND_LONG":
+            self._command_long(msg)
+        else:
+            self.counts["ignored"] += 1
+
+    def _last_frame_ns(self) -> int:
+        c = self.clock
+        return c.time_ns(c.index) if c is not None else 0
+
+    def _command_long(self, msg: Any) -> None:
+        from pymavlink.dialects.v20 import common as mavlink2
+
+        result = MAV_RESULT_UNSUPPORTED
+        if msg.command == MAV_CMD_SET_MESSAGE_INTERVAL:
+            mid, interval = int(msg.param1), msg.param2
+            if math.isfinite(interval):
+                us = 0 if interval < 0 else int(interval)
+                if mid == MSG_HIL_STATE_QUATERNION:
+                    self.state_interval_us = us
+                    result = MAV_RESULT_ACCEPTED
+                elif mid == MSG_HIL_SENSOR and us > 0 and self.clock is not None:
+                    self.interval_us = us
+                    self.clock.set_period(us * 1000)
+                    result = MAV_RESULT_ACCEPTED
+            self.counts["set_message_interval"] += 1
+        ack = mavlink2.MAVLink_command_ack_message(msg.command, result, 0, 0, msg.get_srcSystem(),
+                                                   msg.get_srcComponent())
+        self._send(ack, self._last_frame_ns())
+
+    # ------------------------------------------------------------------ loop hooks
+    def holds(self, t_ns: int) -> Hold | None:
+        if self.port is None:
+            return None
+        if not self._heartbeats:
+            return Hold("flow", "waiting for PX4 to connect")
+        if self._frame_due() or (self._awaiting and self._lockstep_wanted()):
+            kind = "lockstep" if self._lockstep_wanted() else "flow"
+            return Hold(kind, f"PX4 step {self.clock.index if self.clock else 0}")
+        if self._world_ns is not None:
+            self._acked_ns = self._world_ns if not self._awaiting else self._acked_ns
+        return None
+
+    def on_end(self, t_ns: int, reason: str) -> None:
+        if self.tlog is not None:
+            self.tlog.close()
+
+    def summary(self) -> dict[str, Any]:
+        c = dict(self.codec.counts)
+        return {"links": {self.name: {
+            "kind": "px4", "port": self.port.address if self.port is not None else self.port_url,
+            "step_us": self.interval_us, "armed": self.armed, "mavlink": dict(sorted(c.items())),
+            "tlog": str(self.tlog.path) if self.tlog is not None else None,
+            "tlog_records": self.tlog.records if self.tlog is not None else 0, **self.base_summary()}}}
+
+
+def make_link(spec: Any, fc: Any) -> Px4Link:
+    """The link kind ``px4`` (``hil_bridge.run.registry.LINK_KINDS``)."""
+    return Px4Link("px4", fc.profile, fc.port)
+
+
+def heartbeat_message() -> Any:
+    """Our HEARTBEAT (for peers that want one before PX4 streams)."""
+    return heartbeat()
