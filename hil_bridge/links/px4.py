@@ -87,6 +87,12 @@ class Px4Settings:
                           self.sensor_interval_us)
 
 
+def _next_tick(tick: int, interval: int, now: int) -> int:
+    """The next tick of an absolute schedule (a 5 ms interval over 4 ms steps keeps 200 per second)."""
+    tick += interval
+    return tick if tick > now else now - now % interval + interval
+
+
 def _with_instance(url: str, instance: int) -> str:
     if instance == 0:
         return url
@@ -202,7 +208,7 @@ class Px4Link(AutopilotLink):
         if self.state_interval_us and us >= self._next_state_us:
             lat, lon, _ = self.context.frame.to_geodetic(k.position_ned_m[0], k.position_ned_m[1], 0.0)
             self._send(hil_state_quaternion(us, k, float(lat), float(lon)), t_ns)
-            self._next_state_us = us + self.state_interval_us
+            self._next_state_us = _next_tick(self._next_state_us, self.state_interval_us, us)
         self._gps_messages(us, t_ns, k)
         for a in self._take(self.alt_new, t_ns):
             self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
@@ -216,7 +222,7 @@ class Px4Link(AutopilotLink):
         baro = None
         if us >= self._next_baro_us:
             baro = self.abs_pressure_hpa(depth)
-            self._next_baro_us = us + self.cfg.baro_interval_us
+            self._next_baro_us = _next_tick(self._next_baro_us, self.cfg.baro_interval_us, us)
         self._send(hil_sensor(us, k, self.earth.body(k), abs_pressure_hpa=baro, temperature_c=self.temperature_c,
                               depth_m=depth), t_ns)
         self.counts["steps"] += 1
@@ -234,7 +240,7 @@ class Px4Link(AutopilotLink):
             return
         if fresh or us >= self._next_gps_us:
             self._send(hil_gps(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s), t_ns)
-            self._next_gps_us = us + self.cfg.gps_interval_us
+            self._next_gps_us = _next_tick(self._next_gps_us, self.cfg.gps_interval_us, us)
 
     # ------------------------------------------------------------------ input
     def service(self, t_ns: int) -> None:

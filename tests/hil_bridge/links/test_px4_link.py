@@ -1,0 +1,120 @@
+"""The PX4 simulator link against a scripted PX4-SITL-like peer over real TCP (a thread with its own
+sockets and pymavlink parser), driven through the peer hooks in the run loop's order."""
+
+from __future__ import annotations
+
+import socket
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hil_bridge.links.mavlink_hil import read_tlog
+from hil_bridge.links.peer_loop import HeaveModel, PeerLoop, make_context
+from hil_bridge.links.px4 import Px4Link
+from hil_bridge.links.scripted_peers import ScriptedPx4
+from tests.hil_bridge.links._helpers import free_port, profile
+
+
+def _run(tmp: Path, cycles: int, peer_kw: dict[str, object], **settings: object) -> tuple[PeerLoop, ScriptedPx4, dict]:
+    prof = profile("px4-hil", **settings)
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    px4 = ScriptedPx4(port, **peer_kw)  # type: ignore[arg-type]
+    px4.start()
+    loop.start()
+    loop.run(cycles)
+    px4.stop.set()
+    px4.join(5)
+    return loop, px4, loop.finish()
+
+
+def test_lockstep_every_step_answered_at_exact_times(tmp_path: Path) -> None:
+    loop, px4, summary = _run(tmp_path, 10, {"armed": True, "boot_steps": 3})
+    s = summary["links"]["px4"]
+    assert px4.error is None
+    assert px4.steps == 10 * 50  # 0.2 s cycles of 4 ms steps
+    assert px4.sensor_times == [4000 * (i + 1) for i in range(500)]  # time_usec = simulation time
+    assert px4.answers == 500 - 3 and s["counts"]["commands"] == 497
+    assert 0x1BFF in px4.fields and 0x1FF in px4.fields  # IMU + mag + baro at 50 Hz, IMU + mag between
+    assert (511, 0) in px4.acks  # SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 5000 us) accepted
+    assert px4.types["HIL_STATE_QUATERNION"] == 401  # ticks 0, 5 ms, ..., 2 s on an absolute schedule
+    assert px4.types["DISTANCE_SENSOR"] == 10  # one altimeter sample per cycle
+    assert loop.model.pump_cc > 0  # too deep for the 5 m target: PX4's controls pumped buoyancy in
+
+
+def test_arms_only_after_a_gcs_heartbeat_and_then_moves_the_glider(tmp_path: Path) -> None:
+    gcs_port = free_port(socket.SOCK_DGRAM)
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    px4 = ScriptedPx4(port, gcs_port=gcs_port)
+    px4.start()
+    loop.start()
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    mav = mavlink2.MAVLink(None, 255, 190)
+    arm = mavlink2.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav)
+    try:
+        gcs.sendto(arm, ("127.0.0.1", gcs_port))  # no GCS heartbeat yet: refused
+        deadline = time.monotonic() + 5
+        while not px4.arm_results and time.monotonic() < deadline:
+            loop.cycle()
+        loop.run(5)
+        assert px4.arm_results == [1] and not link.armed and loop.model.pump_cc == 0.0
+        gcs.sendto(mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav), ("127.0.0.1", gcs_port))
+        time.sleep(0.1)
+        gcs.sendto(arm, ("127.0.0.1", gcs_port))
+        deadline = time.monotonic() + 5
+        while not link.armed and time.monotonic() < deadline:
+            loop.cycle()
+        assert px4.arm_results[-1] == 0 and link.armed
+        pump0 = loop.model.pump_cc
+        loop.run(10)
+        assert loop.model.pump_cc > pump0 + 10  # the armed controls move the buoyancy
+    finally:
+        gcs.close()
+        px4.stop.set()
+        px4.join(5)
+        loop.finish()
+
+
+def test_two_runs_with_one_seed_write_the_same_tlog(tmp_path: Path) -> None:
+    logs = []
+    for run in ("a", "b"):
+        d = tmp_path / run
+        d.mkdir()
+        # the first step waits for PX4's first answer (boot_step_wall_s): no wall-clock race at start
+        _run(d, 8, {"armed": True, "boot_steps": 0}, boot_step_wall_s=1.0)
+        logs.append((d / "px4.tlog").read_bytes())
+    assert logs[0] == logs[1] and len(logs[0]) > 10000
+    msgs = read_tlog(tmp_path / "a" / "px4.tlog")
+    types = {m.get_type() for m in msgs}
+    assert {"HIL_SENSOR", "HIL_ACTUATOR_CONTROLS", "HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK"} <= types
+
+
+def test_bad_mavlink_input_is_counted_not_fatal(tmp_path: Path) -> None:
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    ctx = make_context(tmp_path, period_ns=prof.control_period_ns)
+    link.open(ctx)
+    tx = mavlink2.MAVLink(None, 1, 1)
+    good = mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(tx)
+    bad = bytearray(good)
+    bad[-2] ^= 0x55
+    s = socket.create_connection(("127.0.0.1", port))
+    try:
+        s.sendall(b"garbage" + bytes(bad) + good + bytes(range(256)))
+        deadline = time.monotonic() + 5
+        while not link.ready() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.05)
+        link.service(0)
+        c = link.summary()["links"]["px4"]["mavlink"]
+        assert c["in_HEARTBEAT"] == 1 and c["crc_errors"] >= 1 and c["bad_frames"] >= 1
+    finally:
+        s.close()
+        link.close()
