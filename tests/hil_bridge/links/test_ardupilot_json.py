@@ -1,0 +1,86 @@
+"""The ArduPilot JSON physics link against a scripted ArduSub-SITL-like peer over real UDP (a thread
+with its own socket, checking each reply by SITL's own key rule), driven through the peer hooks."""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+from pathlib import Path
+from typing import Any
+
+from hil_bridge.links.ardupilot_json import ArduPilotJsonLink, encode_state, parse_servo_packet
+from hil_bridge.links.frames import CycleInterpolator
+from hil_bridge.links.peer_loop import HeaveModel, PeerLoop, make_context
+from hil_bridge.links.scripted_peers import ArduSubScript, ScriptedArduSub
+from hil_bridge.run.peer import CycleState
+from sim_core.vehicles.base import ActuatorSetpoints
+from tests.hil_bridge.links._helpers import free_port, profile
+
+import numpy as np
+
+
+def _fly(tmp: Path, script: ArduSubScript, **settings: Any) -> tuple[PeerLoop, ScriptedArduSub, dict[str, Any]]:
+    prof = profile("ardusub-json", **settings)
+    port = free_port(socket.SOCK_DGRAM)
+    link = ArduPilotJsonLink("ardupilot", prof, f"udp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    sub = ScriptedArduSub(port, script)
+    sub.start()
+    loop.start()
+    while sub.is_alive() and loop.cycle(until=lambda: not sub.is_alive()):
+        pass
+    sub.join(5)
+    return loop, sub, loop.finish()
+
+
+def test_packets_and_reply_framing() -> None:
+    pkt = struct.pack("<HHI16H", 18458, 1200, 7, *range(1000, 1016))
+    got = parse_servo_packet(pkt)
+    assert not isinstance(got, str) and got.frame_rate == 1200 and got.frame_count == 7 and got.pwm[15] == 1015
+    got32 = parse_servo_packet(struct.pack("<HHI32H", 29569, 400, 1, *([1500] * 32)))
+    assert not isinstance(got32, str) and len(got32.pwm) == 32
+    assert parse_servo_packet(pkt[:-1]) == "bad_size"
+    assert parse_servo_packet(struct.pack("<HHI16H", 29569, 1200, 7, *([0] * 16))) == "bad_magic"
+    ip = CycleInterpolator()
+    ip.push(CycleState(0, "glider", np.array([1.0, 2.0, 3.0, 0, 0, 0]), np.zeros(6), np.zeros(5), ActuatorSetpoints()))
+    line = encode_state(0.25, ip.at(0), (1.0, 0.0), 4.5)
+    assert line.startswith(b"\n{") and line.endswith(b"}\n")
+    text = line.decode()
+    assert '"accel_body":[0.0,0.0,-9.80665]' in text and '"position":[0.0,2.0,3.0]' in text  # compact
+    assert json.loads(text)["rng_1"] == 4.5 and json.loads(text)["timestamp"] == 0.25
+
+
+def test_one_frame_per_packet_exact_timestamps_restart_rate_change_and_bad_packets(tmp_path: Path) -> None:
+    script = ArduSubScript(frames=1800, rate_hz=1200, restart_at=600, rate_change_at=1200, new_rate_hz=400,
+                           bad_packets_at=(5, 700), drop_reply_at=900, resend_s=0.2)
+    loop, sub, summary = _fly(tmp_path, script)
+    s = summary["links"]["ardupilot"]
+    assert sub.error is None and sub.parse_failures == 0
+    ts = [r.timestamp for r in sub.replies]
+    assert len(ts) == 1800
+    assert ts[:1200] == [(j + 1) / 1200 for j in range(1200)]  # from an integer counter, exactly
+    assert ts[1200:] == [(401 + j) / 400 for j in range(600)]  # rebased at 1 s, still exact
+    c = s["counts"]
+    assert c["restarts"] == 1 and c["rate_changes"] == 1 and c["bad_size"] == 2 and c["bad_magic"] == 2
+    assert c["resent_frames"] >= 1 and sub.resends >= 1  # the dropped reply: the same frame again, no step
+    assert s["frames"] == 1800 and c["packets"] == 1800
+    assert loop.t_ns >= 2_500_000_000 - loop.period_ns
+
+
+def test_depth_hold_moves_the_buoyancy(tmp_path: Path) -> None:
+    # ArduSub-like depth hold at 400 Hz for 20 s: too deep for its 5 m target, it drives the vertical
+    # thrusters up (PWM below 1500), which the profile demixes to the pump
+    loop, sub, _ = _fly(tmp_path, ArduSubScript(frames=8000, rate_hz=400, target_depth_m=5.0))
+    assert sub.error is None
+    assert min(sub.pwm_log) < 1300
+    assert loop.model.pump_cc > 200  # buoyancy pumped in
+    assert loop.model.depth_m < 9.0 and sub.replies[-1].position[2] < sub.replies[0].position[2] - 1.0
+
+
+def test_sitl_vanishing_and_coming_back_is_counted(tmp_path: Path) -> None:
+    script = ArduSubScript(frames=600, rate_hz=400, vanish_at=300, vanish_s=0.6)
+    loop, sub, summary = _fly(tmp_path, script, vanish_s=0.2)
+    c = summary["links"]["ardupilot"]["counts"]
+    assert sub.error is None and c["vanished"] == 1 and summary["links"]["ardupilot"]["frames"] == 600
+    assert any("back" in e for e in summary["links"]["ardupilot"]["events"])
