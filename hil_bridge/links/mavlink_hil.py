@@ -56,6 +56,7 @@ __all__ = [
     "hil_sensor",
     "hil_state_quaternion",
     "odometry_from_dvl",
+    "pack_hil_sensor",
     "read_tlog",
 ]
 
@@ -141,6 +142,20 @@ def hil_sensor(time_usec: int, k: Kinematics, mag_body: tuple[float, float, floa
     return mavlink2.MAVLink_hil_sensor_message(
         time_usec, f[0], f[1], f[2], w[0], w[1], w[2], mag_body[0], mag_body[1], mag_body[2],
         abs_p, 0.0, alt, temp, fields, sensor_id)
+
+
+def pack_hil_sensor(codec: MavlinkCodec, time_usec: int, k: Kinematics, mag_body: tuple[float, float, float], *,
+                    abs_pressure_hpa: float | None, temperature_c: float, depth_m: float, sensor_id: int = 0) -> bytes:
+    """:func:`hil_sensor` packed directly (the per-step hot path; the same bytes, see the tests)."""
+    fields = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG
+    f, w = k.specific_force_body_m_s2, k.rates_body_rad_s
+    if abs_pressure_hpa is None:
+        abs_p, alt = 0.0, 0.0
+    else:
+        abs_p, alt = abs_pressure_hpa, -depth_m
+        fields |= FIELDS_BARO
+    return codec.pack_fields(mavlink2.MAVLink_hil_sensor_message, time_usec, f[0], f[1], f[2], w[0], w[1], w[2],
+                             mag_body[0], mag_body[1], mag_body[2], abs_p, 0.0, alt, temperature_c, fields, sensor_id)
 
 
 def _cdeg(deg: float) -> int:
@@ -265,40 +280,143 @@ class ChannelMap:
 
 
 # ---------------------------------------------------------------------------------------------- the codec
+_HDR2 = struct.Struct("<BBBBBBBHB")
+_FAST_IN = {mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS}
+
+
+def _crc16(data: bytes) -> int:
+    """CRC-16/MCRF4XX, the MAVLink checksum (pymavlink's own, fastcrc-backed when installed)."""
+    return int(mavlink2.x25crc(data).crc)
+
+
+class FastMessage:
+    """A decoded message of the hot path (HIL_ACTUATOR_CONTROLS): the fields, its bytes, its type."""
+
+    __slots__ = ("_buf", "_type", "controls", "flags", "mode", "time_usec")
+
+    def __init__(self, kind: str, buf: bytes, time_usec: int, flags: int, controls: list[float], mode: int) -> None:
+        self._type, self._buf = kind, buf
+        self.time_usec, self.flags, self.controls, self.mode = time_usec, flags, controls, mode
+
+    def get_type(self) -> str:
+        return self._type
+
+    def get_msgbuf(self) -> bytes:
+        return self._buf
+
+
 class MavlinkCodec:
     """One MAVLink 2 endpoint: packs our messages (own sequence numbers), parses theirs and counts.
 
-    Counters (``counts``): ``frames_in``, ``crc_errors``, ``bad_frames`` (bad prefix, truncated,
-    bad length), ``unknown_ids``, ``ignored`` (known but unused by us) and per-type ``in_<TYPE>``.
+    The parser frames and checks every MAVLink 2 frame itself (STX 0xFD, length, CRC-16/MCRF4XX with
+    the message's CRC extra); HIL_ACTUATOR_CONTROLS, every step's answer, is unpacked directly and
+    anything else is decoded by pymavlink from its checked bytes (MAVLink 1 frames go to pymavlink
+    whole). On a bad CRC or an unknown id it drops the start byte and resynchronises.
+
+    Counters (``counts``): ``frames_in``, ``crc_errors``, ``bad_frames`` (bytes that start no frame,
+    a run counted once), ``unknown_ids``, and per-type ``in_<TYPE>``.
     """
 
     def __init__(self, system_id: int = 1, component_id: int = 51) -> None:
         self.mav = mavlink2.MAVLink(None, system_id, component_id)
         self.mav.robust_parsing = True
         self.counts: Counter[str] = Counter()
+        self._buf = bytearray()
+        self._in_garbage = False
+        self._packers: dict[type, tuple[struct.Struct, bytes, int, int]] = {}
 
     def pack(self, msg: MAVLinkMessage) -> bytes:
-        return bytes(msg.pack(self.mav))
+        """``msg`` as a MAVLink 2 frame with the next sequence number (numeric fields packed by
+        :meth:`pack_fields`; a message with text fields through pymavlink)."""
+        vals: list[Any] = []
+        for name, n in zip(msg.ordered_fieldnames, msg.array_lengths, strict=True):
+            v = getattr(msg, name)
+            if isinstance(v, str | bytes):
+                out = bytes(msg.pack(self.mav))
+                self.mav.seq = (self.mav.seq + 1) % 256
+                return out
+            if n:
+                vals.extend(v)
+            else:
+                vals.append(v)
+        return self.pack_fields(type(msg), *vals)
 
-    def parse(self, data: bytes) -> Iterator[MAVLinkMessage]:
+    def pack_fields(self, cls: type, *wire_values: Any) -> bytes:
+        """A frame of message class ``cls`` from its fields in WIRE order (``cls.ordered_fieldnames``,
+        arrays flattened): the same bytes as ``pack(cls(...))`` in a few microseconds."""
+        entry = self._packers.get(cls)
+        if entry is None:
+            c: Any = cls
+            entry = (c.unpacker, bytes([c.crc_extra]), c.id & 0xFFFF, c.id >> 16)
+            self._packers[cls] = entry
+        st, extra, lo, hi = entry
+        payload = st.pack(*wire_values).rstrip(b"\0") or b"\0"
+        mav = self.mav
+        body = _HDR2.pack(0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, lo, hi) + payload
+        mav.seq = (mav.seq + 1) % 256
+        return body + _crc16(body[1:] + extra).to_bytes(2, "little")
+
+    def parse(self, data: bytes) -> Iterator[Any]:
         """The good messages in ``data`` (any chunking); bad input is counted and skipped."""
+        buf = self._buf
+        buf += data
+        counts = self.counts
+        while buf:
+            if buf[0] not in (0xFD, 0xFE):
+                i1, i2 = buf.find(0xFD), buf.find(0xFE)
+                cut = min(i for i in (i1, i2, len(buf)) if i >= 0)
+                if not self._in_garbage:  # a run of garbage counts once, however it was chunked
+                    counts["bad_frames"] += 1
+                    self._in_garbage = True
+                del buf[:cut]
+                continue
+            self._in_garbage = False
+            if buf[0] == 0xFE:  # MAVLink 1: pymavlink frames and checks it
+                if len(buf) < 2 or len(buf) < buf[1] + 8:
+                    return
+                frame = bytes(buf[:buf[1] + 8])
+                del buf[:len(frame)]
+                yield from self._pymavlink(frame)
+                continue
+            if len(buf) < 10:
+                return
+            plen, flags = buf[1], buf[2]
+            total = 12 + plen + (13 if flags & 1 else 0)
+            if len(buf) < total:
+                return
+            msgid = buf[7] | buf[8] << 8 | buf[9] << 16
+            cls = mavlink2.mavlink_map.get(msgid)
+            if cls is None:
+                counts["unknown_ids"] += 1
+                del buf[:1]
+                continue
+            crc = buf[10 + plen] | buf[11 + plen] << 8
+            if _crc16(bytes(buf[1:10 + plen]) + bytes([cls.crc_extra])) != crc:
+                counts["crc_errors"] += 1
+                del buf[:1]
+                continue
+            frame = bytes(buf[:total])
+            del buf[:total]
+            if msgid in _FAST_IN:
+                payload = frame[10:10 + plen].ljust(cls.unpacker.size, b"\0")
+                v = cls.unpacker.unpack(payload)
+                counts["frames_in"] += 1
+                counts["in_HIL_ACTUATOR_CONTROLS"] += 1
+                yield FastMessage("HIL_ACTUATOR_CONTROLS", frame, v[0], v[1], list(v[2:18]), v[18])
+                continue
+            yield from self._pymavlink(frame)
+
+    def _pymavlink(self, frame: bytes) -> Iterator[Any]:
         try:
-            msgs = self.mav.parse_buffer(data) or []
-        except Exception as exc:  # pymavlink raises on a few malformed payloads even when robust
+            msgs = self.mav.parse_buffer(frame) or []
+        except Exception:  # noqa: BLE001 (pymavlink raises on a few malformed payloads even when robust)
             self.counts["bad_frames"] += 1
-            self.counts["parser_exceptions"] += 1
-            self.last_error = str(exc)
             return
         for m in msgs:
             t = m.get_type()
             if t == "BAD_DATA":
                 reason = str(getattr(m, "reason", ""))
-                if "CRC" in reason:
-                    self.counts["crc_errors"] += 1
-                elif "unknown MAVLink message ID" in reason:
-                    self.counts["unknown_ids"] += 1
-                else:
-                    self.counts["bad_frames"] += 1
+                self.counts["crc_errors" if "CRC" in reason else "bad_frames"] += 1
                 continue
             if t.startswith("UNKNOWN"):
                 self.counts["unknown_ids"] += 1
@@ -308,7 +426,7 @@ class MavlinkCodec:
             yield m
 
 
-def decode_actuators(msg: MAVLinkMessage, channels: ChannelMap) -> ActuatorDecode:
+def decode_actuators(msg: Any, channels: ChannelMap) -> ActuatorDecode:
     """HIL_ACTUATOR_CONTROLS through the channel map."""
     sp, clamped, why = channels.apply(list(msg.controls))
     return ActuatorDecode(int(msg.time_usec), bool(msg.mode & MODE_ARMED), bool(msg.flags & FLAG_LOCKSTEP),

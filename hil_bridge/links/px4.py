@@ -40,9 +40,9 @@ from hil_bridge.links.mavlink_hil import (
     distance_sensor,
     heartbeat,
     hil_gps,
-    hil_sensor,
     hil_state_quaternion,
     odometry_from_dvl,
+    pack_hil_sensor,
 )
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
@@ -133,6 +133,7 @@ class Px4Link(AutopilotLink):
         self.armed = False
         self._gcs_seen = False
         self._last_hb_wall = 0
+        self._out: list[bytes] = []
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -172,13 +173,22 @@ class Px4Link(AutopilotLink):
     def _tlog_usec(self, t_ns: int) -> int:
         return self.context.start_utc_ns // 1000 + (t_ns - self.context.t0_ns) // 1000
 
-    def _send(self, msg: Any, t_ns: int) -> None:
-        assert self.port is not None
-        buf = self.codec.pack(msg)
+    def _send(self, msg: Any, t_ns: int, *, flush: bool = True) -> None:
+        self._queue(self.codec.pack(msg), t_ns)
+        if flush:
+            self._flush()
+
+    def _queue(self, buf: bytes, t_ns: int) -> None:
         if self.tlog is not None:
             self.tlog.write(self._tlog_usec(t_ns), buf)
-        if not self.port.send(buf):
-            self.counts["dropped_out"] += 1
+        self._out.append(buf)
+
+    def _flush(self) -> None:
+        """One write per step: the step's messages leave together (one segment, one wake-up of PX4)."""
+        if self._out and self.port is not None:
+            if not self.port.send(b"".join(self._out)):
+                self.counts["dropped_out"] += 1
+            self._out.clear()
 
     # ------------------------------------------------------------------ frames
     def cycle_ready(self, t_ns: int) -> None:
@@ -186,6 +196,8 @@ class Px4Link(AutopilotLink):
         if not self.profile.lockstep:  # HITL: PX4 runs on its own clock, every due step goes out now
             while self._frame_due():
                 self._play_frame()
+        elif self._lockstep_wanted() and not self._awaiting and self._frame_due():
+            self._play_frame()  # the cycle's first step at once; the rest as PX4 answers
 
     def _lockstep_wanted(self) -> bool:
         return self.profile.lockstep and self._answered_first and self._lockstep_peer
@@ -207,24 +219,25 @@ class Px4Link(AutopilotLink):
         depth = k.position_ned_m[2]
         if self.state_interval_us and us >= self._next_state_us:
             lat, lon, _ = self.context.frame.to_geodetic(k.position_ned_m[0], k.position_ned_m[1], 0.0)
-            self._send(hil_state_quaternion(us, k, float(lat), float(lon)), t_ns)
+            self._send(hil_state_quaternion(us, k, float(lat), float(lon)), t_ns, flush=False)
             self._next_state_us = _next_tick(self._next_state_us, self.state_interval_us, us)
         self._gps_messages(us, t_ns, k)
         for a in self._take(self.alt_new, t_ns):
             self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
-                                       max_m=self.cfg.rangefinder_max_m), t_ns)
+                                       max_m=self.cfg.rangefinder_max_m), t_ns, flush=False)
         for d in self._take(self.dvl_new, t_ns):
             m = odometry_from_dvl(us, d, std_m_s=self.cfg.dvl_std_m_s)
             if m is not None:
-                self._send(m, t_ns)
+                self._send(m, t_ns, flush=False)
             else:
                 self.counts["dvl_without_bottom"] += 1
         baro = None
         if us >= self._next_baro_us:
             baro = self.abs_pressure_hpa(depth)
             self._next_baro_us = _next_tick(self._next_baro_us, self.cfg.baro_interval_us, us)
-        self._send(hil_sensor(us, k, self.earth.body(k), abs_pressure_hpa=baro, temperature_c=self.temperature_c,
-                              depth_m=depth), t_ns)
+        self._queue(pack_hil_sensor(self.codec, us, k, self.earth.body(k), abs_pressure_hpa=baro,
+                                    temperature_c=self.temperature_c, depth_m=depth), t_ns)
+        self._flush()
         self.counts["steps"] += 1
         self._awaiting = True
         self._sent_wall_ns = self.wall_ns()
@@ -239,7 +252,7 @@ class Px4Link(AutopilotLink):
         if self.gps is None or self.gps.t_ns > t_ns:
             return
         if fresh or us >= self._next_gps_us:
-            self._send(hil_gps(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s), t_ns)
+            self._send(hil_gps(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s), t_ns, flush=False)
             self._next_gps_us = _next_tick(self._next_gps_us, self.cfg.gps_interval_us, us)
 
     # ------------------------------------------------------------------ input

@@ -20,6 +20,7 @@ from hil_bridge.links.mavlink_hil import (
     distance_sensor,
     hil_gps,
     hil_sensor,
+    hil_state_quaternion,
     odometry_from_dvl,
     read_tlog,
 )
@@ -126,3 +127,67 @@ def test_tlog_replays_with_mavutil(tmp_path: Path) -> None:
     assert [m.get_type() for m in msgs] == ["HIL_SENSOR"] * 5
     assert [m.time_usec for m in msgs] == [0, 4000, 8000, 12000, 16000]
     assert msgs[1]._timestamp == pytest.approx(1_700_000_000.004)
+
+
+def test_fast_hil_sensor_bytes_equal_pymavlinks() -> None:
+    from hil_bridge.links.mavlink_hil import pack_hil_sensor
+
+    ip = CycleInterpolator()
+    ip.push(_state(0, 4.0, 0.1, 2.0))
+    k = ip.at(0)
+    a, b = MavlinkCodec(), MavlinkCodec()
+    for baro in (None, 1414.5):
+        for _ in range(3):
+            slow = a.pack(hil_sensor(123456, k, (0.1, -0.2, 0.4), abs_pressure_hpa=baro, temperature_c=7.5, depth_m=4.0))
+            fast = pack_hil_sensor(b, 123456, k, (0.1, -0.2, 0.4), abs_pressure_hpa=baro, temperature_c=7.5,
+                                   depth_m=4.0)
+            assert fast == slow
+
+
+def test_parser_agrees_with_pymavlink_on_a_chunked_stream_with_garbage() -> None:
+    rng = np.random.default_rng(3)
+    tx = MavlinkCodec(1, 1)
+    msgs = [mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3),
+            mavlink2.MAVLink_command_long_message(0, 0, 511, 0, 115, 5000, 0, 0, 0, 0, 0),
+            mavlink2.MAVLink_hil_actuator_controls_message(4000, [0.5, -0.25] + [0.0] * 14, 129, 1),
+            mavlink2.MAVLink_hil_actuator_controls_message(8000, [0.0] * 16, 1, 1)]
+    stream = bytearray()
+    expect = []
+    for i in range(200):
+        m = msgs[i % 4]
+        stream += tx.pack(m)
+        expect.append(m.get_type())
+        if i % 17 == 0:
+            stream += bytes(rng.integers(0, 0xFC, 5, dtype=np.uint8))  # garbage without a start byte
+    rx = MavlinkCodec()
+    got: list[str] = []
+    pos = 0
+    while pos < len(stream):
+        n = int(rng.integers(1, 60))
+        got += [m.get_type() for m in rx.parse(bytes(stream[pos:pos + n]))]
+        pos += n
+    assert got == expect and rx.counts["bad_frames"] == 12 and rx.counts["crc_errors"] == 0
+    ref = mavlink2.MAVLink(None, 255, 0)
+    ref.robust_parsing = True
+    assert [m.get_type() for m in ref.parse_buffer(bytes(stream)) or [] if m.get_type() != "BAD_DATA"] == expect
+
+
+def test_fast_packing_equals_pymavlink_for_every_message_we_send() -> None:
+    ip = CycleInterpolator()
+    ip.push(_state(0, 4.0, 0.1, 2.0))
+    k = ip.at(0)
+    msgs = [
+        hil_gps(5, GpsSample(0, 0, 47.5, -53.0, sog_m_s=0.3, cog_deg=45.0), (0.1, 0.2, 0.0)),
+        hil_state_quaternion(5, k, 47.5, -53.0),
+        distance_sensor(5, AltimeterSample(0, 12.0), min_m=0.3, max_m=100.0),
+        odometry_from_dvl(5, DvlSample(0, 0, 1, True, bt_vel_ship=(0.1, 0.5, -0.05, 0.0))),
+        mavlink2.MAVLink_command_ack_message(511, 0, 0, 0, 1, 1),
+        mavlink2.MAVLink_heartbeat_message(0, 8, 0, 0, 0, 3),
+        mavlink2.MAVLink_statustext_message(6, b"text field"),
+    ]
+    ours = MavlinkCodec()
+    ref = mavlink2.MAVLink(None, 1, 51)
+    for i, m in enumerate(msgs):
+        assert m is not None
+        ref.seq = i
+        assert ours.pack(m) == bytes(m.pack(ref)), m.get_type()
