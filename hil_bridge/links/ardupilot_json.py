@@ -33,6 +33,7 @@ undo ArduSub's motor mixer (``ardusub-json.toml`` demixes the vectored frame).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import struct
@@ -197,10 +198,8 @@ class ArduPilotJsonLink(AutopilotLink):
 
     def close(self) -> None:
         if self.port is not None:
-            try:
+            with contextlib.suppress(Exception):  # close never raises
                 self.port.close()
-            except Exception:  # noqa: BLE001 (close never raises)
-                pass
             self.port = None
 
     # ------------------------------------------------------------------ frames
@@ -261,7 +260,7 @@ class ArduPilotJsonLink(AutopilotLink):
             c.set_rate_hz(pkt.frame_rate)
         self.counts["packets"] += 1
         values = self._values(pkt.pwm)
-        sp, clamped, why = self.channels.apply(values)
+        sp, clamped, _why = self.channels.apply(values)
         if sp is None:
             self.counts["commands_rejected"] += 1
         else:

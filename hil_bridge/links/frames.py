@@ -38,7 +38,7 @@ Vec4 = tuple[float, float, float, float]
 class FrameClock:
     """Exact frame times ``t_j = base + j * period`` (ns as integer fractions ``num / den``)."""
 
-    __slots__ = ("_bn", "_bd", "_pd", "_pn", "index", "rate_key")
+    __slots__ = ("_bd", "_bn", "_pd", "_pn", "index", "rate_key")
 
     def __init__(self, base_ns: int) -> None:
         self._bn, self._bd = int(base_ns), 1

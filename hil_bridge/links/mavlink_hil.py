@@ -77,7 +77,7 @@ NAN = math.nan
 _NAN21 = [NAN] * 21
 _NAN4 = [NAN] * 4
 
-MAVLinkMessage = mavlink2.MAVLink_message
+MAVLinkMessage = Any  # pymavlink's MAVLink_message (untyped for mypy)
 
 
 @dataclass(frozen=True, slots=True)
@@ -294,7 +294,8 @@ class FastMessage:
 
     __slots__ = ("_buf", "_type", "controls", "flags", "mode", "time_usec")
 
-    def __init__(self, kind: str, buf: bytes, time_usec: int, flags: int, controls: list[float], mode: int) -> None:
+    def __init__(self, kind: str, buf: bytes, time_usec: int, flags: int, controls: list[float],  # noqa: PLR0917
+                 mode: int) -> None:
         self._type, self._buf = kind, buf
         self.time_usec, self.flags, self.controls, self.mode = time_usec, flags, controls, mode
 
@@ -409,7 +410,7 @@ class MavlinkCodec:
     def _pymavlink(self, frame: bytes) -> Iterator[Any]:
         try:
             msgs = self.mav.parse_buffer(frame) or []
-        except Exception:  # noqa: BLE001 (pymavlink raises on a few malformed payloads even when robust)
+        except Exception:
             self.counts["bad_frames"] += 1
             return
         for m in msgs:

@@ -23,6 +23,7 @@ Every MAVLink message both ways is written to ``<run_dir>/<name>.tlog`` (simulat
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -160,10 +161,8 @@ class Px4Link(AutopilotLink):
         if self.tlog is not None:
             self.tlog.close()
         if self.port is not None:
-            try:
+            with contextlib.suppress(Exception):  # close never raises
                 self.port.close()
-            except Exception:  # noqa: BLE001 (close never raises)
-                pass
             self.port = None
 
     # ------------------------------------------------------------------ time
@@ -262,7 +261,8 @@ class Px4Link(AutopilotLink):
             return
         p.pump()
         st = p.status()
-        disc = int(st.get("disconnects", 0) or 0)
+        d = st.get("disconnects", 0)
+        disc = d if isinstance(d, int) else 0
         if disc != self._disconnects_seen:
             self.counts["disconnects"] += disc - self._disconnects_seen
             self._disconnects_seen = disc

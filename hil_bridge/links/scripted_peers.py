@@ -79,7 +79,7 @@ class ScriptedPx4(threading.Thread):
                     raise
                 time.sleep(0.05)
 
-    def run(self) -> None:  # noqa: C901 (a script)
+    def run(self) -> None:
         try:
             sock = self._connect()
         except OSError as exc:

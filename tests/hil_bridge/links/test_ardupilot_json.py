@@ -9,6 +9,8 @@ import struct
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from hil_bridge.links.ardupilot_json import ArduPilotJsonLink, encode_state, parse_servo_packet
 from hil_bridge.links.frames import CycleInterpolator
 from hil_bridge.links.peer_loop import HeaveModel, PeerLoop, make_context
@@ -16,8 +18,6 @@ from hil_bridge.links.scripted_peers import ArduSubScript, ScriptedArduSub
 from hil_bridge.run.peer import CycleState
 from sim_core.vehicles.base import ActuatorSetpoints
 from tests.hil_bridge.links._helpers import free_port, profile
-
-import numpy as np
 
 
 def _fly(tmp: Path, script: ArduSubScript, **settings: Any) -> tuple[PeerLoop, ScriptedArduSub, dict[str, Any]]:
@@ -80,7 +80,7 @@ def test_depth_hold_moves_the_buoyancy(tmp_path: Path) -> None:
 
 def test_sitl_vanishing_and_coming_back_is_counted(tmp_path: Path) -> None:
     script = ArduSubScript(frames=600, rate_hz=400, vanish_at=300, vanish_s=0.6)
-    loop, sub, summary = _fly(tmp_path, script, vanish_s=0.2)
+    _, sub, summary = _fly(tmp_path, script, vanish_s=0.2)
     c = summary["links"]["ardupilot"]["counts"]
     assert sub.error is None and c["vanished"] == 1 and summary["links"]["ardupilot"]["frames"] == 600
     assert any("back" in e for e in summary["links"]["ardupilot"]["events"])

@@ -138,7 +138,8 @@ def test_fast_hil_sensor_bytes_equal_pymavlinks() -> None:
     a, b = MavlinkCodec(), MavlinkCodec()
     for baro in (None, 1414.5):
         for _ in range(3):
-            slow = a.pack(hil_sensor(123456, k, (0.1, -0.2, 0.4), abs_pressure_hpa=baro, temperature_c=7.5, depth_m=4.0))
+            slow = a.pack(hil_sensor(123456, k, (0.1, -0.2, 0.4), abs_pressure_hpa=baro, temperature_c=7.5,
+                                     depth_m=4.0))
             fast = pack_hil_sensor(b, 123456, k, (0.1, -0.2, 0.4), abs_pressure_hpa=baro, temperature_c=7.5,
                                    depth_m=4.0)
             assert fast == slow

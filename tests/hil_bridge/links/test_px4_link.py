@@ -7,7 +7,6 @@ import socket
 import time
 from pathlib import Path
 
-import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hil_bridge.links.mavlink_hil import read_tlog

@@ -13,6 +13,7 @@ behind the link's hooks (the run loop drives the 6-DOF world in ``hil-bridge run
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import threading
@@ -47,14 +48,12 @@ def _raw_pty(link: Path) -> tuple[int, int]:
 
 
 def _write(fd: int, data: bytes) -> None:
-    try:
+    with contextlib.suppress(BlockingIOError, OSError):  # not read yet: dropped, as the pty transport does
         os.write(fd, data)
-    except (BlockingIOError, OSError):
-        pass  # the driver is not reading yet: drop, as the bridge's pty transport does
 
 
 @pytest.mark.skipif(not ARDUSUB, reason="HIL_ARDUSUB is not set: no ArduSub SITL binary to run")
-def test_real_ardusub_gps_fix_rangefinder_arming_and_depth_hold(tmp_path: Path) -> None:  # noqa: PLR0915
+def test_real_ardusub_gps_fix_rangefinder_arming_and_depth_hold(tmp_path: Path) -> None:
     from pymavlink import mavutil
 
     parm = Path(os.environ.get("HIL_ARDUSUB_PARM", REPO.parent / "shared" / "tools" / "ardupilot" / "sub.parm"))
@@ -116,7 +115,7 @@ def test_real_ardusub_gps_fix_rangefinder_arming_and_depth_hold(tmp_path: Path) 
                 time.sleep(0.05)
             seen["final_depth"] = model.depth_m
             seen["pump_moves"] = abs(model.pump_cc - seen["pump_at_hold"])
-        except Exception as exc:  # noqa: BLE001 (reported by the assertions below)
+        except Exception as exc:
             seen["error"] = repr(exc)
         finally:
             done.set()
@@ -188,7 +187,7 @@ def test_real_px4_connects_runs_lockstep_arms_with_a_gcs_and_moves_the_glider(tm
                 mav.mav.heartbeat_send(6, 8, 0, 0, 0)
                 time.sleep(1.0)
             seen["moved"] = link.setpoints != sp0 or model.pump_cc != 0.0
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             seen["error"] = repr(exc)
         finally:
             done.set()
