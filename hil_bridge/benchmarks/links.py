@@ -10,7 +10,10 @@
   :class:`~hil_bridge.links.scripted_peers.ScriptedArduSub` (one UDP round trip per frame).
 
 The scripted peers are Python: the figures are a floor for the bridge with a real autopilot, whose
-own side of each round trip is faster.
+own side of each round trip is faster. ``*_bridge_cpu_us_per_step`` is the bridge process's CPU time
+per autopilot step in those runs (syscalls included, the peer's time and the wait excluded) and
+``rtf_*_bridge_bound_*`` the real-time factor that CPU time alone would allow: what the bridge
+caps an autopilot at.
 """
 
 from __future__ import annotations
@@ -88,7 +91,7 @@ def _json_peer(port: int, frames: int, rate: int) -> None:
     ScriptedArduSub(port, ArduSubScript(frames=frames, rate_hz=rate)).run()
 
 
-def _rtf_px4(rate_hz: int, sim_s: float) -> float:
+def _rtf_px4(rate_hz: int, sim_s: float) -> tuple[float, float]:
     from hil_bridge.links.peer_loop import PeerLoop, make_context
     from hil_bridge.links.profile import load_flight_computer
     from hil_bridge.links.px4 import Px4Link
@@ -107,18 +110,19 @@ def _rtf_px4(rate_hz: int, sim_s: float) -> float:
         try:
             loop.start(timeout_s=30)
             loop.cycle()  # PX4's boot steps (paced) are not part of the figure
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             loop.run(cycles - 1)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             loop.finish()
             proc.join(5)
             if proc.is_alive():
                 proc.kill()
-    return round((cycles - 1) * prof.control_period_s / wall, 1)
+    sim = (cycles - 1) * prof.control_period_s
+    return round(sim / wall, 1), round(cpu / (sim * rate_hz) * 1e6, 1)
 
 
-def _rtf_json(rate_hz: int, sim_s: float) -> float:
+def _rtf_json(rate_hz: int, sim_s: float) -> tuple[float, float]:
     from hil_bridge.links.ardupilot_json import ArduPilotJsonLink
     from hil_bridge.links.peer_loop import PeerLoop, make_context
     from hil_bridge.links.profile import load_flight_computer
@@ -134,23 +138,30 @@ def _rtf_json(rate_hz: int, sim_s: float) -> float:
         try:
             loop.start(timeout_s=30)
             loop.cycle()
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             n = 0
             while loop.cycle(until=lambda: not proc.is_alive()):
                 n += 1
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         finally:
             loop.finish()
             proc.join(5)
             if proc.is_alive():
                 proc.kill()
-    return round(n * prof.control_period_s / wall, 1)
+    sim = n * prof.control_period_s
+    return round(sim / wall, 1), round(cpu / (sim * rate_hz) * 1e6, 1)
 
 
 def run(quick: bool) -> dict[str, Any]:
     sim_s = 4.0 if quick else 20.0
     out: dict[str, Any] = {"mavlink_hil_step_us": _step_us(500 if quick else 2000)}
     for rate in (250, 400):
-        out[f"rtf_px4_lockstep_{rate}hz"] = _rtf_px4(rate, sim_s)
-        out[f"rtf_ardupilot_json_{rate}hz"] = _rtf_json(rate, sim_s)
+        rtf, cpu_us = _rtf_px4(rate, sim_s)
+        out[f"rtf_px4_lockstep_{rate}hz"] = rtf
+        out[f"px4_bridge_cpu_us_per_step_{rate}hz"] = cpu_us
+        out[f"rtf_px4_bridge_bound_{rate}hz"] = round(1e6 / (cpu_us * rate), 1) if cpu_us else None
+        rtf, cpu_us = _rtf_json(rate, sim_s)
+        out[f"rtf_ardupilot_json_{rate}hz"] = rtf
+        out[f"ardupilot_bridge_cpu_us_per_frame_{rate}hz"] = cpu_us
+        out[f"rtf_ardupilot_bridge_bound_{rate}hz"] = round(1e6 / (cpu_us * rate), 1) if cpu_us else None
     return out

@@ -259,7 +259,8 @@ class Px4Link(AutopilotLink):
         p = self.port
         if p is None:
             return
-        p.pump()
+        if self._heartbeats == 0:
+            p.pump()  # accept PX4's connection (recv and send pump themselves once it is there)
         st = p.status()
         d = st.get("disconnects", 0)
         disc = d if isinstance(d, int) else 0

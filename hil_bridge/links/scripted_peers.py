@@ -43,7 +43,7 @@ class ScriptedPx4(threading.Thread):
 
     def __init__(self, port: int, *, boot_steps: int = 0, target_depth_m: float = 5.0, kp: float = 0.5,
                  armed: bool = False, gcs_port: int | None = None, max_steps: int | None = None,
-                 answer_every: int = 1) -> None:
+                 answer_every: int = 1, sensor_interval_us: int | None = None, nan_after: int | None = None) -> None:
         super().__init__(daemon=True)
         self.port = port
         self.boot_steps = boot_steps
@@ -53,6 +53,8 @@ class ScriptedPx4(threading.Thread):
         self.gcs_port = gcs_port
         self.max_steps = max_steps
         self.answer_every = answer_every
+        self.sensor_interval_us = sensor_interval_us
+        self.nan_after = nan_after
         self.steps = 0
         self.answers = 0
         self.sensor_times: list[int] = []
@@ -96,6 +98,9 @@ class ScriptedPx4(threading.Thread):
             gcs.setblocking(False)
         sock.sendall(mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav))
         sock.sendall(mavlink2.MAVLink_command_long_message(0, 0, 511, 0, 115, 5000, 0, 0, 0, 0, 0).pack(mav))
+        if self.sensor_interval_us is not None:  # a simulator-side request some setups make for HIL_SENSOR
+            sock.sendall(mavlink2.MAVLink_command_long_message(0, 0, 511, 0, 107, self.sensor_interval_us,
+                                                               0, 0, 0, 0, 0).pack(mav))
         sock.setblocking(False)
         try:
             while not self.stop.is_set():
@@ -138,6 +143,8 @@ class ScriptedPx4(threading.Thread):
         if self.armed and math.isfinite(self.depth):
             # too deep -> more buoyant (pump +), as PX4's depth controller would ask its mixer
             controls[0] = max(-1.0, min(1.0, self.kp * (self.depth - self.target)))
+        if self.nan_after is not None and self.steps > self.nan_after:
+            controls[0] = math.nan  # a broken output: the bridge must reject it, then fail safe
         mode = 1 | (128 if self.armed else 0)
         out = mavlink2.MAVLink_hil_actuator_controls_message(m.time_usec, controls, mode, 1)
         sock.sendall(out.pack(mav))

@@ -117,3 +117,18 @@ def test_bad_mavlink_input_is_counted_not_fatal(tmp_path: Path) -> None:
     finally:
         s.close()
         link.close()
+
+
+def test_set_message_interval_for_hil_sensor_sets_the_step(tmp_path: Path) -> None:
+    _, px4, summary = _run(tmp_path, 5, {"armed": True, "sensor_interval_us": 2500}, boot_step_wall_s=1.0)
+    times = px4.sensor_times
+    assert summary["links"]["px4"]["step_us"] == 2500
+    assert times[-1] == 1_000_000 and all(b - a == 2500 for a, b in zip(times[5:], times[6:], strict=False))
+
+
+def test_rejected_controls_then_the_watchdog_surfaces(tmp_path: Path) -> None:
+    loop, _, summary = _run(tmp_path, 35, {"armed": True, "nan_after": 50})
+    c = summary["links"]["px4"]["counts"]
+    assert c["commands_rejected"] >= 1000 and c["watchdog_events"] == 1
+    assert loop.watchdog and "failsafe surface" in loop.watchdog[0]
+    assert summary["links"]["px4"]["setpoints"]["pump_cc"] == 300.0  # pump full up
