@@ -24,7 +24,7 @@ from hil_bridge.errors import HilBridgeError
 from hil_bridge.run.peer import CycleState, Delivered, FlightComputer, RunContext
 from hil_bridge.timing import Mode
 from sim_core.environment.geodesy import LocalFrame
-from sim_core.samples import AltimeterSample, PressureSample
+from sim_core.samples import AltimeterSample, GpsSample, PressureSample
 from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = ["HeaveModel", "PeerLoop", "make_context"]
@@ -72,7 +72,7 @@ class PeerLoop:
     """Drives one flight-computer peer over :class:`HeaveModel` (see the module docstring)."""
 
     def __init__(self, peer: FlightComputer, ctx: RunContext, model: HeaveModel | None = None, *,
-                 substeps: int = 10, hold_timeout_s: float = 5.0, sample_every: int = 1) -> None:
+                 substeps: int = 10, hold_timeout_s: float = 5.0, sample_every: int = 1, gps_every: int = 5) -> None:
         self.peer = peer
         self.ctx = ctx
         self.model = model or HeaveModel()
@@ -81,6 +81,7 @@ class PeerLoop:
         self.substeps = substeps
         self.hold_timeout_s = hold_timeout_s
         self.sample_every = sample_every
+        self.gps_every = gps_every
         self.cycles = 0
         self.hold_waits = 0
         self.watchdog: list[str] = []
@@ -122,6 +123,12 @@ class PeerLoop:
             p = PressureSample(self.t_ns, m.depth_m * 1.0055, m.depth_m, 8.0)
             a = AltimeterSample(self.t_ns, m.seabed_m - m.depth_m, m.seabed_m - m.depth_m > 0)
             items = [Delivered(self.t_ns, "glider", "pressure", p), Delivered(self.t_ns, "glider", "altimeter", a)]
+            if self.gps_every and self.cycles % self.gps_every == 0:
+                # a receiver epoch: a fix while the antenna (0.2 m above the model's depth) is out
+                fix = 1 if m.depth_m < 0.2 else 0
+                utc = self.ctx.start_utc_ns + self.t_ns
+                g = GpsSample(self.t_ns, utc, 47.5, -53.0, fix_quality=fix, num_sats=9 if fix else 0)
+                items.append(Delivered(self.t_ns, "glider", "gps", g))
         self.peer.on_samples(self.t_ns, items)
         self.peer.service(self.t_ns)
         self.peer.on_cycle(self.t_ns, self.state())

@@ -84,3 +84,14 @@ def test_sitl_vanishing_and_coming_back_is_counted(tmp_path: Path) -> None:
     c = summary["links"]["ardupilot"]["counts"]
     assert sub.error is None and c["vanished"] == 1 and summary["links"]["ardupilot"]["frames"] == 600
     assert any("back" in e for e in summary["links"]["ardupilot"]["events"])
+
+
+def test_32_channel_packets_and_identical_replies_across_two_runs(tmp_path: Path) -> None:
+    runs = []
+    for name in ("a", "b"):
+        d = tmp_path / name
+        d.mkdir()
+        _, sub, summary = _fly(d, ArduSubScript(frames=480, rate_hz=1200, servo32=True, restart_at=300))
+        assert sub.error is None and summary["links"]["ardupilot"]["counts"]["packets"] == 480
+        runs.append(b"".join(sub.raw_replies))
+    assert runs[0] == runs[1] and runs[0].count(b"\n{") == 480

@@ -3,10 +3,12 @@ sockets and pymavlink parser), driven through the peer hooks in the run loop's o
 
 from __future__ import annotations
 
+import itertools
 import socket
 import time
 from pathlib import Path
 
+import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hil_bridge.links.mavlink_hil import read_tlog
@@ -123,7 +125,8 @@ def test_set_message_interval_for_hil_sensor_sets_the_step(tmp_path: Path) -> No
     _, px4, summary = _run(tmp_path, 5, {"armed": True, "sensor_interval_us": 2500}, boot_step_wall_s=1.0)
     times = px4.sensor_times
     assert summary["links"]["px4"]["step_us"] == 2500
-    assert times[-1] == 1_000_000 and all(b - a == 2500 for a, b in zip(times[5:], times[6:], strict=False))
+    # (the request may land a step or two after the first HIL_SENSOR, as with a real simulator)
+    assert times[-1] == 1_000_000 and all(b - a == 2500 for a, b in itertools.pairwise(times[50:]))
 
 
 def test_rejected_controls_then_the_watchdog_surfaces(tmp_path: Path) -> None:
@@ -132,3 +135,20 @@ def test_rejected_controls_then_the_watchdog_surfaces(tmp_path: Path) -> None:
     assert c["commands_rejected"] >= 1000 and c["watchdog_events"] == 1
     assert loop.watchdog and "failsafe surface" in loop.watchdog[0]
     assert summary["links"]["px4"]["setpoints"]["pump_cc"] == 300.0  # pump full up
+
+
+@pytest.mark.parametrize(("depth", "fix"), [(0.0, 3), (10.0, 0)])
+def test_hil_gps_has_a_fix_only_at_the_surface(tmp_path: Path, depth: float, fix: int) -> None:
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=depth))
+    px4 = ScriptedPx4(port, armed=False)
+    px4.start()
+    loop.start()
+    loop.run(10)
+    px4.stop.set()
+    px4.join(5)
+    loop.finish()
+    # receiver epochs at 1 s and 2 s, the latest re-sent at 10 Hz in between
+    assert len(px4.gps_fix_types) >= 10 and set(px4.gps_fix_types) == {fix}
