@@ -127,7 +127,8 @@ class JsonSettings:
         self.vanish_s = s.number("vanish_s", 3.0, lo=0.1, hi=600.0)
         """Wall seconds without a servo packet before SITL counts as gone (the run waits for it)."""
         self.rangefinder = s.flag("rangefinder", True)
-        """Send ``rng_1`` from the altimeter (-1 when it has no return: SITL's "no data")."""
+        """Send ``rng_1`` from the altimeter; -1 when it has no return (``AP_RangeFinder_SITL``: "negative
+        distance means nothing is connected", status NoData)."""
         axes = s.raw.get("axes", {})
         s.used.add("axes")
         if not isinstance(axes, dict):

@@ -8,6 +8,7 @@ then ``hold`` or ``surface``), and the per-link counters of the summary. Subclas
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections import Counter
@@ -18,7 +19,7 @@ from typing import Any, ClassVar
 from hil_bridge.errors import ConfigError
 from hil_bridge.links.frames import CycleInterpolator
 from hil_bridge.links.profile import Failsafe, FlightComputerProfile
-from hil_bridge.run.peer import CycleState, Delivered, FlightComputer, RunContext
+from hil_bridge.run.peer import CycleState, Delivered, FlightComputer
 from sim_core.samples import AltimeterSample, DvlSample, GpsSample, HeadingSample, ImuSample, PressureSample
 from sim_core.vehicles.base import ActuatorSetpoints
 
@@ -68,7 +69,10 @@ class Settings:
             raise self._fail(key, "a non-empty string", v)
         return v
 
-    def done(self, extra: set[str] = frozenset()) -> None:  # type: ignore[assignment]
+    def fail(self, key: str, expected: str, got: object) -> ConfigError:
+        return self._fail(key, expected, got)
+
+    def done(self, extra: frozenset[str] = frozenset()) -> None:
         unknown = set(self.raw) - self.used - extra
         if unknown:
             k = sorted(unknown)[0]
@@ -178,12 +182,8 @@ class AutopilotLink(FlightComputer):
 
     def base_summary(self) -> dict[str, Any]:
         return {"counts": dict(sorted(self.counts.items())), "events": self.events[-20:],
-                "setpoints": vars(self._setpoints) if hasattr(self._setpoints, "__dict__") else
-                {k: getattr(self._setpoints, k) for k in ("pump_cc", "battery_m", "rudder_rad", "thruster")}}
+                "setpoints": dataclasses.asdict(self._setpoints)}
 
     @staticmethod
     def wall_ns() -> int:
         return time.monotonic_ns()
-
-    def open(self, ctx: RunContext) -> None:
-        super().open(ctx)

@@ -9,7 +9,6 @@ steps: enough for an autopilot's depth hold to move it; not the 6-DOF glider.
 
 from __future__ import annotations
 
-import math
 import select
 import time
 from collections.abc import Callable
@@ -155,7 +154,3 @@ class PeerLoop:
         s = self.peer.summary()
         self.peer.close()
         return s
-
-
-def depth_error(model: HeaveModel, target_m: float) -> float:
-    return abs(model.depth_m - target_m) if math.isfinite(model.depth_m) else math.inf

@@ -39,7 +39,6 @@ from hil_bridge.links.mavlink_hil import (
     TlogWriter,
     decode_actuators,
     distance_sensor,
-    heartbeat,
     hil_gps,
     hil_state_quaternion,
     odometry_from_dvl,
@@ -84,7 +83,7 @@ class Px4Settings:
         self.tlog = s.flag("tlog", True)
         s.done()
         if self.sensor_interval_us * 1000 > profile.control_period_ns:
-            raise s._fail("sensor_interval_us", f"at most the control period ({profile.control_period_s:g} s)",
+            raise s.fail("sensor_interval_us", f"at most the control period ({profile.control_period_s:g} s)",
                           self.sensor_interval_us)
 
 
@@ -129,11 +128,8 @@ class Px4Link(AutopilotLink):
         self._answered_first = False
         self._lockstep_peer = False
         self._heartbeats = 0
-        self._connected = False
         self._disconnects_seen = 0
         self.armed = False
-        self._gcs_seen = False
-        self._last_hb_wall = 0
         self._out: list[bytes] = []
 
     # ------------------------------------------------------------------ lifecycle
@@ -372,7 +368,3 @@ def make_link(spec: Any, fc: Any) -> Px4Link:
     """The link kind ``px4`` (``hil_bridge.run.registry.LINK_KINDS``)."""
     return Px4Link("px4", fc.profile, fc.port)
 
-
-def heartbeat_message() -> Any:
-    """Our HEARTBEAT (for peers that want one before PX4 streams)."""
-    return heartbeat()
