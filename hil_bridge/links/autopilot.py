@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 from hil_bridge.errors import ConfigError
 from hil_bridge.links.frames import CycleInterpolator
 from hil_bridge.links.profile import Failsafe, FlightComputerProfile
-from hil_bridge.run.peer import CycleState, Delivered, FlightComputer
+from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, FlightComputer
 from sim_core.samples import AltimeterSample, DvlSample, GpsSample, HeadingSample, ImuSample, PressureSample
 from sim_core.vehicles.base import ActuatorSetpoints
 
@@ -90,7 +90,7 @@ class AutopilotLink(FlightComputer):
         super().__init__(name)
         self.profile = profile
         self.port_url = port
-        self.subscriptions = frozenset({("glider", "*")})
+        self.subscriptions = ALL_SAMPLES  # filtered to the glider's in on_samples
         self.interp = CycleInterpolator()
         self.counts: Counter[str] = Counter()
         self._setpoints = ActuatorSetpoints()
