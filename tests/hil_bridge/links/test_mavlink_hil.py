@@ -83,6 +83,7 @@ def test_distance_sensor_down_and_odometry_body_velocity() -> None:
     dvl = DvlSample(0, 0, 1, True, bt_vel_ship=(0.1, 0.5, -0.05, 0.0))
     o = odometry_from_dvl(7, dvl)
     assert o is not None and (o.vx, o.vy, o.vz) == pytest.approx((0.5, 0.1, 0.05)) and o.child_frame_id == 12
+    assert o.estimator_type == 2 and math.isnan(o.x)  # VISION: PX4 takes it as visual odometry, velocity only
     assert odometry_from_dvl(7, DvlSample(0, 0, 1, False)) is None
 
 
