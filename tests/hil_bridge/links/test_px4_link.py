@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import socket
+import threading
 import time
 from pathlib import Path
 
@@ -152,3 +153,27 @@ def test_hil_gps_has_a_fix_only_at_the_surface(tmp_path: Path, depth: float, fix
     loop.finish()
     # receiver epochs at 1 s and 2 s, the latest re-sent at 10 Hz in between
     assert len(px4.gps_fix_types) >= 10 and set(px4.gps_fix_types) == {fix}
+
+
+def test_px4_that_goes_away_and_comes_back_is_counted_and_the_run_goes_on(tmp_path: Path) -> None:
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    first = ScriptedPx4(port, armed=True, max_steps=120)  # PX4 exits after 120 steps (0.48 s)
+    second = ScriptedPx4(port, armed=True)
+
+    def restart() -> None:
+        first.join(20)
+        second.start()  # PX4 started again: it connects, says HEARTBEAT, and is answered from there on
+
+    first.start()
+    threading.Thread(target=restart, daemon=True).start()
+    loop.start()
+    loop.run(10)
+    second.stop.set()
+    second.join(5)
+    s = loop.finish()["links"]["px4"]
+    assert s["counts"]["disconnects"] == 1 and any("disconnected" in e for e in s["events"])
+    # every step of the 2 s went out; the one sent into the closing connection is lost with it
+    assert s["counts"]["steps"] == 500 and first.steps == 120 and first.steps + second.steps >= 499
