@@ -177,3 +177,54 @@ def test_px4_that_goes_away_and_comes_back_is_counted_and_the_run_goes_on(tmp_pa
     assert s["counts"]["disconnects"] == 1 and any("disconnected" in e for e in s["events"])
     # every step of the 2 s went out; the one sent into the closing connection is lost with it
     assert s["counts"]["steps"] == 500 and first.steps == 120 and first.steps + second.steps >= 499
+
+
+def test_hitl_over_a_serial_port_without_lockstep(tmp_path: Path) -> None:
+    """HITL: the same link on ``serial://`` (a real pty standing in for the Pixhawk's USB port); PX4 on
+    hardware runs its own clock (flags 0), so every step of a cycle goes out at once and nothing holds."""
+    import dataclasses
+    import os
+    import select as sel
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    prof = dataclasses.replace(profile("px4-hil"), lockstep=False)
+    link = Px4Link("px4", prof, f"serial://{os.ttyname(slave)}?baud=921600&max_backlog=65536")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    got: list[int] = []
+    stop = threading.Event()
+
+    def pixhawk() -> None:
+        mav = mavlink2.MAVLink(None, 1, 1)
+        os.write(master, mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav))
+        while not stop.is_set():
+            if not sel.select([master], [], [], 0.05)[0]:
+                continue
+            for m in mav.parse_buffer(os.read(master, 65536)) or []:
+                if m.get_type() == "HIL_SENSOR":
+                    got.append(m.time_usec)
+                    if len(got) % 10 == 0:
+                        out = mavlink2.MAVLink_hil_actuator_controls_message(m.time_usec, [-0.5] + [0.0] * 15, 129, 0)
+                        os.write(master, out.pack(mav))
+
+    t = threading.Thread(target=pixhawk, daemon=True)
+    t.start()
+    try:
+        loop.start()
+        loop.run(3)
+        assert loop.hold_waits == 0  # HITL never holds the world
+        deadline = time.monotonic() + 5
+        while len(got) < 150 and time.monotonic() < deadline:
+            time.sleep(0.02)
+            link.service(loop.t_ns)
+        assert got == [4000 * (i + 1) for i in range(150)]
+        s = link.summary()["links"]["px4"]
+        assert s["counts"]["commands"] >= 10 and s["setpoints"]["pump_cc"] == -150.0
+    finally:
+        stop.set()
+        t.join(2)
+        loop.finish()
+        os.close(master)
+        os.close(slave)
