@@ -207,6 +207,7 @@ class ScriptedArduSub(threading.Thread):
         self.replies: list[_Reply] = []
         self.raw_replies: list[bytes] = []
         self.resends = 0
+        self.stale_replies = 0
         self.parse_failures = 0
         self.error: str | None = None
         self.sent = 0
@@ -281,9 +282,13 @@ class ScriptedArduSub(threading.Thread):
             if not lines:
                 self.parse_failures += 1
                 continue
-            self.raw_replies.append(data)
             r = self._sitl_parse(lines[-1])
             if r is None:
                 self.parse_failures += 1
+                return None
+            if self.replies and r.timestamp <= self.replies[-1].timestamp:
+                self.stale_replies += 1  # a second copy of an earlier reply (we re-sent its frame): no step
+                continue
+            self.raw_replies.append(data)
             return r
         return None

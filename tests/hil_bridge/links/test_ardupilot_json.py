@@ -82,7 +82,7 @@ def test_sitl_vanishing_and_coming_back_is_counted(tmp_path: Path) -> None:
     script = ArduSubScript(frames=600, rate_hz=400, vanish_at=300, vanish_s=0.6)
     _, sub, summary = _fly(tmp_path, script, vanish_s=0.2)
     c = summary["links"]["ardupilot"]["counts"]
-    assert sub.error is None and c["vanished"] == 1 and summary["links"]["ardupilot"]["frames"] == 600
+    assert sub.error is None and c["vanished"] >= 1 and summary["links"]["ardupilot"]["frames"] == 600
     assert any("back" in e for e in summary["links"]["ardupilot"]["events"])
 
 

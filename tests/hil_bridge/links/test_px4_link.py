@@ -198,8 +198,9 @@ def test_hitl_over_a_serial_port_without_lockstep(tmp_path: Path) -> None:
 
     def pixhawk() -> None:
         mav = mavlink2.MAVLink(None, 1, 1)
-        os.write(master, mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav))
         while not stop.is_set():
+            if not got:  # PX4 sends HEARTBEAT at 1 Hz; pyserial flushes what came before it opened
+                os.write(master, mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav))
             if not sel.select([master], [], [], 0.05)[0]:
                 continue
             for m in mav.parse_buffer(os.read(master, 65536)) or []:
