@@ -89,7 +89,7 @@ def test_two_runs_with_one_seed_write_the_same_tlog(tmp_path: Path) -> None:
         d = tmp_path / run
         d.mkdir()
         # the first step waits for PX4's first answer (boot_step_wall_s): no wall-clock race at start
-        _run(d, 8, {"armed": True, "boot_steps": 0}, boot_step_wall_s=1.0)
+        _run(d, 8, {"armed": True, "boot_steps": 0}, boot_step_wall_s=1.0, answer_timeout_s=30.0)
         logs.append((d / "px4.tlog").read_bytes())
     assert logs[0] == logs[1] and len(logs[0]) > 10000
     msgs = read_tlog(tmp_path / "a" / "px4.tlog")
