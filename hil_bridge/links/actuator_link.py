@@ -18,7 +18,7 @@ from abc import ABC, abstractmethod
 from collections import Counter
 from typing import Any
 
-from hil_bridge.errors import DecodeError
+from hil_bridge.errors import ConfigError, DecodeError
 from hil_bridge.links.actuators import ActuatorInput, Verdict, WatchdogEvent
 from hil_bridge.links.can_actuators import CanActuatorCodec
 from hil_bridge.links.line_protocol import ActuatorCommand, CommandAck, Hello, LineProtocolParser, TimeTick, encode
@@ -159,7 +159,11 @@ def make_actuator_link(transport: Transport[Any], profile: FlightComputerProfile
                        pacer: LockstepPacer | None = None, initial: ActuatorSetpoints | None = None,
                        t0_ns: int = 0) -> ActuatorLink:
     """The link class the profile's ``link`` names, on ``transport``."""
-    cls = {LinkKind.LINE: LineActuatorLink, LinkKind.CAN: CanActuatorLink}[profile.link]
+    kinds: dict[LinkKind, type[ActuatorLink]] = {LinkKind.LINE: LineActuatorLink, LinkKind.CAN: CanActuatorLink}
+    cls = kinds.get(profile.link)
+    if cls is None:  # the autopilot links (px4, ardupilot_json) are peers of the run loop (hil_bridge/run)
+        raise ConfigError(f"{profile.source}: link {profile.link.value!r} is a flight-computer peer of the run loop, "
+                          f"not an actuator link of this runner")
     return cls(transport, profile, mode, pacer=pacer, initial=initial, t0_ns=t0_ns)
 
 
