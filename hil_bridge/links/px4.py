@@ -131,6 +131,8 @@ class Px4Link(AutopilotLink):
         self._disconnects_seen = 0
         self.armed = False
         self._out: list[bytes] = []
+        self._geo0: tuple[int, float, float] | None = None
+        self._geo1: tuple[int, float, float] | None = None
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -188,6 +190,12 @@ class Px4Link(AutopilotLink):
     # ------------------------------------------------------------------ frames
     def cycle_ready(self, t_ns: int) -> None:
         self._world_ns = t_ns
+        # ground-truth lat/lon: the full geodesy once per cycle end, linear in between (a glider moves
+        # well under a metre in a cycle: the interpolation error is far below HIL_STATE's 1e-7 degree)
+        k1 = self.interp.at(t_ns)
+        lat, lon, _ = self.context.frame.to_geodetic(k1.position_ned_m[0], k1.position_ned_m[1], 0.0)
+        self._geo0 = self._geo1 if self._geo1 is not None else (t_ns, float(lat), float(lon))
+        self._geo1 = (t_ns, float(lat), float(lon))
         if not self.profile.lockstep:  # HITL: PX4 runs on its own clock, every due step goes out now
             while self._frame_due():
                 self._play_frame()
@@ -213,8 +221,8 @@ class Px4Link(AutopilotLink):
         us = self._usec(t_ns)
         depth = k.position_ned_m[2]
         if self.state_interval_us and us >= self._next_state_us:
-            lat, lon, _ = self.context.frame.to_geodetic(k.position_ned_m[0], k.position_ned_m[1], 0.0)
-            self._send(hil_state_quaternion(us, k, float(lat), float(lon)), t_ns, flush=False)
+            lat, lon = self._latlon(t_ns)
+            self._send(hil_state_quaternion(us, k, lat, lon), t_ns, flush=False)
             self._next_state_us = _next_tick(self._next_state_us, self.state_interval_us, us)
         self._gps_messages(us, t_ns, k)
         for a in self._take(self.alt_new, t_ns):
@@ -236,6 +244,12 @@ class Px4Link(AutopilotLink):
         self.counts["steps"] += 1
         self._awaiting = True
         self._sent_wall_ns = self.wall_ns()
+
+    def _latlon(self, t_ns: int) -> tuple[float, float]:
+        g0, g1 = self._geo0, self._geo1
+        assert g0 is not None and g1 is not None
+        a = 1.0 if g1[0] == g0[0] else (t_ns - g0[0]) / (g1[0] - g0[0])
+        return g0[1] + (g1[1] - g0[1]) * a, g0[2] + (g1[2] - g0[2]) * a
 
     @staticmethod
     def _take(queue: list[Any], t_ns: int) -> Iterator[Any]:
@@ -267,12 +281,14 @@ class Px4Link(AutopilotLink):
             self._answered_first = False
             self._heartbeats = 0
             self.events.append(f"t={t_ns / 1e9:.3f}s: PX4 disconnected")
-        while True:
+        for _ in range(64):  # one read is a whole step's answer; bounded so a flood cannot starve the loop
             data = p.recv()
             if data is None:
                 break
             for msg in self.codec.parse(data):
                 self._handle(msg, t_ns)
+            if not self._awaiting and self._lockstep_wanted():
+                break  # the answer is in: play the next step now (the next read would only find EAGAIN)
         # steps are played here while lockstep paces them (one per answer) or PX4 still boots
         if self._world_ns is not None and self._heartbeats:
             if self._lockstep_wanted():

@@ -229,3 +229,24 @@ def test_hitl_over_a_serial_port_without_lockstep(tmp_path: Path) -> None:
         loop.finish()
         os.close(master)
         os.close(slave)
+
+
+def test_ground_truth_position_matches_the_geodesy(tmp_path: Path) -> None:
+    from hil_bridge.links.peer_loop import make_context as mk
+
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    ctx = mk(tmp_path, period_ns=prof.control_period_ns)
+    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
+    px4 = ScriptedPx4(port, armed=True)
+    px4.start()
+    loop.start()
+    loop.run(3)
+    px4.stop.set()
+    px4.join(5)
+    loop.finish()
+    msgs = [m for m in read_tlog(tmp_path / "px4.tlog") if m.get_type() == "HIL_STATE_QUATERNION"]
+    lat, lon, _ = ctx.frame.to_geodetic(0.0, 0.0, 0.0)
+    assert msgs and all(m.lat == round(float(lat) * 1e7) and m.lon == round(float(lon) * 1e7) for m in msgs)
+    assert all(abs(m.alt + 10_000) < 1000 for m in msgs)  # alt = -depth, mm
