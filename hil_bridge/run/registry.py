@@ -49,6 +49,8 @@ PEER_MODULES: tuple[str, ...] = (
 LINK_KINDS: Mapping[str, str] = {
     "line": "hil_bridge.links.actuator_peer",
     "can": "hil_bridge.links.actuator_peer",
+    "px4": "hil_bridge.links.px4",
+    "ardupilot_json": "hil_bridge.links.ardupilot_json",
 }
 
 

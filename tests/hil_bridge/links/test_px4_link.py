@@ -1,0 +1,252 @@
+"""The PX4 simulator link against a scripted PX4-SITL-like peer over real TCP (a thread with its own
+sockets and pymavlink parser), driven through the peer hooks in the run loop's order."""
+
+from __future__ import annotations
+
+import itertools
+import socket
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hil_bridge.links.mavlink_hil import read_tlog
+from hil_bridge.links.peer_loop import HeaveModel, PeerLoop, make_context
+from hil_bridge.links.px4 import Px4Link
+from hil_bridge.links.scripted_peers import ScriptedPx4
+from tests.hil_bridge.links._helpers import free_port, profile
+
+
+def _run(tmp: Path, cycles: int, peer_kw: dict[str, object], **settings: object) -> tuple[PeerLoop, ScriptedPx4, dict]:
+    prof = profile("px4-hil", **settings)
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    px4 = ScriptedPx4(port, **peer_kw)  # type: ignore[arg-type]
+    px4.start()
+    loop.start()
+    loop.run(cycles)
+    px4.stop.set()
+    px4.join(5)
+    return loop, px4, loop.finish()
+
+
+def test_lockstep_every_step_answered_at_exact_times(tmp_path: Path) -> None:
+    loop, px4, summary = _run(tmp_path, 10, {"armed": True, "boot_steps": 3})
+    s = summary["links"]["px4"]
+    assert px4.error is None
+    assert px4.steps == 10 * 50  # 0.2 s cycles of 4 ms steps
+    assert px4.sensor_times == [4000 * (i + 1) for i in range(500)]  # time_usec = simulation time
+    assert px4.answers == 500 - 3 and s["counts"]["commands"] == 497
+    assert 0x1BFF in px4.fields and 0x1FF in px4.fields  # IMU + mag + baro at 50 Hz, IMU + mag between
+    assert (511, 0) in px4.acks  # SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 5000 us) accepted
+    assert px4.types["HIL_STATE_QUATERNION"] == 401  # ticks 0, 5 ms, ..., 2 s on an absolute schedule
+    assert px4.types["DISTANCE_SENSOR"] == 10  # one altimeter sample per cycle
+    assert loop.model.pump_cc > 0  # too deep for the 5 m target: PX4's controls pumped buoyancy in
+
+
+def test_arms_only_after_a_gcs_heartbeat_and_then_moves_the_glider(tmp_path: Path) -> None:
+    gcs_port = free_port(socket.SOCK_DGRAM)
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    px4 = ScriptedPx4(port, gcs_port=gcs_port)
+    px4.start()
+    loop.start()
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    mav = mavlink2.MAVLink(None, 255, 190)
+    arm = mavlink2.MAVLink_command_long_message(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav)
+    try:
+        gcs.sendto(arm, ("127.0.0.1", gcs_port))  # no GCS heartbeat yet: refused
+        deadline = time.monotonic() + 5
+        while not px4.arm_results and time.monotonic() < deadline:
+            loop.cycle()
+        loop.run(5)
+        assert px4.arm_results == [1] and not link.armed and loop.model.pump_cc == 0.0
+        gcs.sendto(mavlink2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav), ("127.0.0.1", gcs_port))
+        time.sleep(0.1)
+        gcs.sendto(arm, ("127.0.0.1", gcs_port))
+        deadline = time.monotonic() + 5
+        while not link.armed and time.monotonic() < deadline:
+            loop.cycle()
+        assert px4.arm_results[-1] == 0 and link.armed
+        pump0 = loop.model.pump_cc
+        loop.run(10)
+        assert loop.model.pump_cc > pump0 + 10  # the armed controls move the buoyancy
+    finally:
+        gcs.close()
+        px4.stop.set()
+        px4.join(5)
+        loop.finish()
+
+
+def test_two_runs_with_one_seed_write_the_same_tlog(tmp_path: Path) -> None:
+    logs = []
+    for run in ("a", "b"):
+        d = tmp_path / run
+        d.mkdir()
+        # the first step waits for PX4's first answer (boot_step_wall_s): no wall-clock race at start
+        _run(d, 8, {"armed": True, "boot_steps": 0}, boot_step_wall_s=1.0, answer_timeout_s=30.0)
+        logs.append((d / "px4.tlog").read_bytes())
+    assert logs[0] == logs[1] and len(logs[0]) > 10000
+    msgs = read_tlog(tmp_path / "a" / "px4.tlog")
+    types = {m.get_type() for m in msgs}
+    assert {"HIL_SENSOR", "HIL_ACTUATOR_CONTROLS", "HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK"} <= types
+
+
+def test_bad_mavlink_input_is_counted_not_fatal(tmp_path: Path) -> None:
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    ctx = make_context(tmp_path, period_ns=prof.control_period_ns)
+    link.open(ctx)
+    tx = mavlink2.MAVLink(None, 1, 1)
+    good = mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(tx)
+    bad = bytearray(good)
+    bad[-2] ^= 0x55
+    s = socket.create_connection(("127.0.0.1", port))
+    try:
+        s.sendall(b"garbage" + bytes(bad) + good + bytes(range(256)))
+        deadline = time.monotonic() + 5
+        while not link.ready() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        time.sleep(0.05)
+        link.service(0)
+        c = link.summary()["links"]["px4"]["mavlink"]
+        assert c["in_HEARTBEAT"] == 1 and c["crc_errors"] >= 1 and c["bad_frames"] >= 1
+    finally:
+        s.close()
+        link.close()
+
+
+def test_set_message_interval_for_hil_sensor_sets_the_step(tmp_path: Path) -> None:
+    _, px4, summary = _run(tmp_path, 5, {"armed": True, "sensor_interval_us": 2500}, boot_step_wall_s=1.0)
+    times = px4.sensor_times
+    assert summary["links"]["px4"]["step_us"] == 2500
+    # (the request may land a step or two after the first HIL_SENSOR, as with a real simulator)
+    assert times[-1] == 1_000_000 and all(b - a == 2500 for a, b in itertools.pairwise(times[50:]))
+
+
+def test_rejected_controls_then_the_watchdog_surfaces(tmp_path: Path) -> None:
+    loop, _, summary = _run(tmp_path, 35, {"armed": True, "nan_after": 50})
+    c = summary["links"]["px4"]["counts"]
+    assert c["commands_rejected"] >= 1000 and c["watchdog_events"] == 1
+    assert loop.watchdog and "failsafe surface" in loop.watchdog[0]
+    assert summary["links"]["px4"]["setpoints"]["pump_cc"] == 300.0  # pump full up
+
+
+@pytest.mark.parametrize(("depth", "fix"), [(0.0, 3), (10.0, 0)])
+def test_hil_gps_has_a_fix_only_at_the_surface(tmp_path: Path, depth: float, fix: int) -> None:
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=depth))
+    px4 = ScriptedPx4(port, armed=False)
+    px4.start()
+    loop.start()
+    loop.run(10)
+    px4.stop.set()
+    px4.join(5)
+    loop.finish()
+    # receiver epochs at 1 s and 2 s, the latest re-sent at 10 Hz in between
+    assert len(px4.gps_fix_types) >= 10 and set(px4.gps_fix_types) == {fix}
+
+
+def test_px4_that_goes_away_and_comes_back_is_counted_and_the_run_goes_on(tmp_path: Path) -> None:
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    first = ScriptedPx4(port, armed=True, max_steps=120)  # PX4 exits after 120 steps (0.48 s)
+    second = ScriptedPx4(port, armed=True)
+
+    def restart() -> None:
+        first.join(20)
+        second.start()  # PX4 started again: it connects, says HEARTBEAT, and is answered from there on
+
+    first.start()
+    threading.Thread(target=restart, daemon=True).start()
+    loop.start()
+    loop.run(10)
+    second.stop.set()
+    second.join(5)
+    s = loop.finish()["links"]["px4"]
+    assert s["counts"]["disconnects"] == 1 and any("disconnected" in e for e in s["events"])
+    # every step of the 2 s went out; the one sent into the closing connection is lost with it
+    assert s["counts"]["steps"] == 500 and first.steps == 120 and first.steps + second.steps >= 499
+
+
+def test_hitl_over_a_serial_port_without_lockstep(tmp_path: Path) -> None:
+    """HITL: the same link on ``serial://`` (a real pty standing in for the Pixhawk's USB port); PX4 on
+    hardware runs its own clock (flags 0), so every step of a cycle goes out at once and nothing holds."""
+    import dataclasses
+    import os
+    import select as sel
+    import tty
+
+    master, slave = os.openpty()
+    tty.setraw(master)
+    tty.setraw(slave)
+    prof = dataclasses.replace(profile("px4-hil"), lockstep=False)
+    link = Px4Link("px4", prof, f"serial://{os.ttyname(slave)}?baud=921600&max_backlog=65536")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    got: list[int] = []
+    stop = threading.Event()
+
+    def pixhawk() -> None:
+        mav = mavlink2.MAVLink(None, 1, 1)
+        while not stop.is_set():
+            if not got:  # PX4 sends HEARTBEAT at 1 Hz; pyserial flushes what came before it opened
+                os.write(master, mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav))
+            if not sel.select([master], [], [], 0.05)[0]:
+                continue
+            for m in mav.parse_buffer(os.read(master, 65536)) or []:
+                if m.get_type() == "HIL_SENSOR":
+                    got.append(m.time_usec)
+                    if len(got) % 10 == 0:
+                        out = mavlink2.MAVLink_hil_actuator_controls_message(m.time_usec, [-0.5] + [0.0] * 15, 129, 0)
+                        os.write(master, out.pack(mav))
+
+    t = threading.Thread(target=pixhawk, daemon=True)
+    t.start()
+    try:
+        loop.start()
+        loop.run(3)
+        assert loop.hold_waits == 0  # HITL never holds the world
+        deadline = time.monotonic() + 5
+        while len(got) < 150 and time.monotonic() < deadline:
+            time.sleep(0.02)
+            link.service(loop.t_ns)
+        assert got == [4000 * (i + 1) for i in range(150)]
+        s = link.summary()["links"]["px4"]
+        assert s["counts"]["commands"] >= 10 and s["setpoints"]["pump_cc"] == -150.0
+    finally:
+        stop.set()
+        t.join(2)
+        loop.finish()
+        os.close(master)
+        os.close(slave)
+
+
+def test_ground_truth_position_matches_the_geodesy(tmp_path: Path) -> None:
+    from hil_bridge.links.peer_loop import make_context as mk
+
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    ctx = mk(tmp_path, period_ns=prof.control_period_ns)
+    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
+    px4 = ScriptedPx4(port, armed=True)
+    px4.start()
+    loop.start()
+    loop.run(3)
+    px4.stop.set()
+    px4.join(5)
+    loop.finish()
+    msgs = [m for m in read_tlog(tmp_path / "px4.tlog") if m.get_type() == "HIL_STATE_QUATERNION"]
+    lat, lon, _ = ctx.frame.to_geodetic(0.0, 0.0, 0.0)
+    assert msgs and all(m.lat == round(float(lat) * 1e7) and m.lon == round(float(lon) * 1e7) for m in msgs)
+    assert all(abs(m.alt + 10_000) < 1000 for m in msgs)  # alt = -depth, mm
