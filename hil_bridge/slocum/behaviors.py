@@ -223,6 +223,7 @@ class Surface(Behavior):
         self.phase = SurfacePhase.CLIMB
         self._t_phase = self.fc.t_s
         self.because = self.start_when.value if self.start_when else ""
+        self.fc.surface_starts.append((self.fc.t_s, self.index))
         self.fc.log_event("surface", f"{self.label} climbing: {self.because}")
 
     def act(self, cmd: Commands) -> None:

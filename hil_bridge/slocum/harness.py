@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
@@ -18,7 +19,7 @@ import numpy.typing as npt
 from hil_bridge.slocum.interpreter import Inputs, Interpreter, SlocumConfig
 from hil_bridge.slocum.mission import Mission
 from sim_core.environment.geodesy import LocalFrame
-from sim_core.fields import CurrentProfile, FlatSeabed
+from sim_core.fields import CurrentProfile, FlatSeabed, Seabed
 from sim_core.vehicles import InitialState, Trajectory, build_vehicle
 
 __all__ = ["Flight", "fly"]
@@ -49,27 +50,32 @@ def fly(
     duration_s: float,
     heading_deg: float = 0.0,
     water_depth_m: float = 1000.0,
+    seabed: Seabed | None = None,
     current_ne: tuple[float, float] = (0.0, 0.0),
     config: SlocumConfig | None = None,
     overrides: dict[str, float] | None = None,
-    vehicle: str = "slocum-hybrid",
+    vehicle: str | Path = "slocum-hybrid",
     model: str = "6dof",
     dt_s: float = 0.2,
     altimeter_range_m: float = 60.0,
     start_utc_s: float = 0.0,
     presets: dict[str, float] | None = None,
+    timer_origin_s: float | None = None,
 ) -> Flight:
-    """Fly ``mission`` from the surface at (lat, lon) for up to ``duration_s`` or until it ends."""
+    """Fly ``mission`` from the surface at (lat, lon) for up to ``duration_s`` or until it ends, over
+    ``seabed`` (local NED about the start) or a flat one at ``water_depth_m``."""
     cfg = config or SlocumConfig()
     frame = LocalFrame(lat_deg, lon_deg)
-    veh = build_vehicle(vehicle, mode=model, dt_s=dt_s,  # type: ignore[arg-type]
+    veh = build_vehicle(str(vehicle), mode=model, dt_s=dt_s,  # type: ignore[arg-type]
                         initial=InitialState(depth_m=0.3, heading_rad=math.radians(heading_deg)))
-    seabed = FlatSeabed(water_depth_m)
+    if seabed is None:
+        seabed = FlatSeabed(water_depth_m)
     veh.set_environment(CurrentProfile.uniform(*current_ne), seabed.local_grid(0.0, 0.0, 50_000.0))
     fc = Interpreter(None, lat0_deg=lat_deg, lon0_deg=lon_deg, config=cfg, overrides=overrides or {},
                      start_utc_s=start_utc_s)
     for k, v in (presets or {}).items():
         fc.vars.set(k, v)
+    fc.timer_origin_s = timer_origin_s
     fc.start_mission(mission)
     steps = round(cfg.cycle_s / dt_s)
     n = int(duration_s / cfg.cycle_s) + 1
@@ -80,7 +86,7 @@ def fly(
         eta = veh.eta
         depth = float(eta[2])
         lat, lon, _ = frame.geodetic_of(float(eta[0]), float(eta[1]))
-        alt = water_depth_m - depth
+        alt = seabed.depth(float(eta[0]), float(eta[1])) - depth
         inp = Inputs(
             t_s=k * cfg.cycle_s, depth_m=depth, pitch_rad=float(eta[4]), heading_rad=float(eta[5]),
             roll_rad=float(eta[3]), altitude_m=alt if alt <= altimeter_range_m else math.nan,

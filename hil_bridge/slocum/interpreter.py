@@ -132,6 +132,9 @@ class Interpreter:
         self.events: list[Event] = []
         self.listeners: list[Callable[[Event], None]] = []
         self.surfacings: list[tuple[float, str]] = []
+        """(t s, because) as each surface behaviour reached the surface."""
+        self.surface_starts: list[tuple[float, int]] = []
+        """(t s, behaviour index) as each surface behaviour became active (Slocum's x_surface_active)."""
         self.dialogs: list[float] = []
         self.inflections: list[tuple[float, float, bool]] = []
         """(t s, depth m, True at the bottom of a dive / False at the top of a climb)."""
@@ -159,6 +162,9 @@ class Interpreter:
         self._once_done = False
         self._pilot_present = False
         self.cycles = 0
+        self.timer_origin_s: float | None = None
+        """When the every-when_secs timers last fired before this run (a recorded start), else None:
+        from the mission start."""
         self.vars.set("m_battpos", 0.0)
         self.vars.set("m_lat", deg_to_ddmm(self.lat))
         self.vars.set("m_lon", deg_to_ddmm(self.lon))
@@ -188,6 +194,10 @@ class Interpreter:
             raise
         self.behaviors = behaviors
         self._origin = (self.lat, self.lon)
+        # the current the glider believes in (m_water_vx east, m_water_vy north), e.g. from a recorded start
+        self.water_ne = (self.vars.get("m_water_vy", 0.0) or 0.0, self.vars.get("m_water_vx", 0.0) or 0.0)
+        if any(math.isnan(x) for x in self.water_ne):
+            self.water_ne = (0.0, 0.0)
         self.last_wpt_achieved.clear()
         self.mode = Mode.RUNNING
         self.dialog = None
@@ -254,10 +264,13 @@ class Interpreter:
             return v.get("m_dist_to_wpt", 0.0) > b.arg("when_wpt_dist", 10.0)
         if w is When.WHEN_HIT_WAYPOINT:
             return bool(self.waypoints_hit) and self.waypoints_hit[-1][0] >= self.t_s - self.cycle_s
-        if w is When.EVERY_SECS:
-            return self.t_s - self.t_segment_start >= b.arg("when_secs", 0.0)
-        if w is When.EVERY_SECS_UPDOWN_IDLE:
-            return self.t_s - self.t_segment_start >= b.arg("when_secs", 0.0) and prev.bpump_cc is None
+        if w in (When.EVERY_SECS, When.EVERY_SECS_UPDOWN_IDLE):
+            # periodic from this behaviour's last activation (Comet's records: x_surface_active of its
+            # 3 h surface came on 10809 s after the previous one; glidersim counts from the resume)
+            origin = b.t_active if not math.isnan(b.t_active) else (
+                self.timer_origin_s if self.timer_origin_s is not None else self.t_mission_start)
+            due = self.t_s - origin >= b.arg("when_secs", 0.0)
+            return due and (w is When.EVERY_SECS or prev.bpump_cc is None)
         if w is When.NOCOMM_SECS:
             return self.t_s - self.t_last_comms >= b.arg("when_secs", 0.0)
         if w is When.SCI_SURFACE:
@@ -504,8 +517,10 @@ class Interpreter:
             return track
         cn, ce = self.water_ne
         cross = -cn * math.sin(track) + ce * math.cos(track)
-        speed = 0.3  # m/s through the water: a Slocum's typical horizontal speed
-        return track - math.asin(max(-0.9, min(0.9, cross / speed)))
+        # cancel the cross-track current; one stronger than the glider heads straight into it (Comet's
+        # record: 0.29 m/s cross current at 0.27 m/s, c_heading 242 deg for a 335 deg track)
+        speed = max(self.vars.get("m_avg_speed", 0.27), 0.05)
+        return track - math.asin(max(-1.0, min(1.0, cross / speed)))
 
 
 def _wrap(a: float) -> float:
