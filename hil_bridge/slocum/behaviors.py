@@ -4,9 +4,10 @@ Each cycle the interpreter steps every behaviour in reverse file order and each 
 overwrite those before it in :class:`Commands`, so the behaviour earliest in the file wins each actuator
 (Slocum's layered control as glidersim's ``LayeredControl.cycle`` and MIT's ``layered_control`` do it).
 The "idle" conditions a behaviour tests see the requests of the behaviours below it in this cycle: a
-yo that has just claimed the pitch keeps a stack-idle surface above it from firing. States follow MIT's simulator (UnInited, Waiting,
-Active, Complete). A behaviour reads its arguments through :meth:`Behavior.arg`, which resolves the
-``1000000+k`` indirection every time, so a backseat or a pilot changing ``u_mission_param_*`` changes it.
+yo that has just claimed the pitch keeps a stack-idle surface above it from firing. States follow MIT's
+simulator (UnInited, Waiting, Active, Complete). A behaviour reads its arguments through
+:meth:`Behavior.arg`, which resolves the ``1000000+k`` indirection every time,
+so a backseat or a pilot changing ``u_mission_param_*`` changes it.
 
 Units: depths m (positive down), angles rad (pitch positive nose up, headings true from north,
 fin positive to starboard), battpos inches (positive forward = nose down), pump cc (positive buoyant),
@@ -94,7 +95,9 @@ class Behavior:
             return None  # "when the behaviour completes"
         w = self.fc.when_table.get(code)
         if w is None:
-            raise MissionError(f"{self.spec.where}: {self.spec.name}: {key} {code} is not in the "
+            a = self.spec.args.get(key)
+            where = a.where if a else self.spec.where
+            raise MissionError(f"{where}: {self.spec.name}: {key} {code} is not in the "
                                f"{self.fc.firmware!r} table")
         return w
 
@@ -123,8 +126,9 @@ class Behavior:
             self.act(cmd)
 
     def finish(self) -> None:
-        """Complete; end_action 2 (resume) re-arms the behaviour (Waiting), others leave it Complete."""
-        if int(self.arg("end_action", 2)) == 2:
+        """Complete; end_action 2 (resume) re-arms the behaviour (Waiting); 0 (quit, masterdata's default)
+        and the others leave it Complete."""
+        if int(self.arg("end_action", 0)) == 2:
             self.set_state(State.WAITING)
         else:
             self.set_state(State.COMPLETE)

@@ -10,6 +10,7 @@ Slocum mission with a real glider's flight record (pure: arrays in, numbers out)
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -49,16 +50,16 @@ def yo_stats(t_s: F, depth_m: F, *, min_swing_m: float = 5.0, surface_m: float =
             elif d[cand] - d[i] >= min_swing_m:
                 ext.append((cand, True))
                 cand, looking_bottom = i, False
-        else:
-            if d[i] < d[cand]:
-                cand = i
-            elif d[i] - d[cand] >= min_swing_m:
-                ext.append((cand, False))
-                cand, looking_bottom = i, True
+        elif d[i] < d[cand]:
+            cand = i
+        elif d[i] - d[cand] >= min_swing_m:
+            ext.append((cand, False))
+            cand, looking_bottom = i, True
     bottoms = [i for i, b in ext if b]
     tops = [i for i, b in ext if not b]
-    dive, climb = [], []
-    for (i, b), (j, _) in zip(ext, ext[1:], strict=False):
+    dive: list[float] = []
+    climb: list[float] = []
+    for (i, b), (j, _) in itertools.pairwise(ext):
         (climb if b else dive).append(t[j] - t[i])
     return YoStats(d[bottoms], d[tops], np.array(dive), np.array(climb), t[bottoms])
 

@@ -73,8 +73,8 @@ def fly(
     veh.set_environment(CurrentProfile.uniform(*current_ne), seabed.local_grid(0.0, 0.0, 50_000.0))
     fc = Interpreter(None, lat0_deg=lat_deg, lon0_deg=lon_deg, config=cfg, overrides=overrides or {},
                      start_utc_s=start_utc_s)
-    for k, v in (presets or {}).items():
-        fc.vars.set(k, v)
+    for name, value in (presets or {}).items():
+        fc.vars.set(name, value)
     fc.timer_origin_s = timer_origin_s
     fc.start_mission(mission)
     steps = round(cfg.cycle_s / dt_s)

@@ -16,8 +16,8 @@ Pure logic: :meth:`Interpreter.cycle` takes what the glider measured (:class:`In
    estimate), thruster watts as a fraction of full power.
 
 "Idle" start/stop conditions see the requests of the behaviours below in the same cycle (glidersim's
-order): stack idle = neither buoyancy pump nor pitch requested (glidersim's definition; MIT's simulator
-also counts heading, which would never be idle with a goto_list running).
+order). Stack idle is :attr:`SlocumConfig.stack_idle`: by default any of pump, pitch and heading
+uncommanded (MIT's simulator), or glidersim's pump and pitch both uncommanded.
 
 Outside a mission the glider is in GliderDOS at the surface (buoyant, battery forward, fin centred):
 the console's ``run`` or ``sequence`` starts the next one.
@@ -66,6 +66,10 @@ class SlocumConfig:
     stay_in_gliderdos: bool = False
     """After a mission quits: stay in GliderDOS (a pilot is on the console) instead of ending the run."""
     ma_wins: bool = False
+    stack_idle: str = "any"
+    """"any": stack idle once any of buoyancy pump, pitch or heading is uncommanded (MIT's simulator,
+    which its authors matched to their glider: inibox02 surfaces when its goto_list completes while the
+    yo goes on); "pump_and_pitch": both uncommanded (glidersim)."""
     vehicle_name: str = "sim"
 
 
@@ -249,7 +253,11 @@ class Interpreter:
         if w is When.NEVER:
             return False
         if w is When.STACK_IDLE:
-            return prev.bpump_cc is None and prev.pitch is None and not prev.keep_busy
+            if prev.keep_busy:
+                return False
+            if self.config.stack_idle == "any":
+                return prev.bpump_cc is None or prev.pitch is None or prev.heading is None
+            return prev.bpump_cc is None and prev.pitch is None
         if w is When.PITCH_IDLE:
             return prev.pitch is None and not prev.keep_busy
         if w is When.HEADING_IDLE:

@@ -211,15 +211,15 @@ def parse_mission(path: str | Path, mafiles: str | Path | None = None, *, ma_win
         raise MissionError(f"{p}: missing .ma file(s): {', '.join(missing)}")
     behaviors: list[BehaviorSpec] = []
     ma_files: list[Path] = []
-    for name, where, args, n in raw_behaviors:
+    for name, where, mi_args, n in raw_behaviors:
         wpts: tuple[tuple[float, float], ...] = ()
         ma_name = None
+        merged = dict(mi_args)
         if n is not None:
             ma_path = ma_dir / ma_filename(name, n)
             ma_args, wpts = parse_ma(ma_path, name)
-            merged = {**args, **ma_args} if ma_wins else {**ma_args, **args}
-            args = merged
+            merged = {**mi_args, **ma_args} if ma_wins else {**ma_args, **mi_args}
             ma_name = ma_path.name
             ma_files.append(ma_path)
-        behaviors.append(BehaviorSpec(name, where, dict(args), wpts, ma_name))
+        behaviors.append(BehaviorSpec(name, where, merged, wpts, ma_name))
     return Mission(p.stem.lower(), p, tuple(behaviors), sensors, tuple(config), tuple(ma_files))

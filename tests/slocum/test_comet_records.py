@@ -61,7 +61,7 @@ def cmp(request):
 
 
 def test_flies_without_error_to_the_records_end(cmp):
-    name, c = cmp
+    _, c = cmp
     assert c.flight.ended is None  # neither mission ends by itself in 3-6 h
     assert not [e for e in c.flight.interpreter.events if e.kind in ("abort", "error")]
     assert c.flight.t_s[-1] >= c.record.t_s[-1]
