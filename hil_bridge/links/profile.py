@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -41,6 +42,7 @@ LINK_FIELDS = tuple(f.name for f in ACT_FIELDS)
 class LinkKind(StrEnum):
     LINE = "line"
     CAN = "can"
+    SLOCUM = "slocum"  # the in-process Slocum flight computer (hil_bridge.slocum.peer), its [slocum] table
 
 
 class Failsafe(StrEnum):
@@ -93,6 +95,8 @@ class FlightComputerProfile:
     failsafe: Failsafe
     mapping: tuple[FieldMap, ...]
     can: CanSettings | None
+    options: Mapping[str, Any] = field(default_factory=dict)
+    """The link kind's own table (``[slocum]``), validated by that link's module."""
 
     def field_map(self, setpoint: str) -> FieldMap:
         for m in self.mapping:
@@ -166,7 +170,7 @@ def load_flight_computer(name_or_path: str | Path) -> FlightComputerProfile:
 def parse_flight_computer(raw: dict[str, Any], src: str, base_dir: Path) -> FlightComputerProfile:
     """Validate an already-parsed profile table (``src`` names it in errors; ``base_dir`` resolves the DBC)."""
     _check_keys(raw, {"name", "description", "link", "control_period_s", "lockstep", "out_of_range",
-                      "watchdog", "mapping", "can"}, src, "")
+                      "watchdog", "mapping", "can", "slocum"}, src, "")
     name = raw.get("name")
     if not isinstance(name, str) or not name:
         raise _err(src, "name", "a non-empty string", name)
@@ -224,4 +228,8 @@ def parse_flight_computer(raw: dict[str, Any], src: str, base_dir: Path) -> Flig
         if not dbc.is_file():
             raise _err(src, "can.dbc", "an existing DBC file", str(dbc))
         can = CanSettings(dbc, vals["command"], vals["time"])
-    return FlightComputerProfile(name, src, link, period, lockstep, oor, timeout, failsafe, tuple(maps), can)
+    options = raw.get("slocum", {})
+    if not isinstance(options, dict):
+        raise _err(src, "slocum", "a table", options)
+    return FlightComputerProfile(name, src, link, period, lockstep, oor, timeout, failsafe, tuple(maps), can,
+                                 options)
