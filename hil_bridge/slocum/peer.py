@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hil_bridge.errors import ConfigError
-from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, FlightComputer, RunContext
+from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, FlightComputer, Hold, RunContext
 from hil_bridge.slocum.console import Console
 from hil_bridge.slocum.enums import FIRMWARE_TABLES
 from hil_bridge.slocum.extctl_glider import DirectoryFiles, ExtctlGlider, load_extctl_ini
@@ -159,6 +159,8 @@ class SlocumFlightComputer(FlightComputer):
         self._ext_port: Transport[Any] | None = None
         self._con_port: Transport[Any] | None = None
         self.cycle_ns: list[int] = []
+        self._ext_out = bytearray()
+        self._con_out = bytearray()
 
     # ------------------------------------------------------------------ FlightComputer
     @property
@@ -210,12 +212,32 @@ class SlocumFlightComputer(FlightComputer):
         return out
 
     def _send_ext(self, data: bytes) -> None:
-        if data and self._ext_port is not None:
-            self._ext_port.send(data)
+        self._ext_out += data
+        self._flush(self._ext_port, self._ext_out)
 
     def _send_con(self, data: bytes) -> None:
-        if data and self._con_port is not None:
-            self._con_port.send(data)
+        self._con_out += data
+        self._flush(self._con_port, self._con_out)
+
+    @staticmethod
+    def _flush(port: Transport[Any] | None, out: bytearray) -> None:
+        """Write what the port has room for (a backseat reading slowly must not lose a file's chunks);
+        the rest waits, and :meth:`holds` asks the loop to wait for the reader."""
+        if port is None or not out:
+            return
+        port.pump()
+        room = port.room()
+        n = len(out) if room is None else min(len(out), max(room, 0))
+        if n <= 0:
+            return
+        cut = out.rfind(b"\n", 0, n) + 1 if n < len(out) else n  # whole lines only
+        if cut > 0 and port.send(bytes(out[:cut])):
+            del out[:cut]
+
+    def holds(self, t_ns: int) -> Hold | None:
+        if self._ext_out and self._ext_port is not None and self._ext_port.is_open:
+            return Hold("flow", f"extctl: {len(self._ext_out)} bytes wait for the backseat to read")
+        return None
 
     def on_samples(self, t_ns: int, items: Sequence[Delivered]) -> None:
         inp = self.inputs
@@ -247,7 +269,9 @@ class SlocumFlightComputer(FlightComputer):
         self.inputs.gps = None
         self._acked = t_ns
         if self.extctl is not None:
-            self._send_ext(self.extctl.cycle())
+            sd = self.extctl.cycle()
+            if len(self._ext_out) < 2048:  # a backseat that is not reading gets the newest values later
+                self._send_ext(sd)
         if self.console is not None:
             self._send_con(self.console.cycle())
         if fc.ended is not None and self.ended is None:
@@ -260,12 +284,11 @@ class SlocumFlightComputer(FlightComputer):
                 if self.extctl.terminal_rx and self.console is not None:
                     self._send_con(bytes(self.extctl.terminal_rx))
                     self.extctl.terminal_rx.clear()
-            self._ext_port.pump()
+            self._flush(self._ext_port, self._ext_out)
         if self._con_port is not None and self.console is not None:
             while (data := self._con_port.recv()) is not None:
                 self._send_con(self.console.feed(data))
             self._send_con(self.console.output())
-            self._con_port.pump()
         if self.fc is not None and self.fc.ended is not None and self.ended is None:
             self.ended = self.fc.ended
 
