@@ -91,10 +91,12 @@ def main() -> int:
     # garbage and a bad checksum: the glider must count and ignore them
     p.write(b"\x00\x07hello glider\r\n")
     p.write(b"$SW,%d:99.000000*00\r\n" % index["u_mission_param_a"])
-    p.write(b"junk" + nmea("SW,%d:%f,%d:%f" % (index["u_mission_param_a"], lon, index["u_mission_param_b"], lat)))
+    a, b = index["u_mission_param_a"], index["u_mission_param_b"]
+    p.write(b"junk" + nmea(f"SW,{a}:{lon:f},{b}:{lat:f}"))
     p.write(nmea("MD,4,4"))
     # file round trip
-    data = open(blob, "rb").read()
+    with open(blob, "rb") as f:
+        data = f.read()
     p.write(nmea("FW,bsd.log"))
     for k in range(0, len(data), 192):
         p.write(nmea("FO," + base64.b64encode(data[k : k + 192]).decode()))
@@ -109,7 +111,8 @@ def main() -> int:
             break
         if ln.startswith(b"$FI,") and valid(ln):
             back += base64.b64decode(ln[4:-3])
-    open(blob + ".back", "wb").write(back)
+    with open(blob + ".back", "wb") as f:
+        f.write(back)
     print(json.dumps({"index": index, "ini_bytes": len(ini), "sd_lines": len(p.sd)}), flush=True)
     while p.line(deadline) != b"$BY*1B":
         pass
