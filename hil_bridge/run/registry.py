@@ -38,6 +38,7 @@ __all__ = ["LINK_KINDS", "PEER_MODULES", "RunSpec", "link_module", "peer_modules
 PEER_MODULES: tuple[str, ...] = (
     "hil_bridge.instruments.port",     # one peer per [[instrument]]
     "hil_bridge.links.peer",           # the [flight_computer] link, by its kind (LINK_KINDS)
+    "hil_bridge.slocum.peer",          # --mission/--set of the slocum link (its make_peers adds none)
     "hil_bridge.loopback.supervisor",  # the loopback flight-computer process and its mission score
     "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
     "hil_bridge.record.plots",         # --plots DIR
@@ -46,6 +47,7 @@ PEER_MODULES: tuple[str, ...] = (
 LINK_KINDS: Mapping[str, str] = {
     "line": "hil_bridge.links.line_peer",
     "can": "hil_bridge.links.can_peer",
+    "slocum": "hil_bridge.slocum.peer",
 }
 
 

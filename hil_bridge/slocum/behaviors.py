@@ -86,6 +86,7 @@ class Behavior:
         self.t_state = fc.t_s
         self.t_active = math.nan
         self.label = f"{index}:{spec.name}"
+        self._args = spec.args
         self.start_when = self._when("start_when", self.default_start)
         self.stop_when = self._when("stop_when", self.default_stop)
 
@@ -102,7 +103,11 @@ class Behavior:
         return w
 
     def arg(self, name: str, default: float = math.nan) -> float:
-        return self.fc.vars.deref(self.spec.get(name, default))
+        a = self._args.get(name)
+        if a is None:
+            return default
+        v = a.value
+        return self.fc.vars.deref(v) if v >= 1_000_000 else v
 
     def set_state(self, s: State) -> None:
         if s is not self.state:

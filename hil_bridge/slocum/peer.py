@@ -21,6 +21,7 @@ The interpreter answers each cycle synchronously, so in lockstep nothing holds t
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import shutil
 from collections.abc import Mapping, Sequence
@@ -29,7 +30,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hil_bridge.errors import ConfigError
-from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, FlightComputer, Hold, RunContext
+from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, FlightComputer, Hold, Peer, RunContext
 from hil_bridge.slocum.console import Console
 from hil_bridge.slocum.enums import FIRMWARE_TABLES
 from hil_bridge.slocum.extctl_glider import DirectoryFiles, ExtctlGlider, load_extctl_ini
@@ -45,7 +46,7 @@ if TYPE_CHECKING:
     from hil_bridge.rig import FlightComputerSpec
     from hil_bridge.run.registry import RunSpec
 
-__all__ = ["SlocumFlightComputer", "SlocumSettings", "add_arguments", "make_link", "mission_position"]
+__all__ = ["SlocumFlightComputer", "SlocumSettings", "add_arguments", "make_link", "make_peers", "mission_position"]
 
 NS = 1_000_000_000
 
@@ -144,6 +145,9 @@ class SlocumFlightComputer(FlightComputer):
 
     def __init__(self, name: str, settings: SlocumSettings, profile: FlightComputerProfile | None = None) -> None:
         super().__init__(name)
+        if profile is not None:  # the cycle is the profile's control period (u_cycle_time)
+            settings = dataclasses.replace(
+                settings, config=dataclasses.replace(settings.config, cycle_s=profile.control_period_s))
         self.settings = settings
         self.profile = profile
         if settings.mission is None:
@@ -192,7 +196,7 @@ class SlocumFlightComputer(FlightComputer):
             conf = root / "science" / "config"
             conf.mkdir(parents=True, exist_ok=True)
             for f in s.extctl_ini.parent.iterdir():  # extctl.ini and the backseat's own files (backse00.ini)
-                if f.is_file() and f.stat().st_size < 1_000_000:
+                if f.is_file() and f.suffix.lower() != ".md" and f.stat().st_size < 1_000_000:
                     shutil.copyfile(f, conf / f.name.lower())
             flow = s.extctl_flow if s.extctl_flow != "auto" else ("go" if dialect == "teledyne" else "plain")
             self.extctl = ExtctlGlider(cfg, self.fc.vars, DirectoryFiles(root / "science"), flow=flow)
@@ -338,11 +342,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="set a Slocum variable before the mission starts (repeatable; wins over sensor: lines)")
 
 
+def make_peers(spec: RunSpec) -> list[Peer]:
+    """None: this module is in PEER_MODULES only for its run flags; the peer comes from :func:`make_link`.
+    The flags without a slocum flight computer are a one-line error."""
+    extra = {**spec.options.extra, **spec.extra}
+    fc = spec.rig.flight_computer
+    if (extra.get("mission") or extra.get("slocum_set")) and (fc is None or fc.profile.link.value != "slocum"):
+        raise ConfigError("--mission and --set need a rig whose flight computer has link = \"slocum\" "
+                          "(e.g. hil-bridge run slocum)")
+    return []
+
+
 def make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer:
     """The slocum flight computer of a run: the profile's [slocum] table plus --mission and --set."""
     extra = {**spec.options.extra, **spec.extra}
+    table = dict(fc.profile.options)
+    if fc.port and fc.port != "none":  # the rig's flight_computer.port is the extctl UART
+        table["extctl_port"] = fc.port
     settings = SlocumSettings.from_table(
-        fc.profile.options, fc.profile.source, Path(fc.profile.source).parent,
+        table, fc.profile.source, Path(fc.profile.source).parent,
         mission=extra.get("mission"), sets=extra.get("slocum_set") or (),
     )
     return SlocumFlightComputer("slocum", settings, fc.profile)

@@ -55,21 +55,24 @@ class Variables:
 
     def __init__(self, initial: Mapping[str, float] | None = None) -> None:
         self._v: dict[str, float] = dict(DEFAULTS)
-        self.changed: set[str] = set()
-        """Names written since the caller last cleared it (the console's ``report``, extctl's $SD)."""
         if initial:
             for k, v in initial.items():
                 self.set(k, v)
 
     def set(self, name: str, value: float) -> None:
+        if name in self._v:  # the cycle's own writes: known names, no checks (a few per behaviour)
+            self._v[name] = float(value)
+            return
         name = name.lower()  # GliderDOS names are case-insensitive (ini0.mi writes F_MAX_WORKING_DEPTH)
         if not name.startswith(PREFIXES) or not _NAME.fullmatch(name):
             raise ConfigError(f"{name!r} is not a Slocum variable name (m_, c_, u_, x_, f_, s_ or sci_ ...)")
         self._v[name] = float(value)
-        self.changed.add(name)
 
     def get(self, name: str, default: float = float("nan")) -> float:
-        return self._v.get(name, self._v.get(name.lower(), default))
+        v = self._v.get(name)
+        if v is None:
+            return self._v.get(name.lower(), default)
+        return v
 
     def __contains__(self, name: object) -> bool:
         return name in self._v
