@@ -393,6 +393,8 @@ class Interpreter:
         v.set("m_heading", inp.heading_rad % (2 * math.pi))
         v.set("m_roll", inp.roll_rad)
         v.set("m_altitude", inp.altitude_m)
+        v.set("m_water_depth", inp.depth_m + inp.altitude_m)  # NaN without a bottom in range
+        v.set("m_altimeter_status", 0.0 if math.isfinite(inp.altitude_m) else 1.0)
         if self._last_depth is not None and dt > 0:
             self.depth_rate = (inp.depth_m - self._last_depth) / dt
             self._heading_rate = _wrap(inp.heading_rad - (self._last_heading or 0.0)) / dt
@@ -427,6 +429,11 @@ class Interpreter:
             cmd = Commands()
             cmd.want("gliderdos", bpump=1000.0, pitch=("battpos", self.config.surface_battpos_in),
                      heading=("fin", 0.0, 0.0), thruster=0.0)
+        surf = next((b for b in self.behaviors if isinstance(b, Surface) and b.state.value == "active"), None)
+        v.set("x_surface_active", 0.0 if surf is None else float(surf.index + 1))  # Comet's records: 1-based
+        v.set("m_surfacing", 0.0 if surf is None else 1.0)
+        v.set("m_surface_depth_reached", 1.0 if self.at_surface else 0.0)
+        v.set("x_in_surface_dialog", 8.0 if self.dialog is not None else 0.0)  # Comet's records: 8 in the dialog
         return self._resolve(cmd, dt)
 
     def _dead_reckon(self, inp: Inputs, dt: float) -> None:

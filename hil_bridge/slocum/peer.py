@@ -291,6 +291,15 @@ class SlocumFlightComputer(FlightComputer):
             self._flush(self._ext_port, self._ext_out)
         if self._con_port is not None and self.console is not None:
             while (data := self._con_port.recv()) is not None:
+                if self.extctl is not None and self.extctl.terminal:
+                    # u4stalk: the pilot types into the backseat's terminal; ^C leaves it
+                    keys, ctrl_c, rest = data.partition(b"\x03")
+                    self._send_ext(keys)
+                    if not ctrl_c:
+                        continue
+                    self.extctl.end_terminal()
+                    self._send_con(b"\r\n[u4stalk: back to the glider]\r\n")
+                    data = rest
                 self._send_con(self.console.feed(data))
             self._send_con(self.console.output())
         if self.fc is not None and self.fc.ended is not None and self.ended is None:

@@ -94,6 +94,8 @@ def test_surfacing_times_and_intervals(cmp):
     assert len(sim_on) == len(rec_on), (rec_on, sim_on)
     for r, s in zip(rec_on, sim_on, strict=True):
         assert abs(s - r) <= 20.0, (name, r, s)
+    # and it is the same behaviour: Comet's x_surface_active read 4 (the 4th, the every-3-h surface)
+    assert all(i + 1 == 4 for _, i in c.flight.interpreter.surface_starts)
     if len(rec_on) > 1:
         assert abs(np.diff(sim_on)[0] - np.diff(rec_on)[0]) <= 20.0
     rec_arr = [t for t, _ in c.rec_surfacings if t > 60]
