@@ -135,3 +135,39 @@ def test_pilot_puts_a_new_yo_depth_at_the_surface(tmp_path: Path) -> None:
     finally:
         drv.end()
         os.close(pilot.fd)
+
+
+def test_console_over_tcp(tmp_path: Path) -> None:
+    """The same console on a TCP server port (what a pilot's telnet through a Freewave bridge reaches)."""
+    import socket
+
+    probe = socket.socket()
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    root = tmp_path / "flight"
+    (root / "missions").mkdir(parents=True)
+    (root / "missions" / "pilot.mi").write_text(MISSION)
+    settings = SlocumSettings(SlocumConfig(), root / "missions" / "pilot.mi", console_port=f"tcp://127.0.0.1:{port}?listen")
+    peer = SlocumFlightComputer("slocum", settings)
+    drv = Driver(peer, tmp_path, lat=47.5, lon=-53.0)
+    s = socket.create_connection(("127.0.0.1", port), timeout=5)
+    s.setblocking(False)
+    screen = b""
+    try:
+        for _ in range(200):  # at the surface before the first dive (prepare_to_dive): the link is up
+            drv.cycle(wait_s=0.01)
+            if drv.depth[-1] > 1.0:
+                break
+            if not screen:
+                s.sendall(b"get u_mission_param_c\r")
+            try:
+                screen += s.recv(65536)
+            except BlockingIOError:
+                pass
+            if b"sensor:u_mission_param_c=12" in screen:
+                break
+        assert b"sensor:u_mission_param_c=12" in screen
+    finally:
+        s.close()
+        drv.end()

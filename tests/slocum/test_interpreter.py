@@ -158,3 +158,61 @@ def test_backse01_runs_to_its_overtime_abort() -> None:
     h = f.heading_rad[under]
     mean = math.atan2(sum(map(math.sin, h)), sum(map(math.cos, h)))
     assert mean == pytest.approx(1.0, abs=0.15)  # set_heading 1000009 = u_mission_param_j
+
+
+def test_overdepth_abort_climbs_then_ends_in_gliderdos(tmp_path: Path) -> None:
+    p = _mission(tmp_path, """
+behavior: abend
+  b_arg: overdepth(m) 10
+behavior: yo
+  b_arg: start_when(enum) 0
+  b_arg: d_target_depth(m) 30
+  b_arg: c_target_depth(m) 3
+""")
+    fc = Interpreter(parse_mission(p), lat0_deg=50.0, lon0_deg=-10.0)
+    assert fc.cycle(Inputs(t_s=0.0, depth_m=5.0)).pump_cc < 0
+    sp = fc.cycle(Inputs(t_s=4.0, depth_m=10.5))
+    assert sp.pump_cc == pytest.approx(233.0) and fc.mode.value == "aborting"
+    fc.cycle(Inputs(t_s=8.0, depth_m=4.0))
+    assert fc.ended is None
+    fc.cycle(Inputs(t_s=12.0, depth_m=0.4))
+    assert fc.ended == "mission aborted: MS_ABORT_OVERDEPTH" and fc.mode.value == "gliderdos"
+
+
+def test_samedepth_abort(tmp_path: Path) -> None:
+    p = _mission(tmp_path, """
+behavior: abend
+  b_arg: samedepth_for(s) 120
+  b_arg: samedepth_for_sample_time(s) 30
+behavior: yo
+  b_arg: start_when(enum) 0
+  b_arg: d_target_depth(m) 30
+""")
+    fc = Interpreter(parse_mission(p), lat0_deg=50.0, lon0_deg=-10.0)
+    for k in range(40):  # stuck at 12 m (on the bottom, say) for 160 s
+        fc.cycle(Inputs(t_s=4.0 * k, depth_m=12.0))
+    assert any(e.text == "ABORT MS_ABORT_SAMEDEPTH" for e in fc.events)
+
+
+def test_surface_dialog_callback_and_set_beats_sensor_lines(tmp_path: Path) -> None:
+    p = _mission(tmp_path, """
+sensor: u_mission_param_c(m) 12
+behavior: surface
+  b_arg: start_when(enum) 0
+  b_arg: end_action(enum) 1
+  b_arg: gps_wait_time(s) 100
+  b_arg: keystroke_wait_time(s) 60
+""")
+    fc = Interpreter(parse_mission(p), lat0_deg=50.0, lon0_deg=-10.0, overrides={"u_mission_param_c": 20})
+    assert fc.vars.get("u_mission_param_c") == 20.0  # --set wins over the mission's sensor: line
+    t = 0.0
+    while fc.dialog is None:
+        fc.cycle(Inputs(t_s=t, depth_m=0.2, gps=(50.0, -10.0)))
+        t += 4.0
+    t_dialog = fc.dialogs[0]
+    assert fc.callback(2) == "staying at the surface 2 more minute(s)"
+    while fc.dialog is not None:
+        fc.cycle(Inputs(t_s=t, depth_m=0.2))
+        t += 4.0
+    resumed = next(e.t_s for e in fc.events if e.text.endswith("resume"))
+    assert resumed == pytest.approx(t_dialog + 60 + 120, abs=8)
