@@ -139,6 +139,7 @@ def test_pilot_puts_a_new_yo_depth_at_the_surface(tmp_path: Path) -> None:
 
 def test_console_over_tcp(tmp_path: Path) -> None:
     """The same console on a TCP server port (what a pilot's telnet through a Freewave bridge reaches)."""
+    import contextlib
     import socket
 
     probe = socket.socket()
@@ -148,7 +149,8 @@ def test_console_over_tcp(tmp_path: Path) -> None:
     root = tmp_path / "flight"
     (root / "missions").mkdir(parents=True)
     (root / "missions" / "pilot.mi").write_text(MISSION)
-    settings = SlocumSettings(SlocumConfig(), root / "missions" / "pilot.mi", console_port=f"tcp://127.0.0.1:{port}?listen")
+    settings = SlocumSettings(SlocumConfig(), root / "missions" / "pilot.mi",
+                              console_port=f"tcp://127.0.0.1:{port}?listen")
     peer = SlocumFlightComputer("slocum", settings)
     drv = Driver(peer, tmp_path, lat=47.5, lon=-53.0)
     s = socket.create_connection(("127.0.0.1", port), timeout=5)
@@ -161,10 +163,8 @@ def test_console_over_tcp(tmp_path: Path) -> None:
                 break
             if not screen:
                 s.sendall(b"get u_mission_param_c\r")
-            try:
+            with contextlib.suppress(BlockingIOError):
                 screen += s.recv(65536)
-            except BlockingIOError:
-                pass
             if b"sensor:u_mission_param_c=12" in screen:
                 break
         assert b"sensor:u_mission_param_c=12" in screen
