@@ -185,9 +185,13 @@ class SlocumFlightComputer(FlightComputer):
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
         s = self.settings
+        # a mission that cannot be flown (an unknown behaviour, a code not in the firmware table) stops the
+        # run here, in one line; the real start waits for the first cycle's GPS fix (the LMC origin)
+        Interpreter(self.mission, lat0_deg=ctx.frame.lat0_deg, lon0_deg=ctx.frame.lon0_deg, config=s.config,
+                    overrides=s.sets)
         self.fc = Interpreter(None, lat0_deg=ctx.frame.lat0_deg, lon0_deg=ctx.frame.lon0_deg, config=s.config,
                               overrides=s.sets, start_utc_s=ctx.start_utc.timestamp(), t0_s=0.0)
-        self.fc.start_mission(self.mission)
+        self._started = False
         root = ctx.run_dir / "slocum"
         if s.extctl_port:
             if s.extctl_ini is None:
@@ -269,6 +273,12 @@ class SlocumFlightComputer(FlightComputer):
     def on_cycle(self, t_ns: int, state: CycleState) -> None:
         fc = self.interpreter
         self.inputs.t_s = (t_ns - self.context.t0_ns) / NS
+        if not self._started:
+            self._started = True
+            fc.t_s = self.inputs.t_s
+            if self.inputs.gps is not None:  # the glider is where its GPS says, not at the frame's origin
+                fc.lat, fc.lon = self.inputs.gps
+            fc.start_mission(self.mission)
         self._sp = fc.cycle(self.inputs)
         self.inputs.gps = None
         self._acked = t_ns
