@@ -240,7 +240,8 @@ class Surface(Behavior):
         if self.phase is SurfacePhase.CLIMB:
             bp = self.arg("c_bpump_value", 1000.0) if int(self.arg("c_use_bpump", 2)) in (2, 3) else 1000.0
             pr = _pitch_request(self.arg("c_use_pitch", 3), self.arg("c_pitch_value", 0.4528))
-            cmd.want(self.label, bpump=bp, pitch=pr, heading=("fin", 0.0, 0.0), thruster=0.0)
+            # the climb is a climb_to: pump and pitch only, the goto below keeps steering
+            cmd.want(self.label, bpump=bp, pitch=pr, thruster=0.0)
             if fc.vars.get("m_depth", 0.0) <= fc.vars.get("u_reqd_depth_at_surface", 1.0):
                 self.phase, self._t_phase = SurfacePhase.GPS, fc.t_s
                 fc.reached_surface(self)

@@ -124,7 +124,7 @@ def test_comet_missions_run_to_the_time_limit(name: str, hours: float) -> None:
     assert len(fc.surface_starts) == 1 and fc.surface_starts[0][0] == pytest.approx(10800, abs=4)
     if name == "spiral":  # fin fixed at +0.2 rad: turns to starboard all the time
         assert f.heading_rad[-1] != f.heading_rad[0]
-        assert fc.vars.get("c_fin") == pytest.approx(0.0)  # at the surface dialog
+        assert fc.vars.get("c_fin") == pytest.approx(0.2)  # climbing to the surface: the set_heading still steers
 
 
 @needs_data
