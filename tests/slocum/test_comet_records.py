@@ -1,7 +1,7 @@
 """Comet's NSB3 and SPIRAL missions flown from their recorded starts, against its own flight records.
 
 The missions (real .mi/.ma files) run in the interpreter against the 6-DOF ``comet`` vehicle profile
-(slocum-hybrid with z_cg fitted to Comet's recorded pitch, see its header). The record supplies the start:
+(slocum-hybrid with z_cg fitted to Comet's recorded pitch and N_r to SPIRAL's turn rate, see its header). The record supplies the start:
 first GPS fix, heading, a plane fitted to its m_water_depth, the current Comet itself estimated over the
 first segment (the sim's uniform current) and the one it believed at the start (its heading's crab),
 and when the 3 h surface timer last fired (``tools/slocum_compare.py`` TIMER_ORIGIN_S). Everything
@@ -23,8 +23,9 @@ else is predicted. Tolerances and why (figures measured by ``python tools/slocum
 * mean heading under water per dive segment within 25 deg of Comet's (NSB3: one waypoint 27 km NNW in a
   cross current stronger than the glider, so the heading is the crab law's answer): a 0.05 m/s error of
   the current estimate is 11 deg of crab at 0.27 m/s, the compass and the fin loop add their wander.
-* SPIRAL's turn (fin fixed at 0.2 rad): same direction only. The model turns 3.2x faster than Comet
-  (2.67 vs 0.83 deg/s): the profile's fin/yaw-damping balance is not Comet's (a known discrepancy).
+* SPIRAL's turn (fin fixed at 0.2 rad) within 15%: the profile's N_r was fitted to it (with
+  slocum-hybrid's N_r the model turned 3.2x faster, 2.67 vs 0.83 deg/s), so this checks the fit holds
+  through the interpreter's yos, not the model.
 """
 
 from __future__ import annotations
@@ -110,6 +111,7 @@ def test_heading_toward_the_waypoint(cmp):
     if name == "spiral":
         rr, sr = c.rec_heading[1], c.sim_heading[1]
         assert rr > 0.3 and sr > 0.3  # both turn to starboard (c_fin +0.2 rad)
+        assert abs(sr / rr - 1) <= 0.15, (rr, sr)
         return
     assert len(c.rec_segment_headings) == len(c.sim_segment_headings) == 2
     for r, s in zip(c.rec_segment_headings, c.sim_segment_headings, strict=True):
