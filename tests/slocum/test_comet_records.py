@@ -1,7 +1,8 @@
 """Comet's NSB3 and SPIRAL missions flown from their recorded starts, against its own flight records.
 
 The missions (real .mi/.ma files) run in the interpreter against the 6-DOF ``comet`` vehicle profile
-(slocum-hybrid with z_cg fitted to Comet's recorded pitch and N_r to SPIRAL's turn rate, see its header). The record supplies the start:
+(slocum-hybrid with z_cg fitted to Comet's recorded pitch and N_r to SPIRAL's turn rate: see its
+header). The record supplies the start:
 first GPS fix, heading, a plane fitted to its m_water_depth, the current Comet itself estimated over the
 first segment (the sim's uniform current) and the one it believed at the start (its heading's crab),
 and when the 3 h surface timer last fired (``tools/slocum_compare.py`` TIMER_ORIGIN_S). Everything
