@@ -22,6 +22,7 @@ AREAS: dict[str, str] = {
     "soak": "hil_bridge.benchmarks.soak",
     "mapping": "hil_bridge.benchmarks.mapping",  # issue 13: multibeam cost, ocean-model currents
     "links": "hil_bridge.benchmarks.links",
+    "slocum": "hil_bridge.benchmarks.slocum",
 }
 DEFAULT_OFF = frozenset({"soak"})
 """Areas that run only when asked for with --only (the soak flies a simulated week)."""

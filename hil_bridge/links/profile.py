@@ -45,9 +45,10 @@ class LinkKind(StrEnum):
     CAN = "can"
     PX4 = "px4"                       # MAVLink HIL (hil_bridge/links/px4.py): fields control0..control15
     ARDUPILOT_JSON = "ardupilot_json"  # ArduPilot's JSON physics (hil_bridge/links/ardupilot_json.py)
+    SLOCUM = "slocum"  # the in-process Slocum flight computer (hil_bridge/slocum/peer.py), its [slocum] table
 
 
-LINK_SETTINGS = {LinkKind.PX4: "px4", LinkKind.ARDUPILOT_JSON: "ardupilot"}
+LINK_SETTINGS = {LinkKind.PX4: "px4", LinkKind.ARDUPILOT_JSON: "ardupilot", LinkKind.SLOCUM: "slocum"}
 """The table of link-specific settings a kind reads (validated by its link module, kept raw here)."""
 
 
@@ -112,7 +113,7 @@ class FlightComputerProfile:
     mapping: tuple[FieldMap, ...]
     can: CanSettings | None
     settings: Mapping[str, Any] = dc_field(default_factory=dict)
-    """The link kind's own table (``[px4]``, ``[ardupilot]``), checked by its link module."""
+    """The link kind's own table (``[px4]``, ``[ardupilot]``, ``[slocum]``), checked by its link module."""
 
     def field_map(self, setpoint: str) -> FieldMap:
         for m in self.mapping:

@@ -42,6 +42,7 @@ PEER_MODULES: tuple[str, ...] = (
     "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
     "hil_bridge.instruments.port",     # one peer per [[instrument]]
     "hil_bridge.links.peer",           # the [flight_computer] link, by its kind (LINK_KINDS)
+    "hil_bridge.slocum.peer",          # --mission/--set of the slocum link (its make_peers adds none)
     "hil_bridge.loopback.supervisor",  # the loopback flight-computer process and its mission score
     "hil_bridge.record.plots",         # --plots DIR
 )
@@ -51,6 +52,7 @@ LINK_KINDS: Mapping[str, str] = {
     "can": "hil_bridge.links.actuator_peer",
     "px4": "hil_bridge.links.px4",
     "ardupilot_json": "hil_bridge.links.ardupilot_json",
+    "slocum": "hil_bridge.slocum.peer",
 }
 
 
