@@ -24,6 +24,8 @@ COMMANDS: dict[str, str] = {
     "bench": "hil_bridge.commands.bench",
     "emit": "hil_bridge.commands.emit",
     "profiles": "hil_bridge.commands.profiles",
+    "bag": "hil_bridge.commands.bag",
+    "replay": "hil_bridge.commands.replay",
 }
 
 

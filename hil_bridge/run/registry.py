@@ -36,11 +36,13 @@ if TYPE_CHECKING:
 __all__ = ["LINK_KINDS", "PEER_MODULES", "RunSpec", "link_module", "peer_modules"]
 
 PEER_MODULES: tuple[str, ...] = (
+    "hil_bridge.record.bag",           # --record PATH: a ROS bag (installs its raw-byte hook first)
     "hil_bridge.instruments.port",     # one peer per [[instrument]]
     "hil_bridge.links.peer",           # the [flight_computer] link, by its kind (LINK_KINDS)
     "hil_bridge.loopback.supervisor",  # the loopback flight-computer process and its mission score
     "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
     "hil_bridge.record.plots",         # --plots DIR
+    "hil_bridge.telemetry.zenoh_peer", # --zenoh: live telemetry and commands over zenoh
 )
 
 LINK_KINDS: Mapping[str, str] = {

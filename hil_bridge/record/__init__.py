@@ -1,0 +1,1 @@
+"""What a run leaves behind: ROS bags (:mod:`.bag`), captures and plots."""
