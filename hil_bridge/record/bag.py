@@ -226,6 +226,7 @@ class BagRecorder(Peer):
         self.error: str | None = None
         self.lost = 0
         self.written = 0
+        self._seq = 0
         self.unmapped: dict[str, int] = {}
         self._next_flush_ns = 0
         self._utc0 = 0
@@ -313,14 +314,16 @@ class BagRecorder(Peer):
             return
         t = self._now()
         m = self.bag.msgs
+        self._seq += 1
         if isinstance(item, CanFrame):
             self._write(f"/can/{port}", "hil_bridge_msgs/msg/CanFrame", t,
-                        m.can(self.utc(t), port, direction, sim_ns=t, wall_ns=time.time_ns(), can_id=item.can_id,
-                              ext=item.extended, data=item.data))
+                        m.can(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
+                              can_id=item.can_id, ext=item.extended, data=item.data))
         else:
             self._write(f"/raw/{port}", "hil_bridge_msgs/msg/RawBytes", t,
-                        m.raw(self.utc(t), port, direction, sim_ns=t, wall_ns=time.time_ns(),
+                        m.raw(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
                               data=bytes(item)))  # type: ignore[call-overload]
+        self._maybe_flush(t)
 
     def event(self, kind: str, text: str, t_ns: int | None = None) -> None:
         """Record one event (the loop may call this for watchdog and link events it sees)."""
@@ -432,7 +435,7 @@ def scan_mcap(path: Path) -> Iterator[tuple[str, str, str, str, int, bytes]]:
                         continue
                     yield ch.topic, sc.name, sc.encoding, sc.data.decode(), rec.log_time, rec.data
         except (McapError, EOFError, ValueError, struct_error) as exc:
-            yield "", "", "", "", f.tell(), str(exc).encode()
+            yield "", "", "", "", f.tell(), (str(exc) or type(exc).__name__).encode()
 
 
 def _rihs01(text: str, msgtype: str, enc: str) -> str:

@@ -78,12 +78,14 @@ float32[4] beam_velocity_covar
 CUSTOM_MSGS: dict[str, str] = {
     "hil_bridge_msgs/msg/RawBytes": """
 # Bytes that crossed one port of the bridge, in one direction, as one transport item.
+# seq orders the items of all ports of the run (several share a simulation time).
 uint8 SENT=0
 uint8 RECEIVED=1
 uint8 DROPPED=2
 std_msgs/Header header
 string port
 uint8 direction
+uint64 seq
 int64 sim_ns
 int64 wall_ns
 uint8[] data
@@ -93,6 +95,7 @@ uint8[] data
 std_msgs/Header header
 string port
 uint8 direction
+uint64 seq
 int64 sim_ns
 int64 wall_ns
 uint32 can_id
@@ -326,19 +329,20 @@ class MsgFactory:
         return [("usbl", "hil_bridge_msgs/msg/UsblFix", msg)]
 
     # ------------------------------------------------------------------ the bridge's own
-    def raw(self, utc_ns: int, port: str, direction: int, *, sim_ns: int, wall_ns: int, data: bytes) -> Any:
-        import numpy as np
-
-        return self.T["hil_bridge_msgs/msg/RawBytes"](
-            header=self.header(utc_ns, port), port=port, direction=direction, sim_ns=sim_ns, wall_ns=wall_ns,
-            data=np.frombuffer(data, dtype=np.uint8))
-
-    def can(self, utc_ns: int, port: str, direction: int, *, sim_ns: int, wall_ns: int, can_id: int, ext: bool,
+    def raw(self, utc_ns: int, port: str, direction: int, *, seq: int, sim_ns: int, wall_ns: int,
             data: bytes) -> Any:
         import numpy as np
 
+        return self.T["hil_bridge_msgs/msg/RawBytes"](
+            header=self.header(utc_ns, port), port=port, direction=direction, seq=seq, sim_ns=sim_ns, wall_ns=wall_ns,
+            data=np.frombuffer(data, dtype=np.uint8))
+
+    def can(self, utc_ns: int, port: str, direction: int, *, seq: int, sim_ns: int, wall_ns: int, can_id: int,
+            ext: bool, data: bytes) -> Any:
+        import numpy as np
+
         return self.T["hil_bridge_msgs/msg/CanFrame"](
-            header=self.header(utc_ns, port), port=port, direction=direction, sim_ns=sim_ns, wall_ns=wall_ns,
+            header=self.header(utc_ns, port), port=port, direction=direction, seq=seq, sim_ns=sim_ns, wall_ns=wall_ns,
             can_id=can_id, extended=ext, data=np.frombuffer(data, dtype=np.uint8))
 
     def actuators(self, utc_ns: int, vehicle: str, values: Sequence[float]) -> Any:

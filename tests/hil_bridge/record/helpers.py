@@ -55,3 +55,66 @@ def state(t_ns: int, pump: float = 100.0) -> CycleState:
     return CycleState(t_ns=t_ns, vehicle="glider", eta=eta, nu=nu, actuators=np.array([pump, 0.01, 0.0, 0.0, 0.0]),
                       setpoints=ActuatorSetpoints(pump, 0.01, 0.0, 0.0),
                       others={"ship": (np.array([300.0, 200.0, 0.0, 0.0, 0.0, 0.0]), np.zeros(6))})
+
+
+FIELD_T0 = 1_751_371_200 * NS  # 2025-07-01T12:00:00Z
+
+
+def write_field_bag(path: Path, n: int = 60) -> Path:
+    """A bag as a field glider's ROS 2 stack would leave it, written by Foxglove's mcap-ros2-support writer
+    (its own CDR serializer): NavSatFix /fix at 1 Hz, FluidPressure /depth, Range /alt, Imu /imu, plus a
+    type the bridge does not know (/battery, sensor_msgs/BatteryState)."""
+    from mcap_ros2.writer import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    with path.open("wb") as f:
+        w = Writer(f)
+        sch = {t: w.register_msgdef(t, ts.generate_msgdef(t, ros_version=2)[0]) for t in (
+            "sensor_msgs/msg/NavSatFix", "sensor_msgs/msg/FluidPressure", "sensor_msgs/msg/Range",
+            "sensor_msgs/msg/Imu", "sensor_msgs/msg/BatteryState")}
+        for k in range(n):
+            t = FIELD_T0 + k * NS
+            hdr = {"stamp": {"sec": t // NS, "nanosec": t % NS}, "frame_id": "gps"}
+            w.write_message("/fix", sch["sensor_msgs/msg/NavSatFix"], {
+                "header": hdr, "status": {"status": 0, "service": 1}, "latitude": 47.5 + k * 1e-5,
+                "longitude": -53.0 - k * 1e-5, "altitude": 0.0, "position_covariance": [0.0] * 9,
+                "position_covariance_type": 0}, log_time=t, publish_time=t)
+            w.write_message("/depth", sch["sensor_msgs/msg/FluidPressure"], {
+                "header": hdr, "fluid_pressure": (10.1325 + k * 0.5) * 1e4, "variance": 0.0}, log_time=t,
+                publish_time=t)
+            w.write_message("/alt", sch["sensor_msgs/msg/Range"], {
+                "header": hdr, "radiation_type": 0, "field_of_view": 0.1, "min_range": 0.5, "max_range": 100.0,
+                "range": 40.0 - 0.25 * k}, log_time=t, publish_time=t)
+            w.write_message("/imu", sch["sensor_msgs/msg/Imu"], {
+                "header": hdr, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+                "orientation_covariance": [0.0] * 9, "angular_velocity": {"x": 0.0, "y": 0.0, "z": 0.0},
+                "angular_velocity_covariance": [0.0] * 9, "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 9.8},
+                "linear_acceleration_covariance": [0.0] * 9}, log_time=t, publish_time=t)
+            w.write_message("/battery", sch["sensor_msgs/msg/BatteryState"], {"header": hdr, "voltage": 15.0},
+                            log_time=t, publish_time=t)
+        w.finish()
+    return path
+
+
+def write_ros1_bag(path: Path, n: int = 30) -> Path:
+    """A ROS 1 bag (rosbags' ROS 1 writer, Noetic types): NavSatFix /gps/fix and FluidPressure /pressure."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    T = ts.types
+    with Writer(path) as w:
+        cf = w.add_connection("/gps/fix", "sensor_msgs/msg/NavSatFix", typestore=ts)
+        cp = w.add_connection("/pressure", "sensor_msgs/msg/FluidPressure", typestore=ts)
+        for k in range(n):
+            t = FIELD_T0 + k * NS
+            hdr = T["std_msgs/msg/Header"](seq=k, stamp=T["builtin_interfaces/msg/Time"](sec=t // NS, nanosec=0),
+                                           frame_id="gps")
+            fix = T["sensor_msgs/msg/NavSatFix"](
+                header=hdr, status=T["sensor_msgs/msg/NavSatStatus"](status=0, service=1), latitude=10.0 + k * 1e-4,
+                longitude=20.0, altitude=5.0, position_covariance=np.zeros(9), position_covariance_type=0)
+            w.write(cf, t, ts.serialize_ros1(fix, "sensor_msgs/msg/NavSatFix"))
+            pr = T["sensor_msgs/msg/FluidPressure"](header=hdr, fluid_pressure=(10.1325 + k) * 1e4, variance=0.0)
+            w.write(cp, t, ts.serialize_ros1(pr, "sensor_msgs/msg/FluidPressure"))
+    return path
