@@ -63,6 +63,14 @@ class RawRecording:
     def received_bytes(self, port: str) -> bytes:
         return b"".join(i.data for i in self.received.get(port, []) if isinstance(i.data, bytes))
 
+    def ticks_in_lockstep(self) -> bool:
+        """Whether the recorded ``$HBTIM`` ticks say lockstep (``L``): the flight computer answered each tick
+        before the bridge went on, so its answers depend only on the bytes before the tick."""
+        port = self.fc_port()
+        modes = {m.group(1) for i in self.sent if i.port == port and isinstance(i.data, bytes)
+                 for m in re.finditer(rb"\$HBTIM,\d+,([A-Z])", i.data)}
+        return modes == {b"L"}
+
     def fc_port(self) -> str | None:
         """The port whose sent bytes carry the actuator line protocol's ``$HBTIM`` ticks, if any."""
         for i in self.sent:
@@ -138,7 +146,8 @@ class RawReplayer:
 
     def __init__(self, rec: RawRecording, ports: Mapping[str, Transport[Any]], *, mode: str = "max",
                  speed: float = 1.0, timeout_s: float = 10.0, fc_port: str | None = None,
-                 on_received: Callable[[str, bytes | CanFrame], None] | None = None) -> None:
+                 on_received: Callable[[str, bytes | CanFrame], None] | None = None,
+                 clock: Any = None) -> None:
         if mode not in ("realtime", "speed", "max", "lockstep"):
             raise ConfigError(f"replay mode {mode!r}: expected realtime, speed, max or lockstep")
         missing = sorted({i.port for i in rec.sent} - set(ports))
@@ -157,6 +166,8 @@ class RawReplayer:
         self.skipped_ports = missing
         self.result = ReplayResult()
         self._on_received = on_received
+        self._clock = clock
+        """An object whose ``t_ns`` the replay sets to each item's recorded simulation time (a --record bag)."""
         self._fc_buf = bytearray()
         self._answered: set[int] = set()
 
@@ -238,6 +249,8 @@ class RawReplayer:
                     sleep(min((left - 200_000) / 1e9, 0.05))
                 while wall_clock() < due:
                     pass
+            if self._clock is not None:
+                self._clock.t_ns = item.t_sim_ns
             self._send(item)
             r.t_last_ns = item.t_sim_ns
             if self.mode == "lockstep" and item.port == self.fc_port and isinstance(item.data, bytes):
