@@ -1,0 +1,313 @@
+"""``--zenoh``: live telemetry of the run over a real zenoh session, commands back, status on request.
+
+Session: zenoh peer mode, listening on ``tcp/127.0.0.1:17447`` (``--zenoh-listen``), multicast
+scouting off (``--zenoh-scout`` turns it on), ``--zenoh-connect`` to other peers or a router. When
+the listening port is taken (another bridge on this machine listens there), the session connects to
+it instead and listens on a free port: several bridges on one machine find each other with no option.
+
+Key expressions (``<rig>`` is the rig's name, ``<vehicle>`` ``glider`` or ``ship``):
+
+==========================================  ==================================================================
+``hil/<rig>/<vehicle>/state``               JSON every ``1/--zenoh-rate`` simulated seconds: ``t_s``,
+                                            ``utc``, ``lat``, ``lon``, ``depth_m``, ``north_m``, ``east_m``,
+                                            ``roll_deg``, ``pitch_deg``, ``heading_deg``, ``u_m_s``, ``v_m_s``,
+                                            ``w_m_s`` and (controlled vehicle) ``setpoints``, ``actuators``
+``hil/<rig>/<vehicle>/state/cdr``           the same as nav_msgs/Odometry, CDR (encoding
+                                            ``application/cdr;nav_msgs/msg/Odometry``)
+``hil/<rig>/<vehicle>/<sensor>``            JSON of every sample (the :mod:`sim_core.samples` fields; nan:
+                                            null)
+``hil/<rig>/<vehicle>/<sensor>/<kind>/cdr`` the sample as its ROS message (see :mod:`hil_bridge.record.msgs`)
+``hil/<rig>/events``                        JSON ``{t_s, kind, text}``: every line the run logs (watchdog,
+                                            link), the end of the run
+``hil/<rig>/<vehicle>/cmd/actuators``       (subscribed) JSON ``{pump_cc, battery_m, rudder_rad, thruster}``
+``hil/<rig>/<vehicle>/cmd/mission``         (subscribed) JSON, any object (``{"command": "abort"}``, ...)
+``hil/<rig>/status``                        (queryable) JSON: rig, time, mode, last state per vehicle,
+                                            counts, the last commands, the remote vehicles seen
+==========================================  ==================================================================
+
+Commands are queued (:meth:`ZenohPeer.take_commands`) and counted; a command that is not a JSON
+object is counted as rejected. States of vehicles published by OTHER rigs (``hil/*/*/state``) are
+kept in :attr:`ZenohPeer.remote` (a fleet run feeds them to its USBL: see the report to the lead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import json
+import math
+import threading
+from collections import deque
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from hil_bridge.errors import ConfigError
+from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, Peer, RunContext
+
+__all__ = ["ZenohPeer", "add_arguments", "make_peers", "open_session"]
+
+NS = 1_000_000_000
+DEFAULT_LISTEN = "tcp/127.0.0.1:17447"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("live telemetry (zenoh)")
+    g.add_argument("--zenoh", action="store_true", help="publish the run on zenoh (keys hil/<rig>/<vehicle>/...)")
+    g.add_argument("--zenoh-listen", default=DEFAULT_LISTEN, metavar="ENDPOINT",
+                   help=f"where the zenoh peer listens (default {DEFAULT_LISTEN})")
+    g.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT",
+                   help="a zenoh peer or router to connect to (repeatable)")
+    g.add_argument("--zenoh-rate", type=float, default=1.0, metavar="HZ",
+                   help="vehicle states per simulated second (default 1)")
+    g.add_argument("--zenoh-scout", action="store_true", help="turn multicast scouting on (off by default)")
+    g.add_argument("--zenoh-no-cdr", action="store_true", help="publish JSON only (no CDR copies)")
+
+
+def make_peers(spec: Any) -> list[Peer]:
+    extra = getattr(spec, "extra", {}) or {}
+    if not extra.get("zenoh"):
+        return []
+    return [ZenohPeer(listen=str(extra.get("zenoh_listen", DEFAULT_LISTEN)),
+                      connect=list(extra.get("zenoh_connect", []) or []),
+                      rate_hz=float(extra.get("zenoh_rate", 1.0)), scout=bool(extra.get("zenoh_scout", False)),
+                      cdr=not extra.get("zenoh_no_cdr", False))]
+
+
+def _config(listen: Sequence[str], connect: Sequence[str], scout: bool) -> Any:
+    import zenoh
+
+    cfg = {"mode": "peer", "listen": {"endpoints": list(listen)}, "connect": {"endpoints": list(connect)},
+           "scouting": {"multicast": {"enabled": scout}}}
+    return zenoh.Config.from_json5(json.dumps(cfg))
+
+
+def open_session(listen: str = DEFAULT_LISTEN, connect: Sequence[str] = (), scout: bool = False) -> Any:
+    """A zenoh peer session as the module docstring says (listen, or join the bridge already listening there)."""
+    import zenoh
+
+    try:
+        return zenoh.open(_config([listen] if listen else [], connect, scout))
+    except zenoh.ZError as first:
+        if not listen.startswith("tcp/"):
+            raise ConfigError(f"--zenoh-listen {listen}: {first}") from None
+        host = listen[4:].rsplit(":", 1)[0]
+        try:
+            return zenoh.open(_config([f"tcp/{host}:0"], [*connect, listen], scout))
+        except zenoh.ZError as exc:
+            raise ConfigError(f"--zenoh: cannot open a session on {listen}: {first}; joining it: {exc}") from None
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, tuple | list):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    return v
+
+
+def sample_json(sample: Any) -> dict[str, Any]:
+    """A sample dataclass as a JSON-ready dict with its type name."""
+    d = {f.name: _jsonable(getattr(sample, f.name)) for f in dataclasses.fields(sample)}
+    d["type"] = type(sample).__name__
+    return d
+
+
+class ZenohPeer(Peer):
+    """The ``--zenoh`` peer: see the module docstring."""
+
+    kind = "telemetry"
+    subscriptions = ALL_SAMPLES
+
+    def __init__(self, *, listen: str = DEFAULT_LISTEN, connect: Sequence[str] = (), rate_hz: float = 1.0,
+                 scout: bool = False, cdr: bool = True, name: str = "zenoh") -> None:
+        super().__init__(name)
+        if not (rate_hz > 0 and math.isfinite(rate_hz)):
+            raise ConfigError(f"--zenoh-rate {rate_hz}: expected a rate > 0 Hz")
+        self.listen = listen
+        self.connect = list(connect)
+        self.scout = scout
+        self.cdr = cdr
+        self.period_ns = round(NS / rate_hz)
+        self.session: Any = None
+        self._pubs: dict[str, Any] = {}
+        self._decls: list[Any] = []
+        self._next_state_ns = 0
+        self._lock = threading.Lock()
+        self._commands: deque[tuple[str, str, dict[str, Any]]] = deque(maxlen=1000)
+        self.counts = {"states": 0, "samples": 0, "events": 0, "commands": 0, "rejected_commands": 0, "queries": 0}
+        self.last_state: dict[str, dict[str, Any]] = {}
+        self.last_commands: dict[str, dict[str, Any]] = {}
+        self.remote: dict[str, dict[str, Any]] = {}
+        """``<rig>/<vehicle>`` of other rigs to their latest state (JSON as published)."""
+        self._msgs: Any = None
+        self._log: Callable[[str], None] | None = None
+        self._prefix = ""
+
+    # ------------------------------------------------------------------ lifecycle
+    def open(self, ctx: RunContext) -> None:
+        super().open(ctx)
+        import zenoh
+
+        self._prefix = f"hil/{ctx.rig_name}"
+        self.session = open_session(self.listen, self.connect, self.scout)
+        s = self.session
+        self._decls.append(s.declare_subscriber(f"{self._prefix}/*/cmd/*", self._on_command))
+        self._decls.append(s.declare_subscriber("hil/*/*/state", self._on_remote_state))
+        self._decls.append(s.declare_queryable(f"{self._prefix}/status", self._on_query))
+        self._json = zenoh.Encoding.APPLICATION_JSON
+        if self.cdr:
+            from hil_bridge.record.msgs import MsgFactory, make_typestore
+
+            self._msgs = MsgFactory(make_typestore())
+        self._next_state_ns = ctx.t0_ns
+        self._log = ctx.log
+        ctx.log = self._logged
+
+    def close(self) -> None:
+        s, self.session = self.session, None
+        if s is None:
+            return
+        for d in [*self._decls, *self._pubs.values()]:
+            with contextlib.suppress(Exception):  # the session may already be going down
+                d.undeclare()
+        self._decls.clear()
+        self._pubs.clear()
+        with contextlib.suppress(Exception):
+            s.close()
+
+    # ------------------------------------------------------------------ publishing
+    def _pub(self, key: str, encoding: Any) -> Any:
+        p = self._pubs.get(key)
+        if p is None:
+            import zenoh
+
+            p = self._pubs[key] = self.session.declare_publisher(
+                key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP, express=True)
+        return p
+
+    def _put_json(self, key: str, obj: Any) -> None:
+        self._pub(key, self._json).put(json.dumps(obj, separators=(",", ":")).encode())
+
+    def _put_cdr(self, key: str, msgtype: str, msg: Any) -> None:
+        import zenoh
+
+        p = self._pubs.get(key)
+        if p is None:
+            p = self._pub(key, zenoh.Encoding.APPLICATION_CDR.with_schema(msgtype))
+        p.put(bytes(self._msgs.serialize(msg, msgtype)))
+
+    def _utc(self, t_ns: int) -> int:
+        ctx = self.context
+        return ctx.start_utc_ns + t_ns - ctx.t0_ns
+
+    def on_samples(self, t_ns: int, items: Sequence[Delivered]) -> None:
+        if self.session is None:
+            return
+        for d in items:
+            base = f"{self._prefix}/{d.vehicle}/{d.sensor}"
+            body = sample_json(d.sample)
+            body["t_s"] = d.t_ns / NS
+            self._put_json(base, body)
+            if self._msgs is not None:
+                for suffix, msgtype, msg in self._msgs.sample(d.sensor, self._utc(d.t_ns), d.sample):
+                    self._put_cdr(f"{base}/{suffix}/cdr", msgtype, msg)
+            self.counts["samples"] += 1
+
+    def on_cycle(self, t_ns: int, state: CycleState) -> None:
+        if self.session is None or t_ns < self._next_state_ns:
+            return
+        self._next_state_ns = (t_ns // self.period_ns + 1) * self.period_ns
+        frame = self.context.frame
+        vehicles = {state.vehicle: (state.eta, state.nu), **state.others}
+        for name, (eta, nu) in vehicles.items():
+            lat, lon, _h = frame.geodetic_of(float(eta[0]), float(eta[1]), float(eta[2]))
+            body: dict[str, Any] = {
+                "t_s": t_ns / NS, "utc": self._utc(t_ns) / NS, "lat": lat, "lon": lon, "depth_m": float(eta[2]),
+                "north_m": float(eta[0]), "east_m": float(eta[1]), "roll_deg": math.degrees(eta[3]),
+                "pitch_deg": math.degrees(eta[4]), "heading_deg": math.degrees(eta[5]) % 360.0,
+                "u_m_s": float(nu[0]), "v_m_s": float(nu[1]), "w_m_s": float(nu[2])}
+            if name == state.vehicle:
+                sp = state.setpoints
+                body["setpoints"] = {"pump_cc": sp.pump_cc, "battery_m": sp.battery_m, "rudder_rad": sp.rudder_rad,
+                                     "thruster": sp.thruster}
+                body["actuators"] = [float(x) for x in state.actuators]
+            body = _jsonable(body)
+            self._put_json(f"{self._prefix}/{name}/state", body)
+            if self._msgs is not None:
+                self._put_cdr(f"{self._prefix}/{name}/state/cdr", "nav_msgs/msg/Odometry",
+                              self._msgs.odometry(self._utc(t_ns), name, eta, nu))
+            with self._lock:
+                self.last_state[name] = body
+            self.counts["states"] += 1
+
+    def event(self, kind: str, text: str, t_ns: int | None = None) -> None:
+        if self.session is None or self.ctx is None:
+            return
+        t = self.ctx.sim_clock() if t_ns is None else t_ns
+        self._put_json(f"{self._prefix}/events", {"t_s": t / NS, "kind": kind, "text": text})
+        self.counts["events"] += 1
+
+    def _logged(self, line: str) -> None:
+        self.event("log", line)
+        if self._log is not None:
+            self._log(line)
+
+    def on_end(self, t_ns: int, reason: str) -> None:
+        self.event("run", f"end: {reason}", t_ns)
+
+    # ------------------------------------------------------------------ input (zenoh's threads)
+    def _on_command(self, sample: Any) -> None:
+        key = str(sample.key_expr)
+        parts = key.split("/")
+        vehicle, what = parts[-3], parts[-1]
+        try:
+            body = json.loads(sample.payload.to_bytes())
+            if not isinstance(body, dict):
+                raise ValueError("not an object")
+            if what == "actuators":
+                body = {k: float(body[k]) for k in ("pump_cc", "battery_m", "rudder_rad", "thruster") if k in body}
+                if not body or not all(math.isfinite(v) for v in body.values()):
+                    raise ValueError("no finite actuator field")
+        except (ValueError, TypeError, UnicodeDecodeError):
+            with self._lock:
+                self.counts["rejected_commands"] += 1
+            return
+        with self._lock:
+            self._commands.append((vehicle, what, body))
+            self.last_commands[f"{vehicle}/{what}"] = body
+            self.counts["commands"] += 1
+
+    def _on_remote_state(self, sample: Any) -> None:
+        parts = str(sample.key_expr).split("/")
+        if len(parts) != 4 or f"hil/{parts[1]}" == self._prefix:
+            return
+        try:
+            body = json.loads(sample.payload.to_bytes())
+        except ValueError:
+            return
+        with self._lock:
+            self.remote[f"{parts[1]}/{parts[2]}"] = body
+
+    def _on_query(self, query: Any) -> None:
+        with self._lock:
+            self.counts["queries"] += 1
+            ctx = self.ctx
+            body = {"rig": ctx.rig_name if ctx else None, "t_s": ctx.sim_clock() / NS if ctx else None,
+                    "mode": str(getattr(ctx.mode, "value", ctx.mode)) if ctx else None,
+                    "vehicles": dict(self.last_state), "counts": dict(self.counts),
+                    "last_commands": dict(self.last_commands), "remote": sorted(self.remote)}
+        query.reply(f"{self._prefix}/status", json.dumps(_jsonable(body)).encode())
+
+    def take_commands(self) -> list[tuple[str, str, dict[str, Any]]]:
+        """The commands received since the last call: (vehicle, ``actuators`` | ``mission``, body)."""
+        with self._lock:
+            out = list(self._commands)
+            self._commands.clear()
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        with self._lock:
+            return {"zenoh": {"prefix": self._prefix, **self.counts, "remote_vehicles": sorted(self.remote)}}
