@@ -18,6 +18,7 @@ AREAS: dict[str, str] = {
     "codecs": "hil_bridge.benchmarks.codecs",
     "realtime": "hil_bridge.benchmarks.realtime",
     "loopback": "hil_bridge.benchmarks.loopback",
+    "record": "hil_bridge.benchmarks.record",
 }
 
 

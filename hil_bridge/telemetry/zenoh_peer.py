@@ -108,11 +108,14 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
-def sample_json(sample: Any) -> dict[str, Any]:
-    """A sample dataclass as a JSON-ready dict with its type name."""
+def sample_json(sample: Any, t_s: float | None = None) -> bytes:
+    """A sample dataclass as JSON: its fields (nan and inf as null), ``type`` its class name, ``t_s``."""
+    cls = type(sample)
     d = {f.name: _jsonable(getattr(sample, f.name)) for f in dataclasses.fields(sample)}
-    d["type"] = type(sample).__name__
-    return d
+    d["type"] = cls.__name__
+    if t_s is not None:
+        d["t_s"] = t_s
+    return json.dumps(d, separators=(",", ":")).encode()
 
 
 class ZenohPeer(Peer):
@@ -208,9 +211,7 @@ class ZenohPeer(Peer):
             return
         for d in items:
             base = f"{self._prefix}/{d.vehicle}/{d.sensor}"
-            body = sample_json(d.sample)
-            body["t_s"] = d.t_ns / NS
-            self._put_json(base, body)
+            self._pub(base, self._json).put(sample_json(d.sample, d.t_ns / NS))
             if self._msgs is not None:
                 for suffix, msgtype, msg in self._msgs.sample(d.sensor, self._utc(d.t_ns), d.sample):
                     self._put_cdr(f"{base}/{suffix}/cdr", msgtype, msg)

@@ -128,14 +128,17 @@ ctx.rig_name = sys.argv[1]
 peer = ZenohPeer(listen=sys.argv[2], cdr=False)
 peer.open(ctx)
 print("open", flush=True)
-deadline = time.monotonic() + 20
+deadline = time.monotonic() + 30
 k = 0
+seen_at = None
 while time.monotonic() < deadline:
     k += 1
     clk.t = k * 4 * NS
     peer.on_cycle(clk.t, state(clk.t))
     time.sleep(0.05)
-    if any(r.endswith("/glider") for r in peer.remote) and k > 20:
+    if seen_at is None and any(r.endswith("/glider") for r in peer.remote):
+        seen_at = time.monotonic()
+    if seen_at is not None and time.monotonic() - seen_at > 3.0:  # keep publishing for the other one
         break
 print(sorted(peer.remote), flush=True)
 peer.close()
