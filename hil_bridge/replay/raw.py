@@ -204,14 +204,14 @@ class RawReplayer:
             return
         n = len(item.data.data) if isinstance(item.data, CanFrame) else len(item.data)
         if self.mode in ("max", "lockstep"):
-            deadline = time.monotonic() + self.timeout_s
-            while True:
-                port.pump()
-                room = port.room()
-                if room is None or room >= n or time.monotonic() > deadline:
-                    break
-                self._drain()
-                self._wait_fds(0.0005)
+            room = port.room()
+            if room is not None and room < n:  # the reader is behind: let it catch up (bounded)
+                deadline = time.monotonic() + self.timeout_s
+                while room is not None and room < n and time.monotonic() < deadline:
+                    self._drain()
+                    self._wait_fds(0.0005)
+                    port.pump()
+                    room = port.room()
         ok = port.send(item.data)
         r = self.result
         r.items += 1
