@@ -43,6 +43,7 @@ PEER_MODULES: tuple[str, ...] = (
     "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
     "hil_bridge.record.plots",         # --plots DIR
     "hil_bridge.telemetry.zenoh_peer", # --zenoh: live telemetry and commands over zenoh
+    "hil_bridge.telemetry.foxglove_view",  # --foxglove [PORT]: a live view in Foxglove
 )
 
 LINK_KINDS: Mapping[str, str] = {
