@@ -25,12 +25,18 @@ def main() -> None:
     got = {fd: bytearray() for fd in fds}
     print("ready", flush=True)
     last = time.monotonic()
-    while sum(len(b) for b in got.values()) < total and time.monotonic() - last < 3.0:
-        r, _, _ = select.select(list(fds), [], [], 0.2)
+    open_fds = set(fds)
+    while open_fds and sum(len(b) for b in got.values()) < total and time.monotonic() - last < 3.0:
+        r, _, _ = select.select(list(open_fds), [], [], 0.2)
         for fd in r:
             try:
                 data = os.read(fd, 65536)
             except BlockingIOError:
+                continue
+            except OSError:  # EIO: the bridge closed its side
+                data = b""
+            if not data:
+                open_fds.discard(fd)
                 continue
             got[fd].extend(data)
             last = time.monotonic()

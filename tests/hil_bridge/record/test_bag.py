@@ -258,3 +258,51 @@ def test_disk_full_mid_run_stops_the_recording_not_the_run(tmp_path: Path, small
     rec = recover(small_fs / "bag", tmp_path / "rec")
     assert rec.topics["/glider/gps/fix"] > 10
     assert not math.isnan(rec.last_ns or math.nan)
+
+
+def test_can_frames_in_both_directions(tmp_path: Path) -> None:
+    from hil_bridge.transports import open_transport
+    from hil_bridge.transports.can_bus import CanFrame
+
+    clk = Clock()
+    ctx = context(tmp_path, clk)
+    r = BagRecorder(tmp_path / "bag", "mcap", min_free_mb=1)
+    r.open(ctx)
+    port = ctx.open_port("actuators", "can://virtual/hb-record")
+    other = open_transport("can://virtual/hb-record", run_dir=tmp_path).open()
+    try:
+        clk.t = 3 * NS
+        assert port.send(CanFrame(0x18FF0102, b"\x01\x02\x03", True))
+        assert other.send(CanFrame(0x123, b"\xaa", False))
+        got = None
+        deadline = time.monotonic() + 5
+        while got is None and time.monotonic() < deadline:
+            got = port.recv()
+        assert got == CanFrame(0x123, b"\xaa", False)
+    finally:
+        other.close()
+        port.close()
+        r.close()
+    frames = [m for _, m in _read_any(tmp_path / "bag")["/can/actuators"]]
+    assert [(m.direction, m.can_id, m.extended, bytes(m.data)) for m in frames] == [
+        (0, 0x18FF0102, True, b"\x01\x02\x03"), (1, 0x123, False, b"\xaa")]
+
+
+def test_bag_cli_recover_and_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from hil_bridge.cli import main
+
+    clk = Clock()
+    r = BagRecorder(tmp_path / "killed", "mcap", min_free_mb=1)
+    r.open(context(tmp_path, clk))
+    for c in range(1, 11):
+        clk.t = c * 4 * NS
+        r.on_samples(clk.t, [Delivered(clk.t, "glider", n, s) for n, s in samples(clk.t)])
+    # never closed: what a killed run leaves
+    assert main(["bag", "recover", str(tmp_path / "killed"), "--out", str(tmp_path / "fixed")]) == 0
+    out = capsys.readouterr().out
+    assert f"{tmp_path / 'fixed'}:" in out and "messages on" in out
+    assert main(["bag", "info", str(tmp_path / "fixed")]) == 0
+    info = capsys.readouterr().out
+    assert "/glider/gps/fix\tsensor_msgs/msg/NavSatFix\t10" in info
+    assert main(["bag", "recover", str(tmp_path / "nothing")]) == 2
+    assert "no such bag" in capsys.readouterr().err

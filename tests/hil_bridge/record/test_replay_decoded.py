@@ -4,6 +4,7 @@ pty is parsed by pynmea2 and matches the bag."""
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -121,3 +122,29 @@ def test_bad_maps_are_one_line(tmp_path: Path) -> None:
         BagSampleSource(bag, inst, {"/nope": "gps"})
     with pytest.raises(ConfigError, match="TOPIC=INSTRUMENT"):
         parse_map(["/fix"])
+
+
+def test_replay_command_decoded_mode_onto_a_pty_read_by_another_process(tmp_path: Path) -> None:
+    import subprocess
+
+    here = Path(__file__).parent
+    bag = write_field_bag(tmp_path / "field.mcap", n=12)
+    proc = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "replay", str(bag), "loopback", "--map",
+                             "/fix=gps", "--map", "/nope=gps", "--run-dir", str(tmp_path / "run")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=here.parents[2])
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and err.strip().endswith("the bag has no topic '/nope'") and "\n" not in err.strip()
+    proc = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "replay", str(bag), "loopback", "--map",
+                             "/fix=gps", "--speed", "50", "--run-dir", str(tmp_path / "run")],
+                            stdout=subprocess.PIPE, text=True, cwd=here.parents[2])
+    assert proc.stdout is not None
+    ports = json.loads(proc.stdout.readline())["ports"]
+    assert set(ports) == {"gps"}
+    reader = subprocess.run([sys.executable, str(here / "ptyreader.py"), str(tmp_path), "100000000", ports["gps"]],
+                            capture_output=True, text=True, timeout=60)
+    summary = json.loads(proc.communicate(timeout=60)[0])
+    assert reader.returncode == 0 and summary["dropped"] == 0
+    text = (tmp_path / Path(ports["gps"]).name).with_suffix(".bin").read_bytes().decode()
+    ggas = [pynmea2.parse(line) for line in text.splitlines() if "GGA" in line]
+    assert len(ggas) == 12 and ggas[11].latitude == pytest.approx(47.5 + 11e-5, abs=1e-6)
+    assert summary["unknown_types"]["sensor_msgs/msg/BatteryState"] == 12
