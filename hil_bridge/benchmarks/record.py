@@ -188,19 +188,20 @@ def _synthetic_recording(hours: float) -> Any:
     return rec
 
 
-def _replay(quick: bool, tmp: Path) -> dict[str, Any]:
+def _replay(quick: bool, tmp: Path, *, realtime_s: float | None = None) -> dict[str, Any]:
     from hil_bridge.replay.raw import RawReplayer
 
-    hours = 1 / 6 if quick else 2.0
+    hours = (realtime_s / 3600) if realtime_s else (1 / 6 if quick else 2.0)
     rec = _synthetic_recording(hours)
     clk = _Clock()
-    ctx = _ctx(tmp / "replay", clk)
-    (tmp / "replay").mkdir()
+    sub = tmp / ("realtime" if realtime_s else "replay")
+    ctx = _ctx(sub, clk)
+    sub.mkdir()
     names = {"gps": "ttyGPS", "dvl": "ttyDVL", "altimeter": "ttyALT", "pressure": "ttyPRS", "flight_computer": "ttyFC"}
     ports = {n: ctx.open_port(n, f"pty://{dev}?max_backlog=65536") for n, dev in names.items()}
     total = sum(len(i.data) for i in rec.sent if isinstance(i.data, bytes))
     reader = subprocess.Popen([sys.executable, "-c", _READER, str(total),
-                               *(str(tmp / "replay" / d) for d in names.values())], stdout=subprocess.PIPE, text=True)
+                               *(str(sub / d) for d in names.values())], stdout=subprocess.PIPE, text=True)
     assert reader.stdout is not None
     reader.stdout.readline()
     deadline = time.monotonic() + 10
@@ -208,10 +209,12 @@ def _replay(quick: bool, tmp: Path) -> dict[str, Any]:
         for p in ports.values():
             p.pump()
         time.sleep(0.01)
-    result = RawReplayer(rec, ports, mode="max").run()
+    result = RawReplayer(rec, ports, mode="realtime" if realtime_s else "max").run()
     got = int(reader.communicate(timeout=60)[0].strip() or 0)
     for p in ports.values():
         p.close()
+    if realtime_s:
+        return {"replay_realtime_lateness_us": result.lateness_us(), "replay_realtime_items": result.items}
     sim_s = hours * 3600
     return {"rtf_replay_raw": round(sim_s / result.wall_s), "replay_raw_hours": round(hours, 3),
             "replay_raw_bytes": total, "replay_raw_bytes_read": got, "replay_raw_dropped": result.dropped}
@@ -242,5 +245,6 @@ def run(quick: bool) -> dict[str, Any]:
         out.update(_bag_write(quick, tmp))
         out.update(_zenoh(quick, tmp))
         out.update(_replay(quick, tmp))
+        out.update(_replay(quick, tmp, realtime_s=10.0 if quick else 30.0))
         out.update(_replay_load(quick, tmp))
         return out

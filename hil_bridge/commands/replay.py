@@ -174,7 +174,8 @@ def _raw(args: argparse.Namespace, rig: Any, mode: str, speed: float) -> tuple[d
             "mode": mode, "source": rec.source, "items": result.items, "bytes": result.bytes,
             "dropped": result.dropped, "per_port": result.per_port, "ticks": result.ticks,
             "sim_seconds": ((result.t_last_ns or 0) - (result.t_first_ns or 0)) / 1e9, "wall_seconds": result.wall_s,
-            "ports_not_in_rig": skipped, "readers_absent": absent, "stopped": rec.stopped}
+            "ports_not_in_rig": skipped, "readers_absent": absent, "stopped": rec.stopped,
+            "lateness_us": result.lateness_us()}
         status = 0
         if mode == "lockstep" and fc_port is not None:
             old = commands(rec.received_bytes(fc_port))

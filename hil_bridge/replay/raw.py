@@ -139,6 +139,19 @@ class ReplayResult:
     t_first_ns: int | None = None
     t_last_ns: int | None = None
     wall_s: float = 0.0
+    lateness_ns: list[int] = field(default_factory=list)
+    """Paced modes: how late each item went out after its due wall time (ns)."""
+
+    def lateness_us(self) -> dict[str, float]:
+        """p50, p90, p99 and max of :attr:`lateness_ns` in microseconds (paced modes)."""
+        if not self.lateness_ns:
+            return {}
+        v = sorted(self.lateness_ns)
+
+        def q(p: float) -> float:
+            return round(v[min(len(v) - 1, int(p * len(v)))] / 1e3, 1)
+
+        return {"p50": q(0.5), "p90": q(0.9), "p99": q(0.99), "max": round(v[-1] / 1e3, 1)}
 
 
 class RawReplayer:
@@ -247,8 +260,9 @@ class RawReplayer:
                 while (left := due - wall_clock()) > 200_000:
                     self._drain()
                     sleep(min((left - 200_000) / 1e9, 0.05))
-                while wall_clock() < due:
+                while (now := wall_clock()) < due:
                     pass
+                r.lateness_ns.append(now - due)
             if self._clock is not None:
                 self._clock.t_ns = item.t_sim_ns
             self._send(item)
@@ -285,6 +299,7 @@ class RawReplayPeer(Peer):
         self._i = 0
         self._t0 = rec.sent[0].t_sim_ns if rec.sent else 0
         self._replayer: RawReplayer | None = None
+        self._behind: str | None = None
 
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
@@ -292,18 +307,30 @@ class RawReplayPeer(Peer):
         self._replayer = RawReplayer(self.rec, opened, mode="max")
 
     def service(self, t_ns: int) -> None:
+        """Send every item the run's time has reached, as far as each reader has room (never blocks)."""
         rp = self._replayer
         if rp is None:
             return
-        items = self.rec.sent
-        while self._i < len(items) and items[self._i].t_sim_ns - self._t0 <= t_ns - self.context.t0_ns:
-            rp._send(items[self._i])
-            self._i += 1
         rp._drain()
+        items = self.rec.sent
+        self._behind = None
+        while self._i < len(items) and items[self._i].t_sim_ns - self._t0 <= t_ns - self.context.t0_ns:
+            item = items[self._i]
+            port = rp.ports.get(item.port)
+            if port is not None:
+                n = len(item.data.data) if isinstance(item.data, CanFrame) else len(item.data)
+                room = port.room()
+                if room is not None and room < n:
+                    self._behind = item.port
+                    return
+                rp._send(item)
+            self._i += 1
         if self._i >= len(items):
             self.ended = "replay finished"
 
     def holds(self, t_ns: int) -> Hold | None:
+        if self._behind is not None:
+            return Hold("flow", f"replay: the reader of {self._behind} is behind")
         return None
 
     def waitables(self) -> list[int]:

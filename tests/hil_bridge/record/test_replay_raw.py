@@ -144,3 +144,35 @@ def test_a_bag_without_raw_bytes_is_one_line(tmp_path: Path) -> None:
     path = write_field_bag(tmp_path / "field.mcap")
     with pytest.raises(ConfigError, match="no raw port bytes"):
         raw_from_bag(path)
+
+
+def test_raw_replay_as_a_peer_sends_each_item_when_the_run_reaches_it(recording: tuple[Path, bytes, bytes],
+                                                                      tmp_path: Path) -> None:
+    from hil_bridge.replay.raw import RawReplayPeer
+
+    src, gps, dvl = recording
+    rec = raw_from_bag(src / "bag")
+    clk = Clock()
+    (tmp_path / "run").mkdir()
+    ctx = context(tmp_path / "run", clk)
+    peer = RawReplayPeer(rec, PORTS)
+    peer.open(ctx)
+    reader = _reader(tmp_path / "run", tmp_path / "read", len(gps) + len(dvl))
+    ports = ctx.ports
+    _wait_peer(ports)
+    sent_at: list[int] = []
+    while peer.ended is None:
+        before = peer.summary()["replay"]["items"]
+        peer.service(clk.t)
+        while peer.holds(clk.t) is not None:  # as the loop does: wait on the readers, service again
+            time.sleep(0.001)
+            peer.service(clk.t)
+        sent_at.extend([clk.t] * (peer.summary()["replay"]["items"] - before))
+        clk.t += 4 * NS
+    reader.wait(30)
+    peer.close()
+    # items go out in the cycle that reaches their recorded time, never before
+    assert [t // (4 * NS) for t in sent_at] == [-(-i.t_sim_ns // (4 * NS)) for i in rec.sent]
+    assert (tmp_path / "read" / "ttyGPS.bin").read_bytes() == gps
+    assert (tmp_path / "read" / "ttyDVL.bin").read_bytes() == dvl
+    assert peer.summary()["replay"]["dropped"] == 0
