@@ -28,7 +28,8 @@ are inside the first chunks). It lacks the summary, the footer and ``metadata.ya
 ``hil-bridge bag recover PATH`` reads the records that are whole (the ``mcap`` library's
 :class:`~mcap.stream_reader.StreamReader` reads the same) and writes a proper bag beside it. SQLite3:
 committed each simulated second (``recover`` rebuilds ``metadata.yaml`` from the database). ROS 1:
-chunks are written each second, but a killed ROS 1 bag has no index and is not recovered here.
+a chunk is written each second; ``recover`` reads the whole chunks of a killed ``.bag`` (no index)
+and writes them as a complete ``<name>-recovered.bag``.
 
 Errors: an unwritable path, an existing path or too little free space (``--record-min-free-mb``) is
 one :class:`~hil_bridge.errors.ConfigError` line at ``open()``, before the clock starts. A write that
@@ -42,6 +43,7 @@ import argparse
 import json
 import shutil
 import sqlite3
+import struct
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -463,8 +465,8 @@ def recover(path: Path, out: Path | None = None) -> Recovered:
     db3 = sorted(path.glob("*.db3")) if path.is_dir() else []
     if db3:
         items: Iterator[tuple[str, str, str, str, int, bytes]] = _scan_db3(db3[0])
-    elif path.suffix == ".bag" or (path.is_file() and path.read_bytes()[:13] == b"#ROSBAG V2.0\n"):
-        raise DecodeError(f"{path}: ROS 1 bags are not recovered here (use `rosbag reindex`)")
+    elif path.is_file() and _is_ros1(path):
+        return _recover_ros1(path, dst if out is not None else path.with_name(path.stem + "-recovered.bag"))
     else:
         items = scan_mcap(_mcap_file(path))
     w = Writer(dst, version=9, storage_plugin=StoragePlugin.MCAP)
@@ -509,6 +511,108 @@ def _types_from_bundle(text: str, msgtype: str, parse: Callable[[str, str], Any]
                 name = f"{pkg}/msg/{base}"
             types.update(parse(body, name))
     return types
+
+
+ROS1_MAGIC = b"#ROSBAG V2.0\n"
+
+
+def _is_ros1(path: Path) -> bool:
+    with path.open("rb") as f:
+        return f.read(len(ROS1_MAGIC)) == ROS1_MAGIC
+
+
+def _ros1_fields(buf: bytes) -> dict[str, bytes]:
+    out: dict[str, bytes] = {}
+    i = 0
+    while i + 4 <= len(buf):
+        (n,) = struct.unpack_from("<I", buf, i)
+        name, _, value = buf[i + 4: i + 4 + n].partition(b"=")
+        out[name.decode()] = value
+        i += 4 + n
+    return out
+
+
+def _ros1_records(buf: bytes, start: int = 0) -> Iterator[tuple[int, dict[str, bytes], bytes, int]]:
+    """(offset, header fields, data, end offset) of each whole record from ``start``; stops at a cut record."""
+    i = start
+    while i + 4 <= len(buf):
+        (hl,) = struct.unpack_from("<I", buf, i)
+        if i + 4 + hl + 4 > len(buf):
+            return
+        hdr = _ros1_fields(buf[i + 4: i + 4 + hl])
+        (dl,) = struct.unpack_from("<I", buf, i + 4 + hl)
+        end = i + 8 + hl + dl
+        if end > len(buf):
+            return
+        yield i, hdr, buf[i + 8 + hl: end], end
+        i = end
+
+
+def scan_ros1(path: Path) -> tuple[dict[int, tuple[str, str, str, str]], list[tuple[int, int, bytes]], str | None]:
+    """Connections (id to topic, type, md5sum, definition) and messages (conn, time ns, data) of the whole
+    chunks of a ROS 1 bag, index or not (a killed writer's), and where the reading stopped (None: the end)."""
+    import bz2
+
+    data = path.read_bytes()
+    conns: dict[int, tuple[str, str, str, str]] = {}
+    msgs: list[tuple[int, int, bytes]] = []
+    pos = len(ROS1_MAGIC)
+    stopped: str | None = None
+
+    def inner(buf: bytes) -> None:
+        for _, h, d, _ in _ros1_records(buf):
+            op = h.get("op", b"\0")[0]
+            if op == 0x07:
+                c = _ros1_fields(d)
+                cid = struct.unpack("<I", h["conn"])[0]
+                conns[cid] = (c["topic"].decode(), c["type"].decode(), c["md5sum"].decode(),
+                              c.get("message_definition", b"").decode())
+            elif op == 0x02:
+                cid = struct.unpack("<I", h["conn"])[0]
+                sec, nsec = struct.unpack("<II", h["time"])
+                msgs.append((cid, sec * 1_000_000_000 + nsec, d))
+
+    for off, h, d, end in _ros1_records(data, pos):
+        op = h.get("op", b"\0")[0]
+        if op == 0x05:
+            comp = h.get("compression", b"none").decode()
+            try:
+                raw = d if comp == "none" else bz2.decompress(d) if comp == "bz2" else None
+            except (OSError, ValueError) as exc:
+                stopped = f"stopped at byte {off}: chunk does not decompress ({exc})"
+                break
+            if raw is None:
+                stopped = f"stopped at byte {off}: {comp} chunks are not recovered here"
+                break
+            inner(raw)
+        elif op == 0x07:
+            inner(data[off:end])
+        pos = end
+    if stopped is None and pos < len(data):
+        stopped = f"stopped at byte {pos} of {len(data)}: the record there is cut short"
+    return conns, msgs, stopped
+
+
+def _recover_ros1(path: Path, dst: Path) -> Recovered:
+    from rosbags.rosbag1 import Writer as Writer1
+
+    if dst.exists():
+        raise ConfigError(f"{dst}: exists already (remove it or give --out)")
+    conns, msgs, stopped = scan_ros1(path)
+    if not msgs:
+        raise DecodeError(f"{path}: no readable message ({stopped or 'empty'})")
+    topics: dict[str, int] = {}
+    with Writer1(dst) as w:
+        out = {}
+        for cid, (topic, msgtype, md5, text) in sorted(conns.items()):
+            pkg, _, name = msgtype.partition("/")
+            out[cid] = w.add_connection(topic, f"{pkg}/msg/{name}", msgdef=text, md5sum=md5)
+        for cid, t, d in msgs:
+            if cid in out:
+                w.write(out[cid], t, d)
+                topic = conns[cid][0]
+                topics[topic] = topics.get(topic, 0) + 1
+    return Recovered(dst, sum(topics.values()), topics, max(t for _, t, _ in msgs), stopped)
 
 
 def _scan_db3(db: Path) -> Iterator[tuple[str, str, str, str, int, bytes]]:

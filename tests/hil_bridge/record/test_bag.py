@@ -306,3 +306,29 @@ def test_bag_cli_recover_and_info(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert "/glider/gps/fix\tsensor_msgs/msg/NavSatFix\t10" in info
     assert main(["bag", "recover", str(tmp_path / "nothing")]) == 2
     assert "no such bag" in capsys.readouterr().err
+
+
+def test_sigkill_of_a_ros1_writer_recovers(tmp_path: Path) -> None:
+    bag = tmp_path / "run.bag"
+    script = WRITER.replace('"mcap"', '"ros1"')
+    proc = subprocess.Popen([sys.executable, "-c", script, str(bag), str(Path(__file__).parent)],
+                            stdout=subprocess.PIPE, text=True, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.stdout is not None
+    reached = 0
+    while reached < 20 * NS:
+        line = proc.stdout.readline()
+        assert line, "writer died"
+        reached = int(line)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    from rosbags.highlevel import AnyReader
+
+    with pytest.raises(Exception), AnyReader([bag]) as rd:  # noqa: B017 (rosbags needs the index it never wrote)
+        list(rd.messages())
+    rec = recover(bag)
+    assert rec.out == tmp_path / "run-recovered.bag"
+    got = _read_any(rec.out)
+    utc0 = int(START.timestamp() * NS)
+    older = {utc0 + k * NS // 2 for k in range(1, 2 * reached // NS - 2)}
+    assert older <= {t for t, _ in got["/glider/gps/fix"]}
+    assert got["/glider/gps/fix"][0][1].header.seq >= 1  # ROS 1 Header
