@@ -590,6 +590,12 @@ def scan_ros1(path: Path) -> tuple[dict[int, tuple[str, str, str, str]], list[tu
         pos = end
     if stopped is None and pos < len(data):
         stopped = f"stopped at byte {pos} of {len(data)}: the record there is cut short"
+        # an uncompressed chunk cut short still holds whole records up to the cut
+        if pos + 4 <= len(data):
+            (hl,) = struct.unpack_from("<I", data, pos)
+            h = _ros1_fields(data[pos + 4: pos + 4 + hl]) if pos + 4 + hl <= len(data) else {}
+            if h.get("op", b"\0")[0] == 0x05 and h.get("compression", b"none") == b"none":
+                inner(data[pos + 8 + hl:])
     return conns, msgs, stopped
 
 

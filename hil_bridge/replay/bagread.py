@@ -41,6 +41,7 @@ class Bag:
         self._types: dict[str, Any] = {}
         self._counts: dict[str, tuple[str, int]] = {}
         self.undecodable: Counter[str] = Counter()
+        self._ros1 = False
 
     def __enter__(self) -> Self:
         return self
@@ -68,6 +69,12 @@ class Bag:
             return
         except Exception as exc:  # rosbags raises several kinds; fall back to the record-by-record scan
             first = str(exc)
+        if self.path.is_file():
+            from hil_bridge.record.bag import _is_ros1
+
+            if _is_ros1(self.path):
+                self._load_ros1()
+                return
         mcap = self._mcap_file()
         if mcap is None:
             raise DecodeError(f"{self.path}: not readable: {first}")
@@ -108,6 +115,38 @@ class Bag:
         if not items and self.stopped:
             raise DecodeError(f"{self.path}: no readable message ({self.stopped})")
 
+    def _load_ros1(self) -> None:
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+        from hil_bridge.record.bag import _types_from_bundle, scan_ros1
+
+        conns, msgs, stopped = scan_ros1(self.path)
+        self.stopped = f"{self.path}: {stopped}" if stopped else None
+        ts = get_typestore(Stores.EMPTY)
+        types: dict[int, str] = {}
+        for cid, (topic, msgtype, _md5, text) in conns.items():
+            pkg, _, name = msgtype.partition("/")
+            mt = f"{pkg}/msg/{name}"
+            types[cid] = mt
+            try:
+                ts.register(_types_from_bundle(text, mt, get_types_from_msg))
+            except Exception:
+                self.undecodable[mt] += 0
+            self._counts.setdefault(topic, (mt, 0))
+        items = []
+        for cid, t, data in msgs:
+            if cid in conns:
+                topic = conns[cid][0]
+                mt, n = self._counts[topic]
+                self._counts[topic] = (mt, n + 1)
+                items.append((topic, types[cid], t, data))
+        items.sort(key=lambda x: x[2])
+        self._scan = items
+        self._ts = ts
+        self._ros1 = True
+        if not items:
+            raise DecodeError(f"{self.path}: no readable message ({stopped or 'empty'})")
+
     def topics(self) -> dict[str, tuple[str, int]]:
         """Topic to (message type, message count)."""
         if self._reader is None and self._scan is None:
@@ -124,7 +163,8 @@ class Bag:
                 if topics is not None and topic not in topics:
                     continue
                 try:
-                    msg = self._ts.deserialize_cdr(data, msgtype)
+                    msg = (self._ts.deserialize_ros1(data, msgtype) if self._ros1
+                           else self._ts.deserialize_cdr(data, msgtype))
                 except Exception:
                     self.undecodable[msgtype] += 1
                     continue

@@ -148,3 +148,14 @@ def test_replay_command_decoded_mode_onto_a_pty_read_by_another_process(tmp_path
     ggas = [pynmea2.parse(line) for line in text.splitlines() if "GGA" in line]
     assert len(ggas) == 12 and ggas[11].latitude == pytest.approx(47.5 + 11e-5, abs=1e-6)
     assert summary["unknown_types"]["sensor_msgs/msg/BatteryState"] == 12
+
+
+def test_truncated_ros1_bag_replays_what_is_readable(tmp_path: Path) -> None:
+    bag = write_ros1_bag(tmp_path / "field.bag", n=400)
+    data = bag.read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: int(len(data) * 0.7)])  # the index (at the end) and part of the chunks gone
+    src = BagSampleSource(cut, rig_instruments(RIG), {"/gps/fix": "gps"}, lat_deg=10.0)
+    gps = [s for _, _, n, s in _cycles(src) if n == "gps"]
+    assert 0 < len(gps) < 400 and gps[5].lat_deg == pytest.approx(10.0005)
+    assert src.stopped is not None and "stopped at byte" in src.stopped
