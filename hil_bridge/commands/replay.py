@@ -79,7 +79,11 @@ class _Clock:
         return self.t_ns
 
 
-def _open_ports(rig: Any, names: list[str], args: argparse.Namespace, clock: _Clock) -> tuple[dict[str, Any], Any]:
+def _open_ports(rig: Any, names: list[str], args: argparse.Namespace, clock: _Clock, *, mode: str = "max",
+                speed: float = 1.0) -> tuple[dict[str, Any], Any]:
+    """The rig's ports of ``names`` (and the --record bag's hook). In the wall-paced modes the ptys pace their
+    bytes at the reader's baud rate on a clock running ``speed`` times the wall clock, as in a run."""
+    import time
     from datetime import UTC, datetime
 
     from hil_bridge.run.peer import RunContext
@@ -91,6 +95,9 @@ def _open_ports(rig: Any, names: list[str], args: argparse.Namespace, clock: _Cl
     ctx = RunContext(mode=Mode.MAX, speed=1.0, period_ns=0, frame=LocalFrame(rig.start.lat_deg, rig.start.lon_deg),
                      start_utc=datetime.now(UTC), t0_ns=0, run_dir=args.run_dir, seed=0, rig_name=rig.name,
                      sim_clock=clock, log=lambda s: print(s, file=sys.stderr))
+    if mode in ("realtime", "speed"):
+        k = speed if mode == "speed" else 1.0
+        ctx.pacing_clock = lambda: int(time.monotonic_ns() * k)
     recorder = None
     if args.record is not None:
         from hil_bridge.record.bag import BagRecorder
@@ -143,6 +150,19 @@ def _wait_readers(ports: dict[str, Any], seconds: float) -> list[str]:
         time.sleep(0.02)
 
 
+def _drain_out(ports: dict[str, Any], timeout_s: float) -> None:
+    """Let paced output reach the readers before the ports close (bounded by ``timeout_s``)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for p in ports.values():
+            p.pump()
+        if all(p.backlog() == 0 for p in ports.values()):
+            return
+        time.sleep(0.005)
+
+
 def _raw(args: argparse.Namespace, rig: Any, mode: str, speed: float) -> tuple[dict[str, Any], int]:
     from hil_bridge.replay.raw import RawReplayer, raw_from_bag, raw_from_taps
     from hil_bridge.replay.regression import commands, compare, parse_tolerances
@@ -153,7 +173,7 @@ def _raw(args: argparse.Namespace, rig: Any, mode: str, speed: float) -> tuple[d
     names = [n for n in rec.ports if n in _port_urls(rig)]
     skipped = [n for n in rec.ports if n not in names]
     clock = _Clock()
-    ports, recorder = _open_ports(rig, names, args, clock)
+    ports, recorder = _open_ports(rig, names, args, clock, mode=mode, speed=speed)
     proc = None
     try:
         fc_port = rec.fc_port()
@@ -207,7 +227,7 @@ def _decoded(args: argparse.Namespace, rig: Any, mode: str, speed: float) -> tup
     src = BagSampleSource(args.bag, rig_instruments(rig), parse_map(args.map), lat_deg=rig.start.lat_deg)
     names = sorted({r.instrument for r in src.routes})
     clock = _Clock()
-    ports, recorder = _open_ports(rig, names, args, clock)
+    ports, recorder = _open_ports(rig, names, args, clock, mode=mode, speed=speed)
     specs = {i.name: i for i in rig.instruments}
     streams = {n: InstrumentStream(specs[n].profile) for n in names}
     sent = dict.fromkeys(names, 0)
@@ -237,6 +257,7 @@ def _decoded(args: argparse.Namespace, rig: Any, mode: str, speed: float) -> tup
                     else:
                         dropped += 1
                 port.pump()
+        _drain_out(ports, args.timeout)
         summary = {"mode": mode, "decoded": True, **src.summary()["replay"], "bytes": sent, "dropped": dropped,
                    "readers_absent": absent, "wall_seconds": (time.monotonic_ns() - w0) / 1e9}
         return summary, 0

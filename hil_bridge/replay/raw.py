@@ -272,7 +272,7 @@ class RawReplayer:
                     r.ticks += 1
                     self._wait_answer(int(m.group(1)))
         # let the last bytes reach their readers
-        end = time.monotonic() + min(self.timeout_s, 2.0)
+        end = time.monotonic() + self.timeout_s
         while time.monotonic() < end:
             for p in self.ports.values():
                 p.pump()
