@@ -302,6 +302,27 @@ class ZenohPeer(Peer):
                     "last_commands": dict(self.last_commands), "remote": sorted(self.remote)}
         query.reply(f"{self._prefix}/status", json.dumps(_jsonable(body)).encode())
 
+    def remote_vehicles(self, frame: Any) -> dict[str, tuple[Any, Any]]:
+        """The other rigs' vehicles in this run's local frame: ``<rig>/<vehicle>`` to (eta, nu) as
+        :class:`~hil_bridge.run.peer.CycleState` has them (north, east, down, roll, pitch, yaw; body
+        u, v, w and zero rates), for a world that puts them beside its own (a vessel's USBL tracking
+        the gliders of other processes)."""
+        import numpy as np
+
+        with self._lock:
+            states = dict(self.remote)
+        out: dict[str, tuple[Any, Any]] = {}
+        for name, b in states.items():
+            try:
+                n, e, _d = frame.ned_of(float(b["lat"]), float(b["lon"]), 0.0)
+                eta = np.array([n, e, float(b["depth_m"]), math.radians(float(b["roll_deg"])),
+                                math.radians(float(b["pitch_deg"])), math.radians(float(b["heading_deg"]))])
+                nu = np.array([float(b["u_m_s"]), float(b["v_m_s"]), float(b["w_m_s"]), 0.0, 0.0, 0.0])
+            except (KeyError, TypeError, ValueError):
+                continue
+            out[name] = (eta, nu)
+        return out
+
     def take_commands(self) -> list[tuple[str, str, dict[str, Any]]]:
         """The commands received since the last call: (vehicle, ``actuators`` | ``mission``, body)."""
         with self._lock:

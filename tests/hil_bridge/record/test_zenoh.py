@@ -141,6 +141,9 @@ while time.monotonic() < deadline:
     if seen_at is not None and time.monotonic() - seen_at > 3.0:  # keep publishing for the other one
         break
 print(sorted(peer.remote), flush=True)
+import json
+print(json.dumps({k: [list(map(float, eta)), peer.remote[k]["north_m"], peer.remote[k]["east_m"]]
+                  for k, (eta, nu) in peer.remote_vehicles(ctx.frame).items()}), flush=True)
 peer.close()
 """
 
@@ -157,3 +160,8 @@ def test_two_bridge_processes_see_each_others_vehicles(tmp_path: Path) -> None:
     outs = [p.communicate(timeout=60)[0] for p in procs]
     assert "bravo/glider" in outs[0] and "bravo/ship" in outs[0]
     assert "alpha/glider" in outs[1]
+    # the other rig's glider in this rig's frame (both rigs share the origin here): where it said it was
+    seen = json.loads(outs[1].strip().splitlines()[-1])
+    eta, north, east = seen["alpha/glider"]
+    assert eta[0] == pytest.approx(north, abs=0.01) and eta[1] == pytest.approx(east, abs=0.01)
+    assert eta[2] > 0
