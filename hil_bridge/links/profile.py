@@ -41,6 +41,7 @@ LINK_FIELDS = tuple(f.name for f in ACT_FIELDS)
 class LinkKind(StrEnum):
     LINE = "line"
     CAN = "can"
+    ZENOH = "zenoh"  # hil_bridge.telemetry.zenoh_link
 
 
 class Failsafe(StrEnum):

@@ -49,6 +49,7 @@ PEER_MODULES: tuple[str, ...] = (
 LINK_KINDS: Mapping[str, str] = {
     "line": "hil_bridge.links.line_peer",
     "can": "hil_bridge.links.can_peer",
+    "zenoh": "hil_bridge.telemetry.zenoh_link",
 }
 
 

@@ -165,3 +165,75 @@ def test_two_bridge_processes_see_each_others_vehicles(tmp_path: Path) -> None:
     eta, north, east = seen["alpha/glider"]
     assert eta[0] == pytest.approx(north, abs=0.01) and eta[1] == pytest.approx(east, abs=0.01)
     assert eta[2] > 0
+
+
+FLIGHT_SOFTWARE = r"""
+import json, sys, time, zenoh
+cfg = {"mode": "peer", "connect": {"endpoints": [sys.argv[1]]}, "listen": {"endpoints": []},
+       "scouting": {"multicast": {"enabled": False}}}
+s = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+pub = s.declare_publisher("hil/test/glider/fc/cmd")
+acks = []
+seq = [0]
+def on_tick(sample):
+    t = json.loads(sample.payload.to_bytes())
+    seq[0] += 1
+    pub.put(json.dumps({"seq": seq[0], "t_ms": t["t_ms"], "pump_cc": -100.0 - t["t_ms"] / 1000.0,
+                        "rudder_deg": 5.0}).encode())
+sub = s.declare_subscriber("hil/test/glider/fc/tick", on_tick)
+acksub = s.declare_subscriber("hil/test/glider/fc/ack", lambda a: acks.append(json.loads(a.payload.to_bytes())))
+time.sleep(0.5)
+pub.put(b'{"seq": "x"}')
+print("ready", flush=True)
+sys.stdin.readline()
+print(json.dumps(acks), flush=True)
+s.close()
+"""
+
+
+def test_zenoh_flight_computer_link_in_lockstep_with_a_separate_process(tmp_path: Path) -> None:
+    import math
+
+    from hil_bridge.links.profile import load_flight_computer
+    from hil_bridge.telemetry.zenoh_link import ZenohFlightComputer
+
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    clk = Clock()
+    ctx = context(tmp_path, clk)
+    ctx.rig_name = "test"
+    fc = ZenohFlightComputer(load_flight_computer("generic-zenoh"), listen=endpoint)
+    fc.open(ctx)
+    child = subprocess.Popen([sys.executable, "-c", FLIGHT_SOFTWARE, endpoint], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None and child.stdin is not None
+        assert child.stdout.readline().strip() == "ready"
+        for k in range(1, 11):
+            clk.t = k * NS
+            fc.service(clk.t)
+            fc.on_cycle(clk.t, state(clk.t))
+            deadline = time.monotonic() + 10
+            while fc.holds(clk.t) is not None and time.monotonic() < deadline:
+                time.sleep(0.005)
+                fc.service(clk.t)
+            assert fc.holds(clk.t) is None, f"no answer to tick {k}"
+        assert fc.acked_ns == 10 * NS
+        assert fc.setpoints.pump_cc == pytest.approx(-110.0)
+        assert fc.setpoints.rudder_rad == pytest.approx(math.radians(5.0))
+        time.sleep(0.3)
+        child.stdin.write("\n")
+        child.stdin.flush()
+        acks = json.loads(child.stdout.readline())
+    finally:
+        child.kill()
+        child.wait()
+    s = fc.summary()["flight_computer"]
+    assert s["actuator_commands"]["accepted"] == 10 and s["actuator_commands"]["rejected"] == 1
+    assert {"seq": None, "status": "R", "reason": "seq: expected an integer >= 0"} in acks
+    assert sum(a["status"] == "A" for a in acks) == 10
+    # silence: the profile's watchdog fires its failsafe (surface: pump full up)
+    assert fc.check_watchdog(25 * NS) is None
+    event = fc.check_watchdog(41 * NS)
+    assert event is not None and "failsafe surface" in event
+    assert fc.setpoints.pump_cc == 300.0
+    fc.close()
