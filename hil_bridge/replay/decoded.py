@@ -39,6 +39,7 @@ import numpy as np
 from hil_bridge.errors import ConfigError
 from hil_bridge.replay.bagread import open_bag
 from hil_bridge.run.peer import CycleState
+from hil_bridge.run.source import SampleSource
 from sim_core.samples import (
     AltimeterSample,
     CtdSample,
@@ -338,3 +339,8 @@ def rig_instruments(rig: Any) -> dict[str, tuple[str, type]]:
         if types:
             out[spec.name] = ("ship" if spec.profile.sensor_kind == "usbl" else "glider", types[0])
     return out
+
+
+def _is_a_sample_source(s: BagSampleSource) -> SampleSource:
+    """mypy checks here that a bag is a :class:`~hil_bridge.run.source.SampleSource` the loop can advance."""
+    return s

@@ -22,17 +22,19 @@ from __future__ import annotations
 import re
 import select
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from hil_bridge.errors import ConfigError, DecodeError, LinkTimeoutError
-from hil_bridge.run.peer import Hold, Peer, RunContext
+from hil_bridge.run.peer import CycleState, Hold, Peer, RunContext
+from hil_bridge.run.source import SampleSource
 from hil_bridge.transports.base import Transport
 from hil_bridge.transports.can_bus import CanFrame
+from sim_core.vehicles.base import ActuatorSetpoints
 
-__all__ = ["RawItem", "RawRecording", "RawReplayPeer", "RawReplayer", "raw_from_bag", "raw_from_taps"]
+__all__ = ["IdleSource", "RawItem", "RawRecording", "RawReplayPeer", "RawReplayer", "raw_from_bag", "raw_from_taps"]
 
 SENT, RECEIVED, DROPPED = 0, 1, 2
 _TICK = re.compile(rb"\$HBTIM,(\d+),")
@@ -350,3 +352,49 @@ class RawReplayPeer(Peer):
         if rp is not None:
             for p in rp.ports.values():
                 p.close()
+
+
+@dataclass
+class _EmptyStep:
+    t_start_ns: int
+    t_end_ns: int
+
+    def samples(self) -> Iterator[tuple[int, str, str, Any]]:
+        return iter(())
+
+
+@dataclass
+class IdleSource:
+    """The run's :class:`~hil_bridge.run.source.SampleSource` for a raw replay: time goes on, nothing is
+    sampled (every byte comes from the recording through :class:`RawReplayPeer`)."""
+
+    t0_ns: int = 0
+    vehicle: str = "glider"
+
+    def __post_init__(self) -> None:
+        self._t = self.t0_ns
+
+    @property
+    def t_ns(self) -> int:
+        return self._t
+
+    def advance(self, duration_ns: int) -> _EmptyStep:
+        start = self._t
+        self._t += duration_ns
+        return _EmptyStep(start, self._t)
+
+    def apply(self, setpoints: ActuatorSetpoints) -> None:
+        """Nothing to steer: ignored."""
+
+    def state(self, setpoints: ActuatorSetpoints) -> CycleState:
+        import numpy as np
+
+        return CycleState(self._t, self.vehicle, np.zeros(6), np.zeros(6), np.zeros(5), setpoints)
+
+    def summary(self) -> dict[str, Any]:
+        return {}
+
+
+def _is_a_sample_source(s: IdleSource) -> SampleSource:
+    """mypy checks here that :class:`IdleSource` is a SampleSource."""
+    return s
