@@ -125,14 +125,29 @@ class BagWriter:
                 w = Writer(p, version=9, storage_plugin=plugin)
             w.open()
             self._writer = w
+            self._check_flushable(w)
             if self.fmt == "sqlite3":
                 # commits survive the process being killed without an fsync each (not power loss)
                 w.storage.conn.execute("PRAGMA synchronous=OFF")
             self.flush()
+        except ConfigError:
+            raise
         except OSError as exc:
             raise ConfigError(f"--record {p}: cannot write: {exc.strerror or exc}") from None
         except Exception as exc:  # rosbags' WriterError and friends
             raise ConfigError(f"--record {p}: cannot write: {exc}") from None
+
+    def _check_flushable(self, w: Any) -> None:
+        """The per-second flush uses the rosbags writers' storage objects (rosbags 0.11): say so if they changed."""
+        need = {"ros1": (w, ("chunks", "write_chunk", "bio")),
+                "mcap": (getattr(w, "storage", None), ("chunk", "close_chunk", "bio")),
+                "sqlite3": (getattr(w, "storage", None), ("conn",))}[self.fmt]
+        obj, attrs = need
+        missing = [a for a in attrs if not hasattr(obj, a)]
+        if missing:
+            w.close()
+            raise ConfigError(f"--record: this rosbags version's {self.fmt} writer lacks {', '.join(missing)} "
+                              "(the per-second flush needs rosbags 0.11's writer internals)")
 
     def connection(self, topic: str, msgtype: str) -> Any:
         c = self._conns.get(topic)
