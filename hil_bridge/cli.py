@@ -31,6 +31,8 @@ COMMANDS: dict[str, str] = {
     "faults": "hil_bridge.commands.faults",
     "env": "hil_bridge.commands.env",  # issue 13: env sample
     "map": "hil_bridge.commands.map",  # issue 13: the map a mission makes
+    "bag": "hil_bridge.commands.bag",
+    "replay": "hil_bridge.commands.replay",
 }
 
 

@@ -23,6 +23,7 @@ AREAS: dict[str, str] = {
     "mapping": "hil_bridge.benchmarks.mapping",  # issue 13: multibeam cost, ocean-model currents
     "links": "hil_bridge.benchmarks.links",
     "slocum": "hil_bridge.benchmarks.slocum",
+    "record": "hil_bridge.benchmarks.record",
 }
 DEFAULT_OFF = frozenset({"soak"})
 """Areas that run only when asked for with --only (the soak flies a simulated week)."""

@@ -45,6 +45,7 @@ class LinkKind(StrEnum):
     CAN = "can"
     PX4 = "px4"                       # MAVLink HIL (hil_bridge/links/px4.py): fields control0..control15
     ARDUPILOT_JSON = "ardupilot_json"  # ArduPilot's JSON physics (hil_bridge/links/ardupilot_json.py)
+    ZENOH = "zenoh"  # commands over zenoh (hil_bridge/telemetry/zenoh_link.py)
     SLOCUM = "slocum"  # the in-process Slocum flight computer (hil_bridge/slocum/peer.py), its [slocum] table
 
 

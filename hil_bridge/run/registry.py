@@ -40,11 +40,15 @@ __all__ = ["LINK_KINDS", "PEER_MODULES", "RunSpec", "link_module", "peer_modules
 PEER_MODULES: tuple[str, ...] = (
     # peers that wrap transports (their hooks) open first; the first hook is closest to the wire
     "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
+    "hil_bridge.record.bag",           # --record PATH: a ROS bag (installs its raw-byte hook first)
+    "hil_bridge.faults.peer",          # --faults FILE and rig [[fault]]: faults between the wire and us
     "hil_bridge.instruments.port",     # one peer per [[instrument]]
     "hil_bridge.links.peer",           # the [flight_computer] link, by its kind (LINK_KINDS)
     "hil_bridge.slocum.peer",          # --mission/--set of the slocum link (its make_peers adds none)
     "hil_bridge.loopback.supervisor",  # the loopback flight-computer process and its mission score
     "hil_bridge.record.plots",         # --plots DIR
+    "hil_bridge.telemetry.zenoh_peer", # --zenoh: live telemetry and commands over zenoh
+    "hil_bridge.telemetry.foxglove_view",  # --foxglove [PORT]: a live view in Foxglove
 )
 
 LINK_KINDS: Mapping[str, str] = {
@@ -53,6 +57,7 @@ LINK_KINDS: Mapping[str, str] = {
     "px4": "hil_bridge.links.px4",
     "ardupilot_json": "hil_bridge.links.ardupilot_json",
     "slocum": "hil_bridge.slocum.peer",
+    "zenoh": "hil_bridge.telemetry.zenoh_link",
 }
 
 
