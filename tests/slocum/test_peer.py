@@ -29,7 +29,7 @@ needs_data = pytest.mark.skipif(not DATA.is_dir(), reason="the real Slocum files
 def test_profile_and_registry() -> None:
     prof = load_flight_computer("slocum")
     assert prof.link is LinkKind.SLOCUM and prof.control_period_s == 4.0
-    assert prof.options["extctl_flow"] == "auto"
+    assert prof.settings["extctl_flow"] == "auto"
     assert LINK_KINDS["slocum"] == "hil_bridge.slocum.peer" and "hil_bridge.slocum.peer" in PEER_MODULES
     assert link_module("slocum") is slocum_peer
 
