@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "bench": "hil_bridge.commands.bench",
     "emit": "hil_bridge.commands.emit",
     "profiles": "hil_bridge.commands.profiles",
+    "rig": "hil_bridge.commands.rig",
     "calibrate": "hil_bridge.commands.calibrate",
     "flight-replay": "hil_bridge.commands.flight_replay",
     "faults": "hil_bridge.commands.faults",

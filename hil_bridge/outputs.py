@@ -29,7 +29,10 @@ def check_output_file(path: str | Path, what: str) -> Path:
     p = Path(path)
     if p.is_dir():
         raise ConfigError(f"{what} {path}: is a folder, expected a file name")
-    check_output_dir(p.parent if str(p.parent) else Path("."), what)
+    try:
+        check_output_dir(p.parent if str(p.parent) else Path("."), what)
+    except ConfigError as exc:
+        raise ConfigError(str(exc).replace(f"{what} {p.parent}:", f"{what} {path}:", 1)) from None
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{what} {path}: the file exists and cannot be written")
     return p

@@ -142,8 +142,9 @@ class ActuatorInput:
         self.setpoints = self.failsafe_setpoints()
         ev = WatchdogEvent(t_sim_ns, silent, self.profile.failsafe, self.setpoints)
         self.events.append(ev)
-        log.warning("flight computer %s: no valid command for %.1f s at t=%.3f s: failsafe %s -> %s",
-                    self.profile.name, silent / 1e9, t_sim_ns / 1e9, self.profile.failsafe.value, self.setpoints)
+        # the run loop reports the event to the operator in a sentence; this is for the debug log
+        log.debug("flight computer %s: no valid command for %.1f s at t=%.3f s: failsafe %s",
+                  self.profile.name, silent / 1e9, t_sim_ns / 1e9, self.profile.failsafe.value)
         return ev
 
     def failsafe_setpoints(self) -> ActuatorSetpoints:

@@ -79,15 +79,19 @@ class WorldSource:
         return {"seabed_contacts": contacts}
 
 
+def _surface_pump_cc(rig: Rig) -> float:
+    fc = rig.flight_computer
+    if fc is not None:
+        return fc.profile.field_map("pump_cc").max
+    from sim_core.vehicles.profile import load_vehicle_profile
+
+    return load_vehicle_profile(rig.vehicle_profile).actuators.pump_max_cc
+
+
 def initial_setpoints(spec: RunSpec) -> ActuatorSetpoints:
     """What the glider holds before its flight computer's first command: pump full buoyant, all else
     neutral, as a glider waits at the surface before its mission (antenna out, GPS acquiring)."""
-    fc = spec.rig.flight_computer
-    if fc is not None:
-        return ActuatorSetpoints(pump_cc=fc.profile.field_map("pump_cc").max)
-    from sim_core.vehicles.profile import load_vehicle_profile
-
-    return ActuatorSetpoints(pump_cc=load_vehicle_profile(spec.rig.vehicle_profile).actuators.pump_max_cc)
+    return ActuatorSetpoints(pump_cc=_surface_pump_cc(spec.rig))
 
 
 def _sensor_config(rig: Rig, spec: InstrumentSpec) -> Any:
@@ -99,6 +103,29 @@ def _sensor_config(rig: Rig, spec: InstrumentSpec) -> Any:
     body.update(spec.sensor_overrides)
     body["rate_hz"] = spec.profile.rate_hz
     return cls.from_dict(body, f"{rig.source}: instrument {spec.name}")
+
+
+SETTLE_S = 300.0
+"""How long a bench rig's glider floats before the run (in a throwaway copy) to find where it rests."""
+
+
+def _floating(rig: Rig, pump_cc: float, kwargs: dict[str, Any]) -> tuple[float, float, float]:
+    """Depth (m), pitch (rad) and pump (cc) of the glider at rest at the surface with its pump full up.
+
+    A glider dropped at the surface bobs under for several seconds before it settles (and a GPS
+    receiver restarts its acquisition each time the antenna goes under); a bench rig starts it already
+    settled, found by floating a copy of it in still water for :data:`SETTLE_S`.
+    """
+    from sim_core.vehicles import ActuatorSetpoints, Trajectory, build_vehicle
+    from sim_core.vehicles.glider import InitialState
+
+    probe = build_vehicle(rig.vehicle_profile, mode=rig.vehicle_model,  # type: ignore[arg-type]
+                          initial=InitialState(depth_m=rig.start.depth_m, pump_cc=pump_cc), **kwargs)
+    probe.set_setpoints(ActuatorSetpoints(pump_cc=pump_cc))
+    n = max(1, round(SETTLE_S / probe.dt_s))
+    out = Trajectory(n)
+    probe.advance(n, out)
+    return float(out.eta[n - 1, 2]), float(out.eta[n - 1, 4]), float(out.actuators[n - 1, 0])
 
 
 @dataclass
@@ -131,9 +158,16 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
                   water=env.water_column(), block_s=period_s, seed=seed)
     n, e, _ = frame.ned_of(rig.start.lat_deg, rig.start.lon_deg, 0.0)
     kwargs: dict[str, Any] = {} if rig.vehicle_dt_s is None else {"dt_s": rig.vehicle_dt_s}
+    # a bench rig's glider waits at the surface with its pump already full up (antenna out, GPS
+    # acquiring) until the flight software takes over; the loopback flies from neutral at once
+    depth, pitch, pump = rig.start.depth_m, 0.0, 0.0
+    if rig.has_external_hardware:
+        pump = _surface_pump_cc(rig)
+        depth, pitch, pump = _floating(rig, pump, kwargs)
     glider = build_vehicle(rig.vehicle_profile, mode=rig.vehicle_model,  # type: ignore[arg-type]
-                           initial=InitialState(north_m=float(n), east_m=float(e), depth_m=rig.start.depth_m,
-                                                heading_rad=math.radians(rig.start.heading_deg)), **kwargs)
+                           initial=InitialState(north_m=float(n), east_m=float(e), depth_m=depth, pitch_rad=pitch,
+                                                heading_rad=math.radians(rig.start.heading_deg), pump_cc=pump),
+                           **kwargs)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0FFEE]))
     # no world-side dead reckoning: the flight computer keeps its own (and is judged against the truth)
     world.add_vehicle(glider, env.current_model(rng, start), name=GLIDER)
