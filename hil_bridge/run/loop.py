@@ -205,10 +205,15 @@ class RunLoop:
     def _settle(self, t_ns: int, kinds: tuple[str, ...]) -> None:
         """Wait while a peer holds the loop at ``t_ns`` for one of ``kinds``."""
         started: dict[str, int] = {}
+        waited = False
         while not self._ended():
             pending = list(self._holds(t_ns, kinds))
             if not pending:
                 return
+            if not waited:  # an in-process peer may have answered since the last service: look again first
+                waited = True
+                self._service_all()
+                continue
             now = self._clock()
             for peer, hold in pending:
                 if hold.kind not in started:
