@@ -47,8 +47,9 @@ def run(args: argparse.Namespace) -> int:
     from hil_bridge.outputs import check_output_dir, check_output_file
     from hil_bridge.rig import load_rig, parse_duration, parse_utc
     from hil_bridge.run.build import build_run
-    from hil_bridge.run.loop import RunLoop, rich_progress
+    from hil_bridge.run.loop import RunLoop
     from hil_bridge.run.options import RunOptions
+    from hil_bridge.run.progress import rich_progress
     from hil_bridge.timing import Mode
 
     rig = load_rig(args.rig)

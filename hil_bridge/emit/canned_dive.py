@@ -4,17 +4,15 @@ The dive: some minutes drifting at the surface, three yo-yos between a shallow a
 depth over a seabed about 40 m deep (so that a DVL holds bottom lock for most of it and an
 altimeter sees the bottom near the lower turns), a climb to the surface and some more minutes there.
 
-:func:`dive_truth` gives the true state on a fixed time grid (a :class:`DiveTruth` of arrays);
-:func:`sample_at` turns one row of it into the measured sample of one kind, with seeded noise. The
-trajectory is scripted kinematics (steady glides at a fixed glide angle, heading slowly wandering,
-a uniform current); the sensor measurements follow the sensor's geometry (beam raycasts for a DVL and
-an altimeter, TEOS-10 pressure, USBL from a vessel standing off the start point).
+:func:`dive_truth` gives the true state on a fixed time grid (a :class:`DiveTruth` of arrays), flown
+by the sim_core glider (or scripted kinematics: steady glides at a fixed glide angle); the sensors
+that measure it are sim_core's own (:mod:`sim_core.sensors`, through :class:`DiveTruth.block_view`),
+the same models ``hil-bridge run`` uses: the canned dive has no sensor models of its own.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,17 +25,10 @@ from sim_core.environment.profile import EnvironmentProfile, load_environment
 from sim_core.fields import PlaneSeabed
 from sim_core.rotations import rotation_matrix
 from sim_core.samples import (
-    AltimeterSample,
-    CtdSample,
     DvlSample,
-    GpsSample,
-    HeadingSample,
-    ImuSample,
-    PressureSample,
-    UsblSample,
 )
 
-__all__ = ["DiveSpec", "DiveTruth", "dive_truth", "example_samples", "sample_at", "slant_range", "truth_row"]
+__all__ = ["DiveSpec", "DiveTruth", "dive_truth", "example_samples", "slant_range", "truth_row"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -176,20 +167,11 @@ class DiveTruth:
 
 
 def _to_geodetic(spec: DiveSpec, north: FloatArray, east: FloatArray) -> tuple[FloatArray, FloatArray]:
-    try:
-        from sim_core.environment.geodesy import LocalFrame
-    except ImportError:
-        LocalFrame = None  # type: ignore[assignment,misc,unused-ignore]
-    if LocalFrame is not None:
-        frame = LocalFrame(spec.origin_lat_deg, spec.origin_lon_deg)
-        lat, lon, _ = frame.to_geodetic(north, east, np.zeros_like(north))
-        return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
-    # WGS84 radii of curvature at the origin: exact enough within a few km
-    a, e2 = 6378137.0, 6.69437999014e-3
-    phi = math.radians(spec.origin_lat_deg)
-    rn = a / math.sqrt(1 - e2 * math.sin(phi) ** 2)
-    rm = rn * (1 - e2) / (1 - e2 * math.sin(phi) ** 2)
-    return spec.origin_lat_deg + np.degrees(north / rm), spec.origin_lon_deg + np.degrees(east / (rn * math.cos(phi)))
+    from sim_core.environment.geodesy import LocalFrame
+
+    frame = LocalFrame(spec.origin_lat_deg, spec.origin_lon_deg)
+    lat, lon, _ = frame.to_geodetic(north, east, np.zeros_like(north))
+    return np.asarray(lat, dtype=float), np.asarray(lon, dtype=float)
 
 
 def dive_truth(spec: DiveSpec | None = None, duration_s: float | None = None) -> DiveTruth:
@@ -342,24 +324,6 @@ def flown_truth(spec: DiveSpec | None = None, duration_s: float | None = None, s
 # ---------------------------------------------------------------- measurements
 
 
-def _beam_dirs_body(beam_angle_deg: float) -> FloatArray:
-    """Unit vectors of the four Janus beams in the body frame (down-looking, beam 3 forward).
-
-    RDI numbering: beam 1 to port, 2 to starboard (instrument X from 1 to 2), 3 forward, 4 aft.
-    """
-    s, c = math.sin(math.radians(beam_angle_deg)), math.cos(math.radians(beam_angle_deg))
-    return np.array([[0.0, -s, c], [0.0, s, c], [s, 0.0, c], [-s, 0.0, c]])
-
-
-def _nan4() -> tuple[float, float, float, float]:
-    return (math.nan, math.nan, math.nan, math.nan)
-
-
-def _f(cfg: Mapping[str, Any], key: str, default: float) -> float:
-    v = cfg.get(key, default)
-    return float(v)
-
-
 def truth_row(truth: DiveTruth, k: int) -> dict[str, float]:
     """The true quantities at row ``k`` that any instrument may encode (the truth CSV's columns)."""
     spec = truth.spec
@@ -395,82 +359,14 @@ def truth_row(truth: DiveTruth, k: int) -> dict[str, float]:
     }
 
 
-def sample_at(
-    kind: str, truth: DiveTruth, k: int, rng: np.random.Generator, cfg: Mapping[str, Any], *, ensemble: int = 0
-) -> Any:
-    """The measured sample of sensor ``kind`` at truth row ``k`` (None when the sensor gives nothing).
+def _beam_dirs_body(beam_angle_deg: float) -> FloatArray:
+    """Unit vectors of the four Janus beams in the body frame (down-looking, beam 3 forward): the true
+    geometry the emit tests compare a DVL's ranges with.
 
-    ``cfg`` is the profile's ``[sensor]`` table: ``noise_*`` standard deviations, ``max_range_m``,
-    ``min_range_m``, ``beam_angle_deg``, ``cells``, ``bias_*``, ``dropout_prob`` (probability per sample).
+    RDI numbering: beam 1 to port, 2 to starboard (instrument X from 1 to 2), 3 forward, 4 aft.
     """
-    spec = truth.spec
-    tr = truth_row(truth, k)
-    t_ns = round(tr["t_s"] * NS_PER_S)
-    utc_ns = spec.start_utc_ns + t_ns
-    if rng.random() < _f(cfg, "dropout_prob", 0.0):
-        return None
-    if kind == "gps":
-        # an antenna under water sees no satellites: a fix only at the surface
-        if tr["depth_m"] > _f(cfg, "max_fix_depth_m", 0.3):
-            return GpsSample(t_ns, utc_ns, math.nan, math.nan, fix_quality=0, num_sats=0, hdop=99.99,
-                             pdop=99.99, vdop=99.99, sog_m_s=math.nan)
-        sig = _f(cfg, "noise_m", 1.5)
-        lat0 = math.radians(tr["lat_deg"])
-        dn, de = rng.normal(0.0, sig, 2)
-        lat = tr["lat_deg"] + math.degrees(dn / 6.3568e6)
-        lon = tr["lon_deg"] + math.degrees(de / (6.3781e6 * math.cos(lat0)))
-        sog = max(0.0, tr["sog_m_s"] + float(rng.normal(0.0, _f(cfg, "noise_speed_m_s", 0.02))))
-        return GpsSample(t_ns, utc_ns, lat, lon, alt_msl_m=float(rng.normal(0.0, 2 * sig)), geoid_sep_m=-32.1,
-                         fix_quality=1, num_sats=12, hdop=0.8, pdop=1.4, vdop=1.1, sog_m_s=sog,
-                         cog_deg=tr["cog_deg"], mag_var_deg=spec.declination_deg, sigma_lat_m=sig, sigma_lon_m=sig,
-                         sigma_alt_m=2 * sig, rms_m=sig, sat_ids=(2, 5, 7, 9, 13, 15, 18, 21, 24, 26, 29, 30))
-    if kind == "compass":
-        hdg = (tr["heading_deg"] + float(rng.normal(_f(cfg, "bias_deg", 0.0), _f(cfg, "noise_deg", 0.3)))) % 360.0
-        var = _f(cfg, "variation_deg", spec.declination_deg)
-        return HeadingSample(t_ns, hdg, (hdg - var) % 360.0, 0.0, var)
-    if kind == "imu":
-        hdg = (tr["heading_deg"] + float(rng.normal(0.0, _f(cfg, "noise_deg", 0.3)))) % 360.0
-        return ImuSample(t_ns, tr["roll_deg"], tr["pitch_deg"], hdg, (hdg - spec.declination_deg) % 360.0,
-                         (0.0, 0.0, 0.0), (0.0, 0.0, -9.81))
-    p_true = _pressure_dbar(tr["depth_m"], tr["lat_deg"])
-    temp = 14.0 - 0.12 * tr["depth_m"]
-    if kind == "pressure":
-        p = p_true + float(rng.normal(_f(cfg, "bias_dbar", 0.0), _f(cfg, "noise_dbar", 0.01)))
-        return PressureSample(t_ns, p, _depth_m(p, tr["lat_deg"]), temperature_c=temp)
-    if kind == "ctd":
-        p = p_true + float(rng.normal(0.0, _f(cfg, "noise_dbar", 0.01)))
-        return CtdSample(t_ns, _conductivity(temp, p), temp + float(rng.normal(0.0, 0.002)), p, 33.5,
-                         1495.0 + 0.016 * tr["depth_m"])
-    if kind == "altimeter":
-        r = slant_range(truth, k, np.array([0.0, 0.0, 1.0]), _f(cfg, "max_range_m", 50.0))
-        if math.isnan(r) or r < _f(cfg, "min_range_m", 0.3):
-            return AltimeterSample(t_ns, math.nan, False, transducer_depth_m=tr["depth_m"], pressure_dbar=p_true)
-        r += float(rng.normal(0.0, _f(cfg, "noise_m", 0.02)))
-        return AltimeterSample(t_ns, r, True, transducer_depth_m=tr["depth_m"], pressure_dbar=p_true)
-    if kind == "dvl":
-        return _dvl(spec, truth, k, rng, cfg, tr=tr, t_ns=t_ns, utc_ns=utc_ns, ensemble=ensemble, p_true=p_true,
-                    temp=temp)
-    if kind == "usbl":
-        return _usbl(spec, rng, cfg, tr, t_ns=t_ns, utc_ns=utc_ns)
-    raise ValueError(f"no sensor of kind {kind!r}")
-
-
-def _pressure_dbar(depth_m: float, lat_deg: float) -> float:
-    import gsw
-
-    return float(gsw.p_from_z(-depth_m, lat_deg))
-
-
-def _depth_m(p_dbar: float, lat_deg: float) -> float:
-    import gsw
-
-    return float(-gsw.z_from_p(p_dbar, lat_deg))
-
-
-def _conductivity(temp_c: float, p_dbar: float) -> float:
-    import gsw
-
-    return float(gsw.C_from_SP(33.5, temp_c, p_dbar)) / 10.0  # mS/cm to S/m
+    s, c = math.sin(math.radians(beam_angle_deg)), math.cos(math.radians(beam_angle_deg))
+    return np.array([[0.0, -s, c], [0.0, s, c], [s, 0.0, c], [-s, 0.0, c]])
 
 
 def slant_range(truth: DiveTruth, k: int, dir_body: FloatArray, max_range: float) -> float:
@@ -480,93 +376,43 @@ def slant_range(truth: DiveTruth, k: int, dir_body: FloatArray, max_range: float
     return float(truth.seabed.raycast(truth.ned_m[k], d, max_range))
 
 
-def _dvl(spec: DiveSpec, truth: DiveTruth, k: int, rng: np.random.Generator, cfg: Mapping[str, Any], *,
-         tr: Mapping[str, float], t_ns: int, utc_ns: int, ensemble: int, p_true: float, temp: float) -> DvlSample:
-    angle = _f(cfg, "beam_angle_deg", 30.0)
-    max_range = _f(cfg, "max_range_m", 80.0)
-    ranges = tuple(slant_range(truth, k, b, max_range) for b in _beam_dirs_body(angle))
-    sig = _f(cfg, "noise_m_s", 0.003)
-    ncells = int(cfg.get("cells", 20))
-    u, v, w = (tr["vel_fwd_m_s"], tr["vel_stbd_m_s"], tr["vel_body_down_m_s"])
-    noise = rng.normal(0.0, sig, 3)
-    ship = (float(v + noise[1]), float(u + noise[0]), float(-w + noise[2]), float(rng.normal(0.0, sig)))
-    earth_v = rotation_matrix(*truth.rpy_rad[k]) @ np.array([u + noise[0], v + noise[1], w + noise[2]])
-    earth = (float(earth_v[1]), float(earth_v[0]), float(-earth_v[2]), ship[3])
-    cur = truth.current_ned_m_s[k]
-    # water track: the vehicle through the water
-    wt_earth = (float(tr["vel_east_m_s"] - cur[1]), float(tr["vel_north_m_s"] - cur[0]), -tr["vel_down_m_s"], 0.0)
-    # the water moving past the instrument, per cell, in earth frame (uniform current)
-    cells = tuple(
-        (float(cur[1] - tr["vel_east_m_s"] + rng.normal(0.0, 4 * sig)),
-         float(cur[0] - tr["vel_north_m_s"] + rng.normal(0.0, 4 * sig)),
-         float(tr["vel_down_m_s"] + rng.normal(0.0, 4 * sig)), 0.0)
-        for _ in range(ncells)
-    )
-    s, c = math.sin(math.radians(angle)), math.cos(math.radians(angle))
-    x, y, z = ship[0], ship[1], ship[2]
-    # the inverse of RDI's beam-to-instrument transform with a zero error velocity
-    beam = (z * c + x * s, z * c - x * s, z * c - y * s, z * c + y * s)
-    lock = all(not math.isnan(r) for r in ranges) and tr["depth_m"] >= _f(cfg, "min_depth_m", 0.5)
-    nan4 = _nan4()
-    alt = float(np.mean(ranges)) * c if lock else math.nan
-    return DvlSample(
-        t_ns, utc_ns, ensemble, lock,
-        beam_ranges_m=ranges if lock else nan4,  # type: ignore[arg-type]
-        bt_vel_beam=beam if lock else nan4,
-        bt_vel_instrument=ship if lock else nan4,
-        bt_vel_ship=ship if lock else nan4,
-        bt_vel_earth=earth if lock else nan4,
-        water_valid=True, wt_vel_instrument=nan4, wt_vel_ship=nan4, wt_vel_earth=wt_earth,
-        cell_frame="earth", cell_velocities=cells,
-        heading_deg=tr["heading_deg"], pitch_deg=tr["pitch_deg"], roll_deg=tr["roll_deg"],
-        depth_m=tr["depth_m"], temperature_c=temp, salinity_psu=33.5, sound_speed_m_s=1495.0,
-        pressure_dbar=p_true, altitude_m=alt, time_since_bottom_s=0.0 if lock else math.nan,
-        fom_m_s=sig if lock else math.nan,
-        covariance=tuple(float(x) for x in np.diag([sig**2] * 3).ravel()) if lock else (),
-    )
-
-
-def _usbl(spec: DiveSpec, rng: np.random.Generator, cfg: Mapping[str, Any], tr: Mapping[str, float], *,
-          t_ns: int, utc_ns: int) -> UsblSample:
-    vessel_n, vessel_e = spec.vessel_ne_m
-    rel = np.array([tr["north_m"] - vessel_n, tr["east_m"] - vessel_e, tr["depth_m"] - spec.vessel_draft_m])
-    rng_m = float(np.linalg.norm(rel))
-    acc = max(0.1, _f(cfg, "accuracy_fraction", 0.005) * rng_m)
-    meas = rel + rng.normal(0.0, acc / math.sqrt(2), 3)
-    r = float(np.linalg.norm(meas))
-    horiz = math.hypot(meas[0], meas[1])
-    lat0 = math.radians(tr["lat_deg"])
-    dn, de = meas[0] - rel[0], meas[1] - rel[1]
-    lat = tr["lat_deg"] + math.degrees(dn / 6.3568e6)
-    lon = tr["lon_deg"] + math.degrees(de / (6.3781e6 * math.cos(lat0)))
-    vlat = tr["lat_deg"] - math.degrees(rel[0] / 6.3568e6)
-    vlon = tr["lon_deg"] - math.degrees(rel[1] / (6.3781e6 * math.cos(lat0)))
-    ned = (float(meas[0]), float(meas[1]), float(meas[2]))
-    return UsblSample(
-        t_ns, utc_ns, int(cfg.get("target_id", 1)), True, r,
-        math.degrees(math.atan2(meas[1], meas[0])) % 360.0, math.degrees(math.atan2(meas[2], horiz)),
-        ned, ned, lat, lon, float(meas[2]) + spec.vessel_draft_m, acc,
-        vessel_lat_deg=vlat, vessel_lon_deg=vlon, vessel_heading_deg=0.0,
-        propagation_time_s=r / 1500.0, rssi_db=-60.0,
-    )
-
-
 def example_samples(seed: int = 0) -> dict[type, Any]:
-    """One representative sample of every kind, for benchmarks and fuzz corpora.
+    """One representative sample of every kind, for benchmarks and fuzz corpora, from sim_core's sensors.
 
-    The GPS sample is a surface fix; the others come from mid-dive, with the DVL in bottom lock and
-    20 water-profile cells.
+    Each kind's :mod:`sim_core.sensors` model (its default config, 1 Hz) measures the scripted dive:
+    the GPS sample is the last surface fix, the others come from mid-dive, the DVL's in bottom lock. The
+    sensor models do not profile water currents, so the DVL sample is given 20 water-profile cells
+    (the water past the instrument, from its own water-track velocity): a codec fixture for the PD0
+    cell tables, not a sensor model.
     """
+    from dataclasses import replace
+
+    from hil_bridge.emit.emitter import sensor_samples
+    from sim_core.sensors import SENSOR_KINDS
+
     spec = DiveSpec(dt_s=0.5)
     truth = scripted_truth(spec)  # cheap and independent of the vehicle model
     rng = np.random.default_rng(seed)
-    mid = truth.index(spec.surface_s + 300.0)
-    surface = truth.index(spec.surface_s / 2)
+    mid = round((spec.surface_s + 300.0) * NS_PER_S)
     out: dict[type, Any] = {}
-    for kind in ("gps", "compass", "imu", "pressure", "ctd", "altimeter", "dvl", "usbl"):
-        s = sample_at(kind, truth, surface if kind == "gps" else mid, rng, {}, ensemble=42)
-        out[type(s)] = s
-    out.update(_multibeam_example(truth, mid, rng))  # issue 13: one 256-beam ping, mid-dive
+    for kind, entry in SENSOR_KINDS.items():
+        if kind in ("truth", "multibeam"):
+            continue
+        got = sensor_samples(kind, entry.config.from_dict({"rate_hz": 1.0}, "example"), truth, rng) or {}
+        if kind == "gps":
+            pick = [x for t, x in sorted(got.items()) if getattr(x, "fix_quality", 0) > 0][-1:]
+        elif kind == "dvl":
+            pick = [x for t, x in sorted(got.items()) if t >= mid and x.bottom_valid][:1]
+        else:
+            pick = [x for t, x in sorted(got.items()) if t >= mid][:1]
+        if not pick:
+            raise ConfigError(f"the canned dive gave no example {kind} sample")
+        out[type(pick[0])] = pick[0]
+    dvl = out[DvlSample]
+    wt = dvl.wt_vel_earth if all(math.isfinite(v) for v in dvl.wt_vel_earth[:3]) else dvl.bt_vel_earth
+    cells = tuple((-wt[0] + 0.01 * i, -wt[1], -wt[2], 0.0) for i in range(20))
+    out[DvlSample] = replace(dvl, cell_frame="earth", cell_velocities=cells)
+    out.update(_multibeam_example(truth, truth.index(spec.surface_s + 300.0), rng))  # one 256-beam ping
     return out
 
 

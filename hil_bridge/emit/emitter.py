@@ -18,7 +18,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from hil_bridge.emit.canned_dive import DiveSpec, DiveTruth, dive_truth, sample_at, slant_range, truth_row
+from hil_bridge.emit.canned_dive import DiveSpec, DiveTruth, dive_truth, slant_range, truth_row
 from hil_bridge.errors import ConfigError
 from hil_bridge.instruments import Emitted, InstrumentProfile, InstrumentStream, load_instrument, sensor_config_class
 from sim_core.clock import NS_PER_S
@@ -72,12 +72,6 @@ class EmitReport:
     duration_s: float = 0.0
 
 
-def _sensor_cfg(profile: InstrumentProfile, kind: str) -> dict[str, Any]:
-    # the [sensor] table configures the profile's own sensor; the other sample kinds a codec may take
-    # (a heading in an NMEA GPS profile) use the canned dive's defaults
-    return dict(profile.sensor) if kind == profile.sensor_kind else {}
-
-
 def sensor_samples(kind: str, config: Any, truth: DiveTruth, rng: np.random.Generator) -> dict[int, Any] | None:
     """Every sample the sensor model ``kind`` of :mod:`sim_core.sensors` makes over the dive, by ``t_ns``.
 
@@ -110,7 +104,6 @@ def dive_messages(
     missing = stream.sample_types - set(kinds)
     if missing:
         raise ConfigError(f"{profile.source}: no sensor of the canned dive makes {sorted(t.__name__ for t in missing)}")
-    cfgs = {st: _sensor_cfg(profile, kind) for st, kind in kinds.items()}
     # the sensor models of sim_core where they exist: the profile's own sensor with its validated
     # [sensor] config, any other sample kind a codec takes with that model's defaults at the same rate
     real: dict[type, dict[int, Any]] = {}
@@ -121,8 +114,9 @@ def dive_messages(
         else:
             config = cfg_cls.from_dict({"rate_hz": profile.rate_hz}, profile.source) if cfg_cls else None
         got = sensor_samples(kind, config, truth, rng) if config is not None else None
-        if got is not None:
-            real[st] = got
+        if got is None:
+            raise ConfigError(f"{profile.source}: sim_core has no {kind} sensor model for the canned dive")
+        real[st] = got
     end_s = float(truth.t_s[-1])
     n_epochs = math.floor(end_s * profile.rate_hz + 1e-9) + 1
     for e in range(n_epochs):
@@ -130,8 +124,8 @@ def dive_messages(
         t_ns = round(t_s * NS_PER_S)
         k = truth.index(t_s)
         samples: dict[type, Any] = {}
-        for st, kind in kinds.items():
-            s = real[st].get(t_ns) if st in real else sample_at(kind, truth, k, rng, cfgs[st], ensemble=e + 1)
+        for st in kinds:
+            s = real[st].get(t_ns)
             if s is not None:
                 samples[st] = s
         tr: dict[str, float] = truth_row(truth, k)

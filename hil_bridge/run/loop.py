@@ -17,37 +17,26 @@ or on an error; every peer then hears ``on_end`` and is closed in reverse order,
 
 from __future__ import annotations
 
-import json
 import select
 import signal
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from hil_bridge.errors import HilBridgeError, LinkTimeoutError
 from hil_bridge.run.peer import ALL_SAMPLES, Delivered, FlightComputer, Hold, Peer, RunContext
 from hil_bridge.run.source import SampleSource
+from hil_bridge.run.summary import merge_summary, run_summary, save_summary
 from hil_bridge.timing import MaxSpeedPacer, Mode, Pacer, WallPacer
 from sim_core.vehicles.base import ActuatorSetpoints
 
-__all__ = ["RunLoop", "merge_summary"]
+__all__ = ["RunLoop", "merge_summary"]  # merge_summary: from hil_bridge.run.summary, kept importable here
 
 NS = 1_000_000_000
 HOLD_TIMEOUT_S = {"flow": 5.0, "lag": 2.0}
 MISSION_CAP_S = 2 * 86400.0
 """The longest a run without a duration lasts when nothing ends it."""
-
-
-def merge_summary(into: dict[str, Any], part: dict[str, Any]) -> dict[str, Any]:
-    """Merge ``part`` into ``into`` key by key (dicts recursively; other values: the first one stays)."""
-    for k, v in part.items():
-        if isinstance(v, dict) and isinstance(into.get(k), dict):
-            merge_summary(into[k], v)
-        elif k not in into or into[k] is None:
-            into[k] = v
-    return into
 
 
 class _Stop:
@@ -239,45 +228,13 @@ class RunLoop:
             _close(p, self.ctx)
 
     def _summarise(self, t0: int, wall: float, reason: str, error: str | None) -> dict[str, Any]:
-        ctx = self.ctx
-        sim_s = (self.source.t_ns - t0) / NS
-        peer_error = next((p.error for p in self.peers if p.error), None)
-        summary: dict[str, Any] = {
-            "rig": ctx.rig_name, "sim_seconds": round(sim_s, 3), "wall_seconds": round(wall, 3),
-            "rtf": round(sim_s / wall, 1) if wall > 0 else None, "mode": ctx.mode.value,
-            "speed": ctx.speed if ctx.mode is Mode.SPEED else None, "seed": ctx.seed,
-            "start_time": ctx.start_utc.strftime("%Y-%m-%dT%H:%M:%SZ"),
-            "ports": {name: t.address for name, t in ctx.ports.items()},
-            "overruns": self.pacer.stats.overruns, "flow_control_waits": self.hold_waits.get("flow", 0),
-            "ended_by": reason, "error": error or peer_error,
-        }
-        for p in self.peers:
-            try:
-                merge_summary(summary, p.summary())
-            except Exception as exc:
-                summary.setdefault("summary_errors", []).append(f"{p.name}: {exc}")
-        merge_summary(summary, self.source.summary())
-        summary.setdefault("watchdog_events", [])
-        summary.setdefault("actuator_commands", {"received": 0, "accepted": 0, "rejected": 0, "clamped": 0})
-        summary.setdefault("lag_waits", self.hold_waits.get("lag", 0))
-        self._save(summary)
-        failed = []
-        for p in self.peers:
-            if p.writes_outputs:
-                err = _close(p, ctx)
-                if err:
-                    failed.append(err)
+        summary = run_summary(self, t0, wall, reason, error)
+        save_summary(summary, self.summary_path, self.ctx.log)
+        failed = [err for p in self.peers if p.writes_outputs and (err := _close(p, self.ctx))]
         if failed:
             summary["output_errors"] = failed
-            self._save(summary)
+            save_summary(summary, self.summary_path, self.ctx.log)
         return summary
-
-    def _save(self, summary: dict[str, Any]) -> None:
-        if self.summary_path is not None:
-            try:
-                self.summary_path.write_text(json.dumps(summary, indent=2) + "\n")
-            except OSError as exc:
-                self.ctx.log(f"cannot write the summary to {self.summary_path}: {exc.strerror}")
 
 
 def _close(p: Peer, ctx: RunContext) -> str | None:
@@ -288,30 +245,3 @@ def _close(p: Peer, ctx: RunContext) -> str | None:
         ctx.log(msg)
         return msg
     return None
-
-
-@contextmanager
-def rich_progress(total_ns: int | None, enabled: bool) -> Iterator[Callable[[int, float], None] | None]:
-    """A progress bar on stderr (simulated time, speed-up), updated at most five times a second."""
-    if not enabled:
-        yield None
-        return
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    cols = [TextColumn("[bold]sim {task.fields[sim]}"), BarColumn(), TextColumn("{task.fields[rtf]}"),
-            TimeElapsedColumn()]
-    with Progress(*cols, console=Console(stderr=True), transient=False, refresh_per_second=4) as prog:
-        task = prog.add_task("run", total=total_ns / NS if total_ns else None, sim="0:00:00", rtf="")
-        last = [0.0]
-
-        def advance(sim_ns: int, wall_s: float) -> None:
-            now = time.monotonic()
-            if now - last[0] < 0.2:
-                return
-            last[0] = now
-            s = int(sim_ns / NS)
-            rtf = f"{sim_ns / NS / wall_s:,.0f}x" if wall_s > 0 else ""
-            prog.update(task, completed=sim_ns / NS, sim=f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}", rtf=rtf)
-
-        yield advance
