@@ -42,7 +42,7 @@ M = TypeVar("M")
 
 @dataclass(frozen=True)
 class Protocol:
-    """One protocol's codec namespace, the shape ``codec_contract.md`` asks for."""
+    """One protocol's codec namespace, the shape ``hil_bridge/codecs/CONTRACT.md`` asks for."""
 
     name: str
     Options: type

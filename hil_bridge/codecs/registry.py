@@ -1,8 +1,8 @@
 """The one registry of codecs: protocol name (``nmea0183``, ``rdi_pd0``, ``pa500`` ...) to its codec.
 
-Every codec module follows the contract of ``codec_contract.md``: either module-level ``PROTOCOL``,
-``Options``, ``options_from_dict``, ``ENCODERS``, ``SAMPLE_TYPES``, ``make_parser``, ``decode`` (and
-``answer`` for polled instruments), or a ``PROTOCOLS`` mapping of names to namespaces holding the same
+Every codec module follows the contract written down in ``hil_bridge/codecs/CONTRACT.md``: either
+module-level ``PROTOCOL``, ``Options``, ``options_from_dict``, ``ENCODERS``, ``SAMPLE_TYPES``,
+``make_parser``, ``decode`` (and ``answer`` for polled instruments), or a ``PROTOCOLS`` mapping of names to namespaces holding the same
 attributes (a module with several devices, e.g. ``altimeters``). The registry flattens both shapes into
 :class:`Codec` records so that profiles pick a protocol by name without special cases.
 
