@@ -3,8 +3,9 @@
 Every codec module follows the contract written down in ``hil_bridge/codecs/CONTRACT.md``: either
 module-level ``PROTOCOL``, ``Options``, ``options_from_dict``, ``ENCODERS``, ``SAMPLE_TYPES``,
 ``make_parser``, ``decode`` (and ``answer`` for polled instruments), or a ``PROTOCOLS`` mapping of
-names to namespaces holding the same attributes (a module with several devices, e.g. ``altimeters``). The registry flattens both shapes into
-:class:`Codec` records so that profiles pick a protocol by name without special cases.
+names to namespaces holding the same attributes (a module with several devices, e.g. ``altimeters``).
+The registry flattens both shapes into :class:`Codec` records so that profiles pick a protocol by
+name without special cases.
 
 Modules are imported on first use, not when this module is imported, so that the CLI stays quick and a
 codec module that fails to import is reported by name instead of breaking every other codec.
