@@ -158,7 +158,7 @@ def test_pykmall_reads_our_file_and_its_soundings_match_the_dem(tmp_path: Path) 
     kmall_reader = pytest.importorskip("KMALL", reason="pykmall is in the test extra").kmall
     from hil_bridge.emit.canned_dive import DiveSpec, dive_truth
     from hil_bridge.instruments import load_instrument
-    from hil_bridge.kmall_capture import KmallWriter
+    from hil_bridge.record.kmall import KmallWriter
     from sim_core.environment.geodesy import LocalFrame
     from sim_core.sensors.multibeam import MultibeamSensor
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hil_bridge.cli import main
-from hil_bridge.mapping import Soundings, grid_soundings
+from hil_bridge.record.mapping import Soundings, grid_soundings
 from hil_bridge.paths import PROFILES_DIR
 
 DEM = PROFILES_DIR / "bathymetry" / "conception_bay_shelf.nc"
@@ -19,7 +19,7 @@ DEM = PROFILES_DIR / "bathymetry" / "conception_bay_shelf.nc"
 def _capture(folder: Path, seconds: float = 600.0) -> int:
     from hil_bridge.emit.canned_dive import DiveSpec, dive_truth
     from hil_bridge.instruments import load_instrument
-    from hil_bridge.kmall_capture import KmallWriter
+    from hil_bridge.record.kmall import KmallWriter
     from sim_core.sensors.multibeam import MultibeamSensor
 
     folder.mkdir()
