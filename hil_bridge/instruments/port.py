@@ -51,6 +51,8 @@ class InstrumentPort(Peer):
         self.latest: dict[type, Any] = {}
         self._outbox = bytearray()
         self._flow = False
+        self._datagrams = spec.port.startswith("udp:")
+        """One message per UDP datagram, as network instruments send them (a KMALL datagram each)."""
 
     @property
     def port(self) -> Transport[Any]:
@@ -70,6 +72,8 @@ class InstrumentPort(Peer):
             for e in self.stream.on_sample(item.t_ns, self.latest):
                 if isinstance(e.data, list):  # a CAN codec's frames (python-can Messages)
                     self._send_frames(e.data)
+                elif self._datagrams:
+                    self.port.send(e.data)
                 else:
                     data += e.data
         if data:

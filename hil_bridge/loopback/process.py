@@ -334,6 +334,8 @@ def build(config: dict[str, Any]) -> FlightComputer:
     registry = default_registry()
     ports: dict[str, _Port] = {}
     for spec in config["ports"]:
+        if not os.path.isabs(spec["path"]):
+            continue  # a network or CAN instrument (udp host:port, vcan0): not a serial port this process reads
         codec = registry.get(spec["protocol"])
         options = codec.options_from_dict(spec.get("options", {}), f"<{spec['name']} options>")
         port = _Port(spec["name"], spec["path"], spec["kind"], int(spec.get("baud", 115200)),

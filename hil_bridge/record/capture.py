@@ -6,7 +6,8 @@ The capture folder holds (``README.txt`` in it says the same):
   received or dropped with its simulation and wall time (:func:`hil_bridge.transports.tap.read_tap`);
 * ``truth.csv``: the glider's true state once per control cycle (:data:`~hil_bridge.record.truth.TRUTH_COLUMNS`);
 * ``actuators.csv``: the setpoints the flight computer asked for and what the actuators achieved, per cycle;
-* ``samples_<instrument>.csv``: every sensor sample an instrument encoded, flat columns.
+* ``samples_<instrument>.csv``: every sensor sample an instrument encoded, flat columns (not for a
+  multibeam: its pings go to ``<instrument>.kmall``, written by :mod:`hil_bridge.record.kmall`).
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ truth.csv                   the glider's true state once per control cycle: {tru
 actuators.csv               per cycle, the setpoints in force (cmd_*, SI units: cc, m, rad, fraction of full
                             thrust) and what the actuators achieved (achieved_*): {act}
 samples_<instrument>.csv    every sensor sample an instrument encoded (deliver_t_s first, then the sample's
-                            fields flattened: tuples as name_0, name_1, ...)
+                            fields flattened: tuples as name_0, name_1, ...); not for a multibeam:
+<multibeam>.kmall           its datagrams as sent (Kongsberg KMALL: #IIP #IOP #SVP #SPO #SKM #MRZ)
 """
 
 
@@ -51,9 +53,11 @@ class CaptureWriter(Peer):
     writes_outputs: ClassVar[bool] = True
     subscriptions = ALL_SAMPLES
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, skip_samples: frozenset[str] = frozenset()) -> None:
         super().__init__("capture")
         self.folder = folder
+        self.skip_samples = skip_samples
+        """Sensors whose samples get no CSV (a multibeam's 256-beam pings: its .kmall holds them)."""
         self.truth = TruthLog()
         self._files: dict[str, tuple[TextIO, csv.DictWriter[str]]] = {}
         self._taps: list[Tap[Any]] = []
@@ -72,6 +76,8 @@ class CaptureWriter(Peer):
 
     def on_samples(self, t_ns: int, items: Sequence[Delivered]) -> None:
         for it in items:
+            if it.sensor in self.skip_samples:
+                continue
             self._write_sample(it.sensor, it.t_ns, it.sample)
 
     def _write_sample(self, name: str, t_ns: int, sample: Any) -> None:
@@ -125,4 +131,5 @@ def _flatten(v: tuple[Any, ...]) -> list[Any]:
 
 def make_peers(spec: RunSpec) -> list[Peer]:
     folder = spec.options.capture_dir
-    return [] if folder is None else [CaptureWriter(folder)]
+    skip = frozenset(s.name for s in spec.rig.instruments if s.profile.sensor_kind == "multibeam")
+    return [] if folder is None else [CaptureWriter(folder, skip)]

@@ -15,8 +15,8 @@ centre, WGS84): the bathymetry raster is the mean depth per cell, the coverage r
 :func:`compare_to_dem` gives the difference of every sounding to the DEM truth (sounding minus DEM:
 mean, standard deviation, 95th percentile of its magnitude). :func:`write_map` writes the GeoTIFFs
 (rasterio, with the CRS), a PNG (coverage over the DEM with the track) and ``map.json``.
-:func:`map_summary` is the one call a run loop makes at the end of a run to put the numbers in its
-summary.
+:func:`map_summary` (capture folders) and :func:`map_numbers` (soundings in hand) give the numbers
+alone: the run summary's ``map`` when a multibeam flies (:mod:`hil_bridge.record.kmall`).
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ import numpy.typing as npt
 
 from hil_bridge.errors import ConfigError
 
-__all__ = ["Grid", "Soundings", "compare_to_dem", "grid_soundings", "map_summary", "read_capture", "write_map"]
+__all__ = ["Grid", "Soundings", "compare_to_dem", "grid_soundings", "kmall_soundings", "map_numbers", "map_summary",
+           "read_capture", "write_map"]
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -80,7 +81,8 @@ def _read_csv(path: Path) -> dict[str, FloatArray]:
     return out
 
 
-def _kmall_soundings(path: Path) -> tuple[FloatArray, FloatArray, FloatArray]:
+def kmall_soundings(path: Path) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Latitude, longitude (deg) and depth below the surface (m) of every valid #MRZ sounding in a ``.kmall`` file."""
     from hil_bridge.codecs.kmall import DgmType, make_parser, soundings_geographic
 
     parser = make_parser()
@@ -110,7 +112,7 @@ def read_capture(folders: list[Path]) -> Soundings:
             s.track_lat = np.concatenate([s.track_lat, truth["lat_deg"]])
             s.track_lon = np.concatenate([s.track_lon, truth["lon_deg"]])
         for k in sorted(folder.glob("*.kmall")):
-            s.add(f"multibeam:{k.name}", *_kmall_soundings(k))
+            s.add(f"multibeam:{k.name}", *kmall_soundings(k))
         for path in sorted(folder.glob("samples_*.csv")):
             cols = _read_csv(path)
             name = path.stem.removeprefix("samples_")
@@ -306,6 +308,14 @@ def _png(path: Path, s: Soundings, g: Grid, seabed: Any, frame: Any) -> None:
         ax[0].legend(loc="upper right")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def map_numbers(s: Soundings, seabed: Any, frame: Any, *, cell_m: float = 5.0) -> dict[str, Any]:
+    """The numbers of :func:`write_map` (coverage, density, difference to the DEM) without the files."""
+    if not len(s):
+        raise ConfigError("no soundings to map")
+    g = grid_soundings(s, cell_m)
+    return _numbers(s, g, compare_to_dem(s, seabed, frame))
 
 
 def map_summary(folders: list[Path], seabed: Any, frame: Any, *, cell_m: float = 5.0,

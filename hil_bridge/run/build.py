@@ -115,6 +115,7 @@ class BuiltRun:
 def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tuple[WorldSource, datetime]:
     """The environment, glider, vessel and sensors of ``rig`` (nothing opened, nothing started)."""
     from hil_bridge.environment.dem import open_profile_seabed
+    from hil_bridge.environment.ocean_model import env_current_source, profile_ocean_field
     from sim_core.environment.profile import load_environment
     from sim_core.sensors.usbl import UsblConfig
     from sim_core.vehicles.glider import InitialState, build_vehicle
@@ -135,15 +136,17 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
                            initial=InitialState(north_m=float(n), east_m=float(e), depth_m=rig.start.depth_m,
                                                 heading_rad=math.radians(rig.start.heading_deg)), **kwargs)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0FFEE]))
+    field = profile_ocean_field(env)  # an [ocean_model] file, opened once for every vehicle (None without)
     # no world-side dead reckoning: the flight computer keeps its own (and is judged against the truth)
-    world.add_vehicle(glider, env.current_model(rng, start), name=GLIDER)
+    world.add_vehicle(glider, env_current_source(env, rng, start, frame=frame, name=GLIDER, field=field), name=GLIDER)
     if rig.vessel is not None:
         vn, ve, _ = frame.ned_of(rig.vessel.start.lat_deg, rig.vessel.start.lon_deg, 0.0)
         ship = SurfaceVessel(VESSEL, dt_s=1.0, north_m=float(vn), east_m=float(ve))
         if rig.vessel.track:
             pts = [tuple(float(x) for x in frame.ned_of(la, lo, 0.0)[:2]) for la, lo in rig.vessel.track]
             ship.follow_track(pts, loop=rig.vessel.loop)  # type: ignore[arg-type]
-        world.add_vehicle(ship, env.current_model(np.random.default_rng([seed, 7]), start))
+        world.add_vehicle(ship, env_current_source(env, np.random.default_rng([seed, 7]), start, frame=frame,
+                                                   name=VESSEL, field=field))
     for spec in rig.instruments:
         kind = spec.profile.sensor_kind
         cfg = _sensor_config(rig, spec)

@@ -40,6 +40,7 @@ __all__ = ["LINK_KINDS", "PEER_MODULES", "RunSpec", "link_module", "peer_modules
 PEER_MODULES: tuple[str, ...] = (
     # peers that wrap transports (their hooks) open first; the first hook is closest to the wire
     "hil_bridge.record.capture",       # --capture DIR: .tap files, truth, actuators, samples
+    "hil_bridge.record.kmall",         # a multibeam instrument: its .kmall (the --capture folder) and map numbers
     "hil_bridge.record.bag",           # --record PATH: a ROS bag (installs its raw-byte hook first)
     "hil_bridge.faults.peer",          # --faults FILE and rig [[fault]]: faults between the wire and us
     "hil_bridge.instruments.port",     # one peer per [[instrument]]
