@@ -33,8 +33,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from hil_bridge.environment.dem import DirectoryTileSource, open_profile_seabed, open_seabed, read_dem
     from hil_bridge.errors import ConfigError
-    from hil_bridge.record.mapping import compare_to_dem, grid_soundings, read_capture, write_map
     from hil_bridge.paths import PROFILES_DIR
+    from hil_bridge.record.mapping import compare_to_dem, grid_soundings, read_capture, write_map
     from sim_core.environment.geodesy import LocalFrame
     from sim_core.environment.profile import load_environment
 

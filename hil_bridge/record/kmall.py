@@ -149,14 +149,13 @@ class KmallCapture(Peer):
 
         self.close()
         ctx = self.context
-        files = {name: str(w.path) for name, w in self.writers.items()}
-        out: dict[str, Any] = {"kmall": {name: {"file": files[name], "bytes": w.bytes}
+        out: dict[str, Any] = {"kmall": {name: {"file": str(w.path), "bytes": w.bytes}
                                          for name, w in self.writers.items()}}
         try:
             if ctx.seabed is None:
                 raise ValueError("the run's environment has no DEM to compare the soundings with")
             s = Soundings()
-            for name, w in self.writers.items():
+            for w in self.writers.values():
                 s.add(f"multibeam:{Path(w.path).name}", *kmall_soundings(Path(w.path)))
             if self._track:
                 ne = np.asarray(self._track)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from hil_bridge.cli import main
-from hil_bridge.record.mapping import Soundings, grid_soundings
 from hil_bridge.paths import PROFILES_DIR
+from hil_bridge.record.mapping import Soundings, grid_soundings
 
 DEM = PROFILES_DIR / "bathymetry" / "conception_bay_shelf.nc"
 
