@@ -16,6 +16,13 @@ Figures (``hil-bridge bench --only mapping``):
 * ``rtf_6dof_sensors_ocean``: the suite's glider (GPS, DVL, altimeter, pressure, IMU, dead reckoning)
   and the vessel in the NorKyst-800m water off western Norway, over the model's own seabed ``h``,
   currents per vehicle position and block (null when the shared data folder is absent).
+* The same through the run loop on the wire (``hil-bridge run RIG --max-speed``: every stream
+  encoded onto its port, the loopback flight computer in its own process; 20 min of the mission with
+  --quick, else 2 h; start-up excluded): ``rtf_wire_loopback_multibeam`` (rig ``loopback-multibeam``:
+  the multibeam's KMALL datagrams on UDP, written to a ``.kmall`` as ``--capture`` does, the summary's
+  map computed) beside ``rtf_wire_loopback`` (rig ``loopback``, run right after on the same load),
+  ``multibeam_wire_bytes_per_sim_s``; and ``rtf_wire_norkyst`` (rig ``norkyst``: every vehicle's
+  current looked up in the NorKyst-800m file each 4 s block; null without the shared data).
 """
 
 from __future__ import annotations
@@ -116,9 +123,40 @@ def _ocean(sim_s: float) -> dict[str, Any]:
             "ocean_tiles_bytes": field.bytes_in_memory}
 
 
+def _wire_one(rig: str, duration_s: float, *, capture: bool = False) -> dict[str, Any]:
+    import tempfile
+
+    from hil_bridge.rig import load_rig
+    from hil_bridge.run.build import run_rig
+    from hil_bridge.run.options import RunOptions
+    from hil_bridge.timing import Mode
+
+    with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp:
+        opts = RunOptions(mode=Mode.MAX, duration_s=duration_s, run_dir=Path(tmp) / "run", progress=False,
+                          capture_dir=Path(tmp) / "capture" if capture else None, log=lambda s: None)
+        return run_rig(load_rig(rig), opts)
+
+
+def _wire(duration_s: float) -> dict[str, Any]:
+    mb = _wire_one("loopback-multibeam", duration_s, capture=True)
+    base = _wire_one("loopback", duration_s)
+    out: dict[str, Any] = {
+        "rtf_wire_loopback_multibeam": mb["rtf"], "rtf_wire_loopback": base["rtf"],
+        "multibeam_wire_bytes_per_sim_s": round(mb["streams"]["multibeam"]["bytes"] / mb["sim_seconds"], 1),
+        "wire_map_soundings": mb.get("map", {}).get("soundings"),
+    }
+    if (_shared() / NORKYST).is_file():
+        nk = _wire_one("norkyst", duration_s)
+        out["rtf_wire_norkyst"] = nk["rtf"]
+    else:
+        out["rtf_wire_norkyst"] = None
+    return out
+
+
 def run(quick: bool) -> dict[str, Any]:
     sim_s = 1800.0 if quick else 4 * 3600.0
     out = _multibeam(sim_s)
     out.update(_ocean(sim_s))
+    out.update(_wire(1200.0 if quick else 7200.0))
     np.random.default_rng(0)  # nothing random here; the worlds seed themselves
     return out
