@@ -149,7 +149,8 @@ class KmallCapture(Peer):
 
         self.close()
         ctx = self.context
-        out: dict[str, Any] = {"kmall": {name: {"file": str(w.path), "bytes": w.bytes}
+        # without --capture the file is the run directory's scratch (removed with it): no path to report
+        out: dict[str, Any] = {"kmall": {name: {"file": str(w.path) if self.folder else None, "bytes": w.bytes}
                                          for name, w in self.writers.items()}}
         try:
             if ctx.seabed is None:
