@@ -34,7 +34,7 @@ undo ArduSub's motor mixer (``ardusub-json.toml`` demixes the vectored frame).
 from __future__ import annotations
 
 import contextlib
-import json
+import select
 import math
 import struct
 from typing import Any, ClassVar
@@ -61,7 +61,6 @@ __all__ = [
 MAGIC_16, MAGIC_32 = 18458, 29569
 _PKT16 = struct.Struct("<HHI16H")
 _PKT32 = struct.Struct("<HHI32H")
-_SEPARATORS = (",", ":")
 
 
 class ServoPacket:
@@ -94,25 +93,30 @@ def parse_servo_packet(data: bytes) -> ServoPacket | str:
 
 
 def _finite(x: float) -> float:
-    return x if math.isfinite(x) else 0.0
+    x = float(x)  # a numpy scalar would print as np.float64(...) below
+    return x if x - x == 0.0 else 0.0  # NaN and +-inf give NaN
+
+
+_STATE = ('\n{"timestamp":%r,"imu":{"gyro":[%r,%r,%r],"accel_body":[%r,%r,%r]},"position":[%r,%r,%r],'
+          '"velocity":[%r,%r,%r],"attitude":[%r,%r,%r]')
 
 
 def encode_state(timestamp_s: float, k: Kinematics, home_ne: tuple[float, float],
                  rng_m: float | None) -> bytes:
-    """The JSON reply for one frame (compact separators, framed by newlines)."""
+    """The JSON reply for one frame (compact separators, framed by newlines).
+
+    Formatted directly: the bytes of ``json.dumps(obj, separators=(",", ":"))`` (both print a float
+    with ``float.__repr__``; the tests compare them), in half the time.
+    """
     p, v, f, w, a = k.position_ned_m, k.velocity_ned_m_s, k.specific_force_body_m_s2, k.rates_body_rad_s, \
         k.attitude_rad
-    obj: dict[str, Any] = {
-        "timestamp": timestamp_s,
-        "imu": {"gyro": [_finite(w[0]), _finite(w[1]), _finite(w[2])],
-                "accel_body": [_finite(f[0]), _finite(f[1]), _finite(f[2])]},
-        "position": [_finite(p[0] - home_ne[0]), _finite(p[1] - home_ne[1]), _finite(p[2])],
-        "velocity": [_finite(v[0]), _finite(v[1]), _finite(v[2])],
-        "attitude": [_finite(a[0]), _finite(a[1]), _finite(a[2])],
-    }
+    fin = _finite
+    text = _STATE % (float(timestamp_s), fin(w[0]), fin(w[1]), fin(w[2]), fin(f[0]), fin(f[1]), fin(f[2]),
+                     fin(p[0] - home_ne[0]), fin(p[1] - home_ne[1]), fin(p[2]), fin(v[0]), fin(v[1]), fin(v[2]),
+                     fin(a[0]), fin(a[1]), fin(a[2]))
     if rng_m is not None:
-        obj["rng_1"] = _finite(rng_m)
-    return b"\n" + json.dumps(obj, separators=_SEPARATORS).encode("ascii") + b"\n"
+        text += ',"rng_1":%r' % fin(rng_m)
+    return (text + "}\n").encode("ascii")
 
 
 class JsonSettings:
@@ -126,6 +130,8 @@ class JsonSettings:
         self.pwm_half_range = s.number("pwm_half_range", 400.0, lo=1.0, hi=1000.0)
         self.vanish_s = s.number("vanish_s", 3.0, lo=0.1, hi=600.0)
         """Wall seconds without a servo packet before SITL counts as gone (the run waits for it)."""
+        self.burst_wall_s = s.number("burst_wall_s", 0.02, lo=0.0, hi=1.0)
+        """Unpaced modes: how long one service() call may answer frames back to back, waiting on SITL."""
         self.rangefinder = s.flag("rangefinder", True)
         """Send ``rng_1`` from the altimeter; -1 when it has no return (``AP_RangeFinder_SITL``: "negative
         distance means nothing is connected", status NoData)."""
@@ -181,12 +187,17 @@ class ArduPilotJsonLink(AutopilotLink):
         self._home: tuple[float, float] | None = None
         self.rate_hz: int | None = None
         self.frames = 0
+        self._last_pwm: tuple[int, ...] = ()
+        self._last_sp: tuple[Any, tuple[str, ...]] = (None, ())
+        self._burst_ns = 0
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
         self.port = ctx.open_port(self.name, _with_instance(self.port_url, self.cfg.instance))
         self.clock = FrameClock(ctx.t0_ns)
+        # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
+        self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
         ctx.log(f"{self.name}: ArduPilot JSON physics on udp {self.port.address} (waiting for SITL's servo packets)")
 
     def ready(self) -> bool:
@@ -260,8 +271,11 @@ class ArduPilotJsonLink(AutopilotLink):
             self.rate_hz = pkt.frame_rate
             c.set_rate_hz(pkt.frame_rate)
         self.counts["packets"] += 1
-        values = self._values(pkt.pwm)
-        sp, clamped, _why = self.channels.apply(values)
+        if pkt.pwm == self._last_pwm:  # SITL's outputs change far slower than its 1200 Hz frames
+            sp, clamped = self._last_sp
+        else:
+            sp, clamped, _why = self.channels.apply(self._values(pkt.pwm))
+            self._last_pwm, self._last_sp = pkt.pwm, (sp, clamped)
         if sp is None:
             self.counts["commands_rejected"] += 1
         else:
@@ -285,13 +299,37 @@ class ArduPilotJsonLink(AutopilotLink):
 
     # ------------------------------------------------------------------ input
     def service(self, t_ns: int) -> None:
+        """Answer SITL's servo packets. In the unpaced modes, while the next frame still falls in the
+        simulated cycle, wait here on the socket for SITL's next packet (at most ``burst_wall_s`` per
+        call): SITL sends it right after our reply, and a trip through the run loop's select (which
+        services every peer) between two frames costs more than the frame."""
         p = self.port
         if p is None:
             return
+        deadline = 0
+        while True:
+            self._read(p, t_ns)
+            c = self.clock
+            if (not self._burst_ns or self._pending is not None or self._gone or not self.frames or c is None
+                    or self._world_ns is None or not c.due(c.index + 1, self._world_ns)):
+                break
+            now = self.wall_ns()
+            if not deadline:
+                deadline = now + self._burst_ns
+            fd = p.fileno()
+            if now >= deadline or fd is None or not select.select([fd], [], [], (deadline - now) / 1e9)[0]:
+                break
+        if (not self._gone and self.frames and self._pending is None
+                and self.wall_ns() - self._last_packet_wall > self.cfg.vanish_s * 1e9):
+            self._gone = True
+            self.counts["vanished"] += 1
+            self.events.append(f"t={t_ns / 1e9:.3f}s: no servo packet for {self.cfg.vanish_s:g} s: SITL gone")
+
+    def _read(self, p: Transport[Any], t_ns: int) -> None:
         while True:
             data = p.recv()
             if data is None:
-                break
+                return
             got = parse_servo_packet(data)
             if isinstance(got, str):
                 self.counts[got] += 1
@@ -301,11 +339,6 @@ class ArduPilotJsonLink(AutopilotLink):
                 self._gone = False
                 self.events.append(f"t={t_ns / 1e9:.3f}s: SITL is back")
             self._packet(got, t_ns)
-        if (not self._gone and self.frames and self._pending is None
-                and self.wall_ns() - self._last_packet_wall > self.cfg.vanish_s * 1e9):
-            self._gone = True
-            self.counts["vanished"] += 1
-            self.events.append(f"t={t_ns / 1e9:.3f}s: no servo packet for {self.cfg.vanish_s:g} s: SITL gone")
 
     def holds(self, t_ns: int) -> Hold | None:
         c = self.clock

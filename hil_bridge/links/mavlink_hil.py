@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from fastcrc.crc16 import mcrf4xx as _mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hil_bridge.links.frames import Kinematics
@@ -53,8 +54,10 @@ __all__ = [
     "distance_sensor",
     "heartbeat",
     "hil_gps",
+    "hil_gps_args",
     "hil_sensor",
     "hil_state_quaternion",
+    "hil_state_quaternion_args",
     "odometry_from_dvl",
     "pack_hil_sensor",
     "read_tlog",
@@ -167,19 +170,23 @@ def _clip_u16(x: float) -> int:
 
 
 def _clip_i16(x: float) -> int:
-    return 0 if not math.isfinite(x) else max(-32768, min(32767, round(x)))
+    if x != x or x in (math.inf, -math.inf):  # not finite
+        return 0
+    r = round(x)
+    return r if -32768 <= r <= 32767 else (-32768 if r < 0 else 32767)
 
 
-def hil_gps(time_usec: int, gps: GpsSample | None, velocity_ned_m_s: tuple[float, float, float]) -> MAVLinkMessage:
-    """HIL_GPS from a receiver epoch: 3D fix while the antenna is out, ``fix_type`` 0 otherwise.
+_FIX_TYPE = {1: 3, 2: 4, 4: 6, 5: 5}
+_MG = 1000 / 9.80665
+HIL_GPS = mavlink2.MAVLink_hil_gps_message
+HIL_STATE_QUATERNION = mavlink2.MAVLink_hil_state_quaternion_message
 
-    ``fix_quality`` (GGA) 1 -> 3 (3D), 2 -> 4 (DGPS), 4/5 -> 6/5 (RTK fixed/float). The velocity is
-    the receiver's own (course and speed over ground) with the vertical from the simulation.
-    """
+
+def hil_gps_args(time_usec: int, gps: GpsSample | None, velocity_ned_m_s: tuple[float, float, float]) -> tuple[Any, ...]:
+    """The fields of :func:`hil_gps` in constructor order (for :meth:`MavlinkCodec.pack_args`)."""
     if gps is None or not gps.valid or not (math.isfinite(gps.lat_deg) and math.isfinite(gps.lon_deg)):
-        return mavlink2.MAVLink_hil_gps_message(time_usec, 0, 0, 0, 0, UINT16_UNKNOWN, UINT16_UNKNOWN, UINT16_UNKNOWN,
-                                                0, 0, 0, UINT16_UNKNOWN, 0, 0, 0)
-    fix = {1: 3, 2: 4, 4: 6, 5: 5}.get(gps.fix_quality, 3)
+        return (time_usec, 0, 0, 0, 0, UINT16_UNKNOWN, UINT16_UNKNOWN, UINT16_UNKNOWN, 0, 0, 0, UINT16_UNKNOWN, 0, 0, 0)
+    fix = _FIX_TYPE.get(gps.fix_quality, 3)
     sog = gps.sog_m_s if math.isfinite(gps.sog_m_s) else 0.0
     cog = gps.cog_deg
     if math.isfinite(cog):
@@ -188,10 +195,18 @@ def hil_gps(time_usec: int, gps: GpsSample | None, velocity_ned_m_s: tuple[float
         vn, ve = velocity_ned_m_s[0], velocity_ned_m_s[1]
     eph = gps.hdop * 100 if math.isfinite(gps.hdop) else NAN
     epv = gps.vdop * 100 if math.isfinite(gps.vdop) else NAN
-    return mavlink2.MAVLink_hil_gps_message(
-        time_usec, fix, round(gps.lat_deg * 1e7), round(gps.lon_deg * 1e7), round(gps.alt_msl_m * 1000),
-        _clip_u16(eph), _clip_u16(epv), _clip_u16(sog * 100), _clip_i16(vn * 100), _clip_i16(ve * 100),
-        _clip_i16(velocity_ned_m_s[2] * 100), _cdeg(cog), max(0, min(254, gps.num_sats)), 0, 0)
+    return (time_usec, fix, round(gps.lat_deg * 1e7), round(gps.lon_deg * 1e7), round(gps.alt_msl_m * 1000),
+            _clip_u16(eph), _clip_u16(epv), _clip_u16(sog * 100), _clip_i16(vn * 100), _clip_i16(ve * 100),
+            _clip_i16(velocity_ned_m_s[2] * 100), _cdeg(cog), max(0, min(254, gps.num_sats)), 0, 0)
+
+
+def hil_gps(time_usec: int, gps: GpsSample | None, velocity_ned_m_s: tuple[float, float, float]) -> MAVLinkMessage:
+    """HIL_GPS from a receiver epoch: 3D fix while the antenna is out, ``fix_type`` 0 otherwise.
+
+    ``fix_quality`` (GGA) 1 -> 3 (3D), 2 -> 4 (DGPS), 4/5 -> 6/5 (RTK fixed/float). The velocity is
+    the receiver's own (course and speed over ground) with the vertical from the simulation.
+    """
+    return HIL_GPS(*hil_gps_args(time_usec, gps, velocity_ned_m_s))
 
 
 def distance_sensor(time_boot_ms: int, alt: AltimeterSample, *, min_m: float, max_m: float,
@@ -203,15 +218,19 @@ def distance_sensor(time_boot_ms: int, alt: AltimeterSample, *, min_m: float, ma
         MAV_DISTANCE_SENSOR_ULTRASOUND, sensor_id, ORIENTATION_DOWN, 255, 0.0, 0.0, _NAN4, 0)
 
 
+def hil_state_quaternion_args(time_usec: int, k: Kinematics, lat_deg: float, lon_deg: float) -> tuple[Any, ...]:
+    """The fields of :func:`hil_state_quaternion` in constructor order."""
+    v, a, w = k.velocity_ned_m_s, k.accel_ned_m_s2, k.rates_body_rad_s
+    # xacc..zacc: PX4 reads them as mm/s^2 / 1000 (lpos.ax = xacc / 1000); MAVLink says mG
+    return (time_usec, k.quaternion, w[0], w[1], w[2], round(lat_deg * 1e7), round(lon_deg * 1e7),
+            round(-k.position_ned_m[2] * 1000), _clip_i16(v[0] * 100), _clip_i16(v[1] * 100), _clip_i16(v[2] * 100),
+            0, 0, _clip_i16(a[0] * _MG), _clip_i16(a[1] * _MG), _clip_i16(a[2] * _MG))
+
+
 def hil_state_quaternion(time_usec: int, k: Kinematics, lat_deg: float, lon_deg: float) -> MAVLinkMessage:
     """Ground truth: attitude, rates, position (alt = -depth, mm), NED velocity cm/s, accel mG."""
-    v, a = k.velocity_ned_m_s, k.accel_ned_m_s2
-    # xacc..zacc: PX4 reads them as mm/s^2 / 1000 (lpos.ax = xacc / 1000); MAVLink says mG
-    return mavlink2.MAVLink_hil_state_quaternion_message(
-        time_usec, list(k.quaternion), k.rates_body_rad_s[0], k.rates_body_rad_s[1], k.rates_body_rad_s[2],
-        round(lat_deg * 1e7), round(lon_deg * 1e7), round(-k.position_ned_m[2] * 1000),
-        _clip_i16(v[0] * 100), _clip_i16(v[1] * 100), _clip_i16(v[2] * 100), 0, 0,
-        _clip_i16(a[0] * 1000 / 9.80665), _clip_i16(a[1] * 1000 / 9.80665), _clip_i16(a[2] * 1000 / 9.80665))
+    args = hil_state_quaternion_args(time_usec, k, lat_deg, lon_deg)
+    return HIL_STATE_QUATERNION(args[0], list(args[1]), *args[2:])
 
 
 def odometry_from_dvl(time_usec: int, dvl: DvlSample, *, std_m_s: float = 0.01) -> MAVLinkMessage | None:
@@ -285,8 +304,9 @@ _FAST_IN = {mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS}
 
 
 def _crc16(data: bytes) -> int:
-    """CRC-16/MCRF4XX, the MAVLink checksum (pymavlink's own, fastcrc-backed when installed)."""
-    return int(mavlink2.x25crc(data).crc)
+    """CRC-16/MCRF4XX, the MAVLink checksum (fastcrc's C function, a dependency; it is what pymavlink's
+    own ``x25crc`` calls, without building an object per frame)."""
+    return int(_mcrf4xx(data))
 
 
 class FastMessage:
@@ -325,6 +345,7 @@ class MavlinkCodec:
         self._buf = bytearray()
         self._in_garbage = False
         self._packers: dict[type, tuple[struct.Struct, bytes, int, int]] = {}
+        self._plans: dict[type, tuple[tuple[int, int], ...]] = {}
 
     def pack(self, msg: MAVLinkMessage) -> bytes:
         """``msg`` as a MAVLink 2 frame with the next sequence number (numeric fields packed by
@@ -341,6 +362,23 @@ class MavlinkCodec:
             else:
                 vals.append(v)
         return self.pack_fields(type(msg), *vals)
+
+    def pack_args(self, cls: type, *args: Any) -> bytes:
+        """A frame of ``cls`` from its constructor arguments (arrays as sequences): the bytes of
+        ``pack(cls(*args))`` without building the pymavlink object (numeric messages only)."""
+        plan = self._plans.get(cls)
+        if plan is None:
+            c: Any = cls
+            names = list(c.fieldnames)
+            plan = tuple((names.index(n), ln) for n, ln in zip(c.ordered_fieldnames, c.array_lengths, strict=True))
+            self._plans[cls] = plan
+        wire: list[Any] = []
+        for i, n in plan:
+            if n:
+                wire.extend(args[i])
+            else:
+                wire.append(args[i])
+        return self.pack_fields(cls, *wire)
 
     def pack_fields(self, cls: type, *wire_values: Any) -> bytes:
         """A frame of message class ``cls`` from its fields in WIRE order (``cls.ordered_fieldnames``,

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import select
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, ClassVar
@@ -37,10 +38,12 @@ from hil_bridge.links.mavlink_hil import (
     EarthField,
     MavlinkCodec,
     TlogWriter,
+    HIL_GPS,
+    HIL_STATE_QUATERNION,
     decode_actuators,
     distance_sensor,
-    hil_gps,
-    hil_state_quaternion,
+    hil_gps_args,
+    hil_state_quaternion_args,
     odometry_from_dvl,
     pack_hil_sensor,
 )
@@ -74,6 +77,8 @@ class Px4Settings:
         """HIL_STATE_QUATERNION interval until PX4 asks (0: only once PX4 sets it)."""
         self.boot_step_wall_s = s.number("boot_step_wall_s", 0.004, lo=0.0, hi=1.0)
         self.answer_timeout_s = s.number("answer_timeout_s", 2.0, lo=0.01, hi=60.0)
+        self.burst_wall_s = s.number("burst_wall_s", 0.02, lo=0.0, hi=1.0)
+        """Unpaced modes: how long one service() call may play steps back to back, waiting on PX4."""
         """Wall seconds to wait for a lockstep answer before counting a timeout and going on."""
         self.system_id = s.integer("system_id", 1, lo=1, hi=255)
         self.component_id = s.integer("component_id", 51, lo=0, hi=255)
@@ -130,6 +135,9 @@ class Px4Link(AutopilotLink):
         self._heartbeats = 0
         self._disconnects_seen = 0
         self.armed = False
+        self._fd: int | None = None
+        self._boot_step_ns = round(self.cfg.boot_step_wall_s * 1e9)
+        self._burst_ns = 0
         self._out: list[bytes] = []
         self._geo0: tuple[int, float, float] | None = None
         self._geo1: tuple[int, float, float] | None = None
@@ -142,6 +150,8 @@ class Px4Link(AutopilotLink):
             self.tlog = TlogWriter(Path(ctx.run_dir) / f"{self.name}.tlog")
         self.clock = FrameClock(ctx.t0_ns)
         self.clock.set_period(self.interval_us * 1000)
+        # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
+        self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
         lat, lon, _ = ctx.frame.to_geodetic(0.0, 0.0, 0.0)
         self.earth = EarthField.dipole(float(lat), float(lon))
         ctx.log(f"{self.name}: PX4 simulator link on {self.port.address} (waiting for PX4 to connect)")
@@ -222,7 +232,7 @@ class Px4Link(AutopilotLink):
         depth = k.position_ned_m[2]
         if self.state_interval_us and us >= self._next_state_us:
             lat, lon = self._latlon(t_ns)
-            self._send(hil_state_quaternion(us, k, lat, lon), t_ns, flush=False)
+            self._queue(self.codec.pack_args(HIL_STATE_QUATERNION, *hil_state_quaternion_args(us, k, lat, lon)), t_ns)
             self._next_state_us = _next_tick(self._next_state_us, self.state_interval_us, us)
         self._gps_messages(us, t_ns, k)
         for a in self._take(self.alt_new, t_ns):
@@ -261,44 +271,87 @@ class Px4Link(AutopilotLink):
         if self.gps is None or self.gps.t_ns > t_ns:
             return
         if fresh or us >= self._next_gps_us:
-            self._send(hil_gps(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s), t_ns, flush=False)
+            args = hil_gps_args(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s)
+            self._queue(self.codec.pack_args(HIL_GPS, *args), t_ns)
             self._next_gps_us = _next_tick(self._next_gps_us, self.cfg.gps_interval_us, us)
 
     # ------------------------------------------------------------------ input
     def service(self, t_ns: int) -> None:
+        """Read PX4's messages and play the steps that are due.
+
+        In lockstep (PX4's flag, once it answers) one step goes out per answer; before its first
+        answer (PX4 boots) one per ``boot_step_wall_s`` of wall time. In the unpaced modes the steps of
+        the cycle are played back to back here, waiting on PX4's socket for each answer, for at most
+        ``burst_wall_s`` per call: going back to the run loop's select (which services every peer)
+        between two steps costs more than the step itself. In the wall-paced modes it never waits.
+        """
         p = self.port
         if p is None:
             return
         if self._heartbeats == 0:
             p.pump()  # accept PX4's connection (recv and send pump themselves once it is there)
-        st = p.status()
-        d = st.get("disconnects", 0)
-        disc = d if isinstance(d, int) else 0
-        if disc != self._disconnects_seen:
-            self.counts["disconnects"] += disc - self._disconnects_seen
-            self._disconnects_seen = disc
-            self._awaiting = False
-            self._answered_first = False
-            self._heartbeats = 0
-            self.events.append(f"t={t_ns / 1e9:.3f}s: PX4 disconnected")
-        for _ in range(64):  # one read is a whole step's answer; bounded so a flood cannot starve the loop
+        self._read(p, t_ns)
+        if self._world_ns is None or not self._heartbeats:
+            return
+        deadline = 0
+        while True:
+            now = self.wall_ns()
+            if self._lockstep_wanted():
+                if not self._awaiting:
+                    if not self._frame_due():
+                        return
+                    self._play_frame()
+                    continue
+                if now - self._sent_wall_ns > self.cfg.answer_timeout_s * 1e9:
+                    self.counts["lockstep_timeouts"] += 1
+                    self._awaiting = False
+                    continue
+                wait_ns = None
+            else:
+                if not self._frame_due():
+                    return
+                wait_ns = self._sent_wall_ns + self._boot_step_ns - now
+                if wait_ns <= 0:
+                    self._play_frame()
+                    continue
+            # PX4's answer (lockstep) or the next boot step's time: wait here, within the burst budget
+            if not self._burst_ns:
+                return
+            if not deadline:
+                deadline = now + self._burst_ns
+            left = deadline - now
+            fd = p.fileno()
+            if left <= 0 or fd is None:
+                return
+            timeout = left if wait_ns is None else min(left, wait_ns)
+            if select.select([fd], [], [], timeout / 1e9)[0]:
+                self._read(p, t_ns)
+                if not self._heartbeats:
+                    return
+
+    def _read(self, p: Transport[Any], t_ns: int) -> None:
+        """Everything PX4 has sent (bounded: a flood cannot starve the loop); notices a disconnect."""
+        for _ in range(64):
             data = p.recv()
             if data is None:
                 break
             for msg in self.codec.parse(data):
                 self._handle(msg, t_ns)
             if not self._awaiting and self._lockstep_wanted():
-                break  # the answer is in: play the next step now (the next read would only find EAGAIN)
-        # steps are played here while lockstep paces them (one per answer) or PX4 still boots
-        if self._world_ns is not None and self._heartbeats:
-            if self._lockstep_wanted():
-                if not self._awaiting and self._frame_due():
-                    self._play_frame()
-                elif self._awaiting and self.wall_ns() - self._sent_wall_ns > self.cfg.answer_timeout_s * 1e9:
-                    self.counts["lockstep_timeouts"] += 1
-                    self._awaiting = False
-            elif self._frame_due() and self.wall_ns() - self._sent_wall_ns >= self.cfg.boot_step_wall_s * 1e9:
-                self._play_frame()
+                break  # the answer is in: the next step goes out now (the next read would find EAGAIN)
+        fd = p.fileno()
+        if fd != self._fd:  # the connection changed (closed, or a new one): look at the counters
+            self._fd = fd
+            st = p.status()
+            d = st.get("disconnects", 0)
+            disc = d if isinstance(d, int) else 0
+            if disc != self._disconnects_seen:
+                self.counts["disconnects"] += disc - self._disconnects_seen
+                self._disconnects_seen = disc
+                self._awaiting = False
+                self._answered_first = False
+                self._heartbeats = 0
+                self.events.append(f"t={t_ns / 1e9:.3f}s: PX4 disconnected")
 
     def _handle(self, msg: Any, t_ns: int) -> None:
         if self.tlog is not None:

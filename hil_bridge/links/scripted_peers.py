@@ -19,6 +19,7 @@ a small depth controller so the glider's buoyancy answers it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import select
@@ -43,9 +44,13 @@ class ScriptedPx4(threading.Thread):
 
     def __init__(self, port: int, *, boot_steps: int = 0, target_depth_m: float = 5.0, kp: float = 0.5,
                  armed: bool = False, gcs_port: int | None = None, max_steps: int | None = None,
-                 answer_every: int = 1, sensor_interval_us: int | None = None, nan_after: int | None = None) -> None:
+                 answer_every: int = 1, sensor_interval_us: int | None = None, nan_after: int | None = None,
+                 silent_after: int | None = None, connect_timeout_s: float = 10.0) -> None:
         super().__init__(daemon=True)
         self.port = port
+        self.connect_timeout_s = connect_timeout_s
+        self.silent_after = silent_after
+        """Stop answering after this many steps (PX4 hung): the bridge's lockstep or watchdog takes over."""
         self.boot_steps = boot_steps
         self.target = target_depth_m
         self.kp = kp
@@ -70,7 +75,7 @@ class ScriptedPx4(threading.Thread):
         self.connected = threading.Event()
 
     def _connect(self) -> socket.socket:
-        end = time.monotonic() + 10
+        end = time.monotonic() + self.connect_timeout_s
         while True:
             try:
                 s = socket.create_connection(("127.0.0.1", self.port), timeout=1.0)
@@ -139,6 +144,8 @@ class ScriptedPx4(threading.Thread):
             self.depth = depth_from_hpa(m.abs_pressure)
         if self.steps <= self.boot_steps or self.steps % self.answer_every:
             return
+        if self.silent_after is not None and self.steps > self.silent_after:
+            return
         controls = [0.0] * 16
         if self.armed and math.isfinite(self.depth):
             # too deep -> more buoyant (pump +), as PX4's depth controller would ask its mixer
@@ -168,6 +175,11 @@ class ScriptedPx4(threading.Thread):
                     gcs.sendto(mavlink2.MAVLink_command_ack_message(400, result, 0, 0, 255, 0).pack(mav), addr)
 
 
+def _sendto(sock: socket.socket, data: bytes, dest: tuple[str, int]) -> None:
+    with contextlib.suppress(ConnectionRefusedError):  # a pending ICMP "port unreachable": nobody listens yet
+        sock.sendto(data, dest)
+
+
 @dataclass
 class _Reply:
     timestamp: float
@@ -195,6 +207,8 @@ class ArduSubScript:
     resend_s: float = 1.0
     vanish_at: int | None = None
     vanish_s: float = 0.0
+    connect_timeout_s: float = 10.0
+    """How long the first frame is re-sent while no physics answers (the bridge still starting)."""
 
 
 class ScriptedArduSub(threading.Thread):
@@ -244,8 +258,8 @@ class ScriptedArduSub(threading.Thread):
                 if sc.rate_change_at is not None and i == sc.rate_change_at:
                     rate = sc.new_rate_hz
                 if i in sc.bad_packets_at:
-                    sock.sendto(b"\x00" * 17, dest)
-                    sock.sendto(struct.pack("<HHI16H", 1234, rate, count, *([1500] * 16)), dest)
+                    _sendto(sock, b"\x00" * 17, dest)
+                    _sendto(sock, struct.pack("<HHI16H", 1234, rate, count, *([1500] * 16)), dest)
                 if sc.vanish_at is not None and i == sc.vanish_at:
                     time.sleep(sc.vanish_s)
                 climb = 0.0 if not math.isfinite(depth) else max(-1.0, min(1.0, sc.kp * (depth - sc.target_depth_m)))
@@ -253,7 +267,7 @@ class ScriptedArduSub(threading.Thread):
                 pwm = [1500, 1500, 1500, 1500, vert, vert, 0, 1500] + [0] * 8
                 self.pwm_log.append(vert)
                 pkt = self._packet(rate, count, pwm)
-                sock.sendto(pkt, dest)
+                _sendto(sock, pkt, dest)
                 self.sent += 1
                 reply = self._await(sock, pkt, dest, skip=(sc.drop_reply_at == i))
                 if reply is None:
@@ -267,13 +281,19 @@ class ScriptedArduSub(threading.Thread):
 
     def _await(self, sock: socket.socket, pkt: bytes, dest: tuple[str, int], *, skip: bool) -> _Reply | None:
         tries = 0
-        while tries < 10:
+        # before the first reply the physics may not be up yet: keep re-sending for connect_timeout_s
+        first_until = time.monotonic() + self.script.connect_timeout_s if not self.replies else 0.0
+        while tries < 10 or time.monotonic() < first_until:
             try:
                 data, _ = sock.recvfrom(65536)
-            except TimeoutError:
+            except (TimeoutError, ConnectionRefusedError) as exc:
+                # no reply within resend_s, or nobody listens yet (ICMP port unreachable): SITL re-sends
+                # the same frame after about 1 s of silence
+                if isinstance(exc, ConnectionRefusedError):
+                    time.sleep(min(self.script.resend_s, 0.2))
                 tries += 1
                 self.resends += 1
-                sock.sendto(pkt, dest)  # SITL re-sends the same frame after about 1 s of silence
+                _sendto(sock, pkt, dest)
                 continue
             if skip:
                 skip = False
@@ -292,3 +312,98 @@ class ScriptedArduSub(threading.Thread):
             self.raw_replies.append(data)
             return r
         return None
+
+
+def _digest(chunks: list[bytes]) -> str:
+    import hashlib
+
+    h = hashlib.sha256()
+    for c in chunks:
+        h.update(c)
+    return h.hexdigest()
+
+
+def px4_report(p: ScriptedPx4) -> dict[str, object]:
+    """What a scripted PX4 saw and did, as JSON-able values (the report of ``main``)."""
+    fix: dict[str, int] = {}
+    for f in p.gps_fix_types:
+        fix[str(f)] = fix.get(str(f), 0) + 1
+    return {"steps": p.steps, "answers": p.answers, "types": dict(sorted(p.types.items())),
+            "fields_updated": sorted(p.fields), "gps_fix_types": fix, "acks": p.acks,
+            "first_time_usec": p.sensor_times[0] if p.sensor_times else None,
+            "last_time_usec": p.sensor_times[-1] if p.sensor_times else None,
+            "depth_m": p.depth if math.isfinite(p.depth) else None, "armed": p.armed,
+            "gcs_seen": p.gcs_seen, "arm_results": p.arm_results, "error": p.error}
+
+
+def ardusub_report(s: ScriptedArduSub) -> dict[str, object]:
+    """What a scripted ArduSub saw and did (the report of ``main``)."""
+    r = s.replies
+    return {"sent": s.sent, "replies": len(r), "resends": s.resends, "stale_replies": s.stale_replies,
+            "parse_failures": s.parse_failures, "error": s.error,
+            "first_timestamp": r[0].timestamp if r else None, "last_timestamp": r[-1].timestamp if r else None,
+            "depths_m": [x.position[2] for x in r[:: max(1, len(r) // 200)]],
+            "last_depth_m": r[-1].position[2] if r else None,
+            "rng_m": [x.rng for x in r[:: max(1, len(r) // 50)]], "replies_sha256": _digest(s.raw_replies)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m hil_bridge.links.scripted_peers {px4,ardusub} --port N ...``: one scripted autopilot in
+    its own process against a running bridge (``hil-bridge run px4-sitl`` / ``ardusub-sitl``), a JSON
+    report of what it saw on stdout or in ``--report``."""
+    import argparse
+    import sys
+    from pathlib import Path
+
+    ap = argparse.ArgumentParser(prog="python -m hil_bridge.links.scripted_peers", description=main.__doc__)
+    sub = ap.add_subparsers(dest="which", required=True)
+    px = sub.add_parser("px4", help="a PX4-SITL-like MAVLink client of the simulator port")
+    px.add_argument("--port", type=int, default=4560)
+    px.add_argument("--steps", type=int, help="exit after this many HIL_SENSOR steps")
+    px.add_argument("--boot-steps", type=int, default=0, help="steps not answered while 'booting'")
+    px.add_argument("--target-depth", type=float, default=5.0)
+    px.add_argument("--disarmed", action="store_true", help="stay disarmed (controls zero)")
+    px.add_argument("--gcs-port", type=int, help="arm only after a GCS heartbeat and ARM command on this UDP port")
+    px.add_argument("--nan-after", type=int, help="answer NaN controls after this many steps")
+    px.add_argument("--silent-after", type=int, help="stop answering after this many steps")
+    js = sub.add_parser("ardusub", help="an ArduSub-SITL-like JSON client (servo packets on UDP)")
+    js.add_argument("--port", type=int, default=9002)
+    js.add_argument("--frames", type=int, default=2400)
+    js.add_argument("--rate", type=int, default=1200)
+    js.add_argument("--target-depth", type=float, default=5.0)
+    js.add_argument("--restart-at", type=int)
+    js.add_argument("--rate-change-at", type=int)
+    js.add_argument("--new-rate", type=int, default=400)
+    js.add_argument("--bad-at", type=int, nargs="*", default=[], help="send two malformed packets before frame N")
+    js.add_argument("--vanish-at", type=int)
+    js.add_argument("--vanish-s", type=float, default=0.0)
+    js.add_argument("--servo32", action="store_true")
+    for p in (px, js):
+        p.add_argument("--connect-timeout", type=float, default=60.0, help="how long to wait for the bridge")
+        p.add_argument("--report", type=Path, help="write the JSON report here (default: stdout)")
+    a = ap.parse_args(argv)
+    report: dict[str, object]
+    if a.which == "px4":
+        p4 = ScriptedPx4(a.port, boot_steps=a.boot_steps, target_depth_m=a.target_depth, armed=not a.disarmed,
+                         gcs_port=a.gcs_port, max_steps=a.steps, nan_after=a.nan_after, silent_after=a.silent_after,
+                         connect_timeout_s=a.connect_timeout)
+        p4.run()
+        report = px4_report(p4)
+    else:
+        s = ScriptedArduSub(a.port, ArduSubScript(
+            frames=a.frames, rate_hz=a.rate, restart_at=a.restart_at, rate_change_at=a.rate_change_at,
+            new_rate_hz=a.new_rate, bad_packets_at=tuple(a.bad_at), servo32=a.servo32,
+            target_depth_m=a.target_depth, vanish_at=a.vanish_at, vanish_s=a.vanish_s,
+            connect_timeout_s=a.connect_timeout))
+        s.run()
+        report = ardusub_report(s)
+    text = json.dumps(report, indent=1)
+    if a.report is not None:
+        a.report.write_text(text + "\n")
+    else:
+        sys.stdout.write(text + "\n")
+    return 1 if report.get("error") else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
