@@ -1,25 +1,27 @@
 """Benchmarks of the autopilot links: ``mavlink_hil_step_us`` and real-time factors against scripted peers.
 
 * ``mavlink_hil_step_us``: per PX4 step, the bridge's own work without sockets: the interpolated
-  state, HIL_SENSOR and HIL_GPS packed, one HIL_ACTUATOR_CONTROLS parsed and decoded (median of runs);
-* ``rtf_px4_lockstep_<rate>hz``: simulated seconds per wall second of the PX4 link in lockstep
-  against :class:`~hil_bridge.links.scripted_peers.ScriptedPx4` in ANOTHER PROCESS over TCP (each
-  step a round trip), driven by :class:`~hil_bridge.links.peer_loop.PeerLoop` (the run loop's hook
-  order over a heave model; the 6-DOF world is not in these figures);
-* ``rtf_ardupilot_json_<rate>hz``: the same for the JSON link against
-  :class:`~hil_bridge.links.scripted_peers.ScriptedArduSub` (one UDP round trip per frame).
+  state, HIL_SENSOR and HIL_GPS packed, one HIL_ACTUATOR_CONTROLS parsed and decoded (median of 5
+  runs; wall time, and ``_cpu_us`` the same in process CPU time, which a loaded machine disturbs less);
+* ``rtf_px4_lockstep_<rate>hz``: simulated seconds per wall second of ``hil-bridge run px4-sitl``
+  (the real run loop, the 6-DOF world, the rig's instrument ptys, lockstep, the tlog written) with
+  HIL_SENSOR at ``rate`` against :class:`~hil_bridge.links.scripted_peers.ScriptedPx4` in ANOTHER
+  PROCESS over TCP: every step is a round trip between two processes;
+* ``rtf_ardupilot_json_<rate>hz``: the same for ``ardusub-sitl`` against
+  :class:`~hil_bridge.links.scripted_peers.ScriptedArduSub` sending servo packets at ``rate`` (one
+  UDP round trip per frame).
 
-The scripted peers are Python: the figures are a floor for the bridge with a real autopilot, whose
-own side of each round trip is faster. ``*_bridge_cpu_us_per_step`` is the bridge process's CPU time
-per autopilot step in those runs (syscalls included, the peer's time and the wait excluded) and
-``rtf_*_bridge_bound_*`` the real-time factor that CPU time alone would allow: what the bridge
-caps an autopilot at.
+Each round trip is two process wake-ups; on a machine shared with other work the wall figure is
+mostly the scheduler's. So the CPU side is reported too: ``*_bridge_cpu_us_per_<step|frame>`` is the
+bridge process's CPU time per autopilot step (user + system: syscalls included, waiting excluded) and
+``rtf_*_bridge_bound_*`` the real-time factor that CPU time alone allows (what the bridge caps an
+autopilot at, with a CPU of its own); ``*_peer_cpu_us_*`` / ``rtf_*_peer_bound_*`` the same for the
+scripted (Python) peer, over its whole run including its start-up.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing as mp
 import socket
 import statistics
 import tempfile
@@ -38,17 +40,18 @@ def _free_port(kind: socket.SocketKind) -> int:
     return port
 
 
-def _step_us(n: int) -> float:
+def _step_us(n: int, clock: Any = time.perf_counter) -> float:
     import numpy as np
     from pymavlink.dialects.v20 import common as mavlink2
 
     from hil_bridge.links.frames import CycleInterpolator
     from hil_bridge.links.mavlink_hil import (
+        HIL_GPS,
         ChannelMap,
         EarthField,
         MavlinkCodec,
         decode_actuators,
-        hil_gps,
+        hil_gps_args,
         pack_hil_sensor,
     )
     from hil_bridge.links.profile import load_flight_computer
@@ -67,101 +70,89 @@ def _step_us(n: int) -> float:
     answer = mavlink2.MAVLink_hil_actuator_controls_message(4000, [0.1] * 16, 129, 1).pack(peer)
     runs = []
     for _ in range(5):
-        t0 = time.perf_counter()
+        t0 = clock()
         for i in range(n):
             k = ip.at(4_000_000 * (i % 50))
             pack_hil_sensor(codec, i * 4000, k, earth.body(k), abs_pressure_hpa=2018.0, temperature_c=8.0,
                             depth_m=10.0)
-            codec.pack(hil_gps(i * 4000, gps, k.velocity_ned_m_s))
+            codec.pack_args(HIL_GPS, *hil_gps_args(i * 4000, gps, k.velocity_ned_m_s))
             for m in codec.parse(answer):
                 decode_actuators(m, chan)
-        runs.append((time.perf_counter() - t0) / n * 1e6)
+        runs.append((clock() - t0) / n * 1e6)
     return round(statistics.median(runs), 2)
 
 
-def _px4_peer(port: int, steps: int) -> None:
-    from hil_bridge.links.scripted_peers import ScriptedPx4
+def _rig_run(which: str, rate_hz: int, sim_s: float) -> dict[str, float]:
+    """``hil-bridge run px4-sitl`` / ``ardusub-sitl`` in this process (the run loop, the 6-DOF world, the
+    rig's instrument ptys) against the scripted autopilot in its own process; figures over the run
+    after its first control cycle (PX4's boot step, the kernels' first call)."""
+    import os
+    import subprocess
+    import sys
 
-    ScriptedPx4(port, armed=True, max_steps=steps).run()
+    from hil_bridge.rig import load_rig
+    from hil_bridge.run.build import build_run
+    from hil_bridge.run.loop import RunLoop
+    from hil_bridge.run.options import RunOptions
+    from hil_bridge.timing import Mode
 
+    px4 = which == "px4"
+    rig = load_rig("px4-sitl" if px4 else "ardusub-sitl")
+    fc = rig.flight_computer
+    assert fc is not None
+    port = _free_port(socket.SOCK_STREAM if px4 else socket.SOCK_DGRAM)
+    prof = fc.profile
+    if px4:
+        prof = dataclasses.replace(prof, settings={**prof.settings, "sensor_interval_us": 1_000_000 // rate_hz})
+        url, peer = f"tcp://127.0.0.1:{port}?listen", ["px4", "--port", str(port)]
+    else:
+        url = f"udp://127.0.0.1:{port}?listen"
+        peer = ["ardusub", "--port", str(port), "--rate", str(rate_hz), "--frames", str(round((sim_s + 1) * rate_hz))]
+    rig = dataclasses.replace(rig, flight_computer=dataclasses.replace(fc, profile=prof, port=url))
+    marks: list[tuple[int, float, float]] = []
 
-def _json_peer(port: int, frames: int, rate: int) -> None:
-    from hil_bridge.links.scripted_peers import ArduSubScript, ScriptedArduSub
+    def progress(sim_ns: int, wall_s: float) -> None:
+        marks.append((sim_ns, time.perf_counter(), time.process_time()))
 
-    ScriptedArduSub(port, ArduSubScript(frames=frames, rate_hz=rate)).run()
-
-
-def _rtf_px4(rate_hz: int, sim_s: float) -> tuple[float, float]:
-    from hil_bridge.links.peer_loop import PeerLoop, make_context
-    from hil_bridge.links.profile import load_flight_computer
-    from hil_bridge.links.px4 import Px4Link
-
-    prof = load_flight_computer("px4-hil")
-    prof = dataclasses.replace(prof, settings={**prof.settings, "sensor_interval_us": 1_000_000 // rate_hz,
-                                               "tlog": False})
-    port = _free_port(socket.SOCK_STREAM)
-    cycles = round(sim_s / prof.control_period_s)
-    steps = round(cycles * prof.control_period_s * rate_hz)
-    proc = mp.get_context("spawn").Process(target=_px4_peer, args=(port, steps), daemon=True)
     with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp:
-        link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
-        loop = PeerLoop(link, make_context(Path(tmp), period_ns=prof.control_period_ns))
-        proc.start()
+        opts = RunOptions(mode=Mode.LOCKSTEP, run_dir=Path(tmp), progress=False, duration_s=sim_s, log=lambda s: None)
+        built = build_run(rig, opts)
+        loop = RunLoop(built.source, built.peers, built.context, duration_s=sim_s, announce_wait=False,
+                       progress=progress)
+        proc = subprocess.Popen([sys.executable, "-m", "hil_bridge.links.scripted_peers", *peer],
+                                stdout=subprocess.DEVNULL)
         try:
-            loop.start(timeout_s=30)
-            loop.cycle()  # PX4's boot steps (paced) are not part of the figure
-            t0, c0 = time.perf_counter(), time.process_time()
-            loop.run(cycles - 1)
-            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            summary = loop.run()
         finally:
-            loop.finish()
-            proc.join(5)
-            if proc.is_alive():
-                proc.kill()
-    sim = (cycles - 1) * prof.control_period_s
-    return round(sim / wall, 1), round(cpu / (sim * rate_hz) * 1e6, 1)
-
-
-def _rtf_json(rate_hz: int, sim_s: float) -> tuple[float, float]:
-    from hil_bridge.links.ardupilot_json import ArduPilotJsonLink
-    from hil_bridge.links.peer_loop import PeerLoop, make_context
-    from hil_bridge.links.profile import load_flight_computer
-
-    prof = load_flight_computer("ardusub-json")
-    port = _free_port(socket.SOCK_DGRAM)
-    frames = round(sim_s * rate_hz)
-    proc = mp.get_context("spawn").Process(target=_json_peer, args=(port, frames, rate_hz), daemon=True)
-    with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp:
-        link = ArduPilotJsonLink("ardupilot", prof, f"udp://127.0.0.1:{port}?listen")
-        loop = PeerLoop(link, make_context(Path(tmp), period_ns=prof.control_period_ns))
-        proc.start()
-        try:
-            loop.start(timeout_s=30)
-            loop.cycle()
-            t0, c0 = time.perf_counter(), time.process_time()
-            n = 0
-            while loop.cycle(until=lambda: not proc.is_alive()):
-                n += 1
-            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-        finally:
-            loop.finish()
-            proc.join(5)
-            if proc.is_alive():
-                proc.kill()
-    sim = n * prof.control_period_s
-    return round(sim / wall, 1), round(cpu / (sim * rate_hz) * 1e6, 1)
+            proc.terminate()
+            try:
+                _, _, ru = os.wait4(proc.pid, 0)
+                peer_cpu = ru.ru_utime + ru.ru_stime
+            except ChildProcessError:
+                peer_cpu = float("nan")
+    if summary.get("error") or len(marks) < 3:
+        raise RuntimeError(f"links benchmark: {which} run failed: {summary.get('error')}")
+    (s0, w0, c0), (s1, w1, c1) = marks[0], marks[-1]
+    sim = (s1 - s0) / 1e9
+    steps = sim * rate_hz
+    cpu_us = (c1 - c0) / steps * 1e6
+    total = summary["sim_seconds"] * rate_hz  # the peer's CPU covers the whole run (and its start-up)
+    return {"rtf": round(sim / (w1 - w0), 1), "bridge_cpu_us": round(cpu_us, 1),
+            "bridge_bound_rtf": round(1e6 / (cpu_us * rate_hz), 1), "peer_cpu_us": round(peer_cpu / total * 1e6, 1),
+            "peer_bound_rtf": round(total / rate_hz / peer_cpu, 1) if peer_cpu > 0 else float("nan")}
 
 
 def run(quick: bool) -> dict[str, Any]:
     sim_s = 4.0 if quick else 20.0
-    out: dict[str, Any] = {"mavlink_hil_step_us": _step_us(500 if quick else 2000)}
+    out: dict[str, Any] = {"mavlink_hil_step_us": _step_us(500 if quick else 2000),
+                           "mavlink_hil_step_cpu_us": _step_us(500 if quick else 2000, clock=time.process_time)}
     for rate in (250, 400):
-        rtf, cpu_us = _rtf_px4(rate, sim_s)
-        out[f"rtf_px4_lockstep_{rate}hz"] = rtf
-        out[f"px4_bridge_cpu_us_per_step_{rate}hz"] = cpu_us
-        out[f"rtf_px4_bridge_bound_{rate}hz"] = round(1e6 / (cpu_us * rate), 1) if cpu_us else None
-        rtf, cpu_us = _rtf_json(rate, sim_s)
-        out[f"rtf_ardupilot_json_{rate}hz"] = rtf
-        out[f"ardupilot_bridge_cpu_us_per_frame_{rate}hz"] = cpu_us
-        out[f"rtf_ardupilot_bridge_bound_{rate}hz"] = round(1e6 / (cpu_us * rate), 1) if cpu_us else None
+        for which, name, unit in (("px4", "px4_lockstep", "step"), ("ardusub", "ardupilot_json", "frame")):
+            f = _rig_run(which, rate, sim_s)
+            short = "px4" if which == "px4" else "ardupilot"
+            out[f"rtf_{name}_{rate}hz"] = f["rtf"]
+            out[f"{short}_bridge_cpu_us_per_{unit}_{rate}hz"] = f["bridge_cpu_us"]
+            out[f"rtf_{short}_bridge_bound_{rate}hz"] = f["bridge_bound_rtf"]
+            out[f"{short}_peer_cpu_us_per_{unit}_{rate}hz"] = f["peer_cpu_us"]
+            out[f"rtf_{short}_peer_bound_{rate}hz"] = f["peer_bound_rtf"]
     return out

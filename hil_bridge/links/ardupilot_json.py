@@ -34,8 +34,8 @@ undo ArduSub's motor mixer (``ardusub-json.toml`` demixes the vectored frame).
 from __future__ import annotations
 
 import contextlib
-import select
 import math
+import select
 import struct
 from typing import Any, ClassVar
 
@@ -46,6 +46,7 @@ from hil_bridge.links.mavlink_hil import ChannelMap
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
 from hil_bridge.transports.base import Transport
+from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = [
     "MAGIC_16",
@@ -115,7 +116,7 @@ def encode_state(timestamp_s: float, k: Kinematics, home_ne: tuple[float, float]
                      fin(p[0] - home_ne[0]), fin(p[1] - home_ne[1]), fin(p[2]), fin(v[0]), fin(v[1]), fin(v[2]),
                      fin(a[0]), fin(a[1]), fin(a[2]))
     if rng_m is not None:
-        text += ',"rng_1":%r' % fin(rng_m)
+        text += f',"rng_1":{fin(rng_m)!r}'
     return (text + "}\n").encode("ascii")
 
 
@@ -170,8 +171,9 @@ class ArduPilotJsonLink(AutopilotLink):
 
     kind: ClassVar[str] = "flight_computer"
 
-    def __init__(self, name: str, profile: FlightComputerProfile, port: str) -> None:
-        super().__init__(name, profile, port)
+    def __init__(self, name: str, profile: FlightComputerProfile, port: str,
+                 initial: ActuatorSetpoints | None = None) -> None:
+        super().__init__(name, profile, port, initial)
         self.cfg = JsonSettings(profile)
         index = {f"servo{i}": i - 1 for i in range(1, 33)}
         index.update({a: 32 + n for n, a in enumerate(self.cfg.axes)})
@@ -190,11 +192,14 @@ class ArduPilotJsonLink(AutopilotLink):
         self._last_pwm: tuple[int, ...] = ()
         self._last_sp: tuple[Any, tuple[str, ...]] = (None, ())
         self._burst_ns = 0
+        self._said_waiting = False
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
         self.port = ctx.open_port(self.name, _with_instance(self.port_url, self.cfg.instance))
+        self.address = self.port.address
+        """Where the link listens (host:port as bound), for the summary."""
         self.clock = FrameClock(ctx.t0_ns)
         # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
         self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
@@ -337,6 +342,7 @@ class ArduPilotJsonLink(AutopilotLink):
             self._last_packet_wall = self.wall_ns()
             if self._gone:
                 self._gone = False
+                self._said_waiting = False
                 self.events.append(f"t={t_ns / 1e9:.3f}s: SITL is back")
             self._packet(got, t_ns)
 
@@ -352,12 +358,22 @@ class ArduPilotJsonLink(AutopilotLink):
             return Hold("lockstep", f"ArduPilot frame {c.index + 1}")
         return None
 
+    def release(self, hold: Hold) -> None:
+        """After 5 s of waiting for a vanished SITL the loop would fly on; ArduPilot drives the clock,
+        so the link keeps holding (the run waits for SITL to come back) and says so once per absence."""
+        if self._gone and not self._said_waiting:
+            self._said_waiting = True
+            self.context.log(f"{self.name}: no servo packets from ArduPilot SITL: the simulation waits for it "
+                             "(Ctrl-C ends the run)")
+
     def summary(self) -> dict[str, Any]:
-        return {"links": {self.name: {
-            "kind": "ardupilot_json", "port": self.port.address if self.port is not None else self.port_url,
-            "frame_rate_hz": self.rate_hz, "frames": self.frames, **self.base_summary()}}}
+        return self.run_summary({
+            "kind": "ardupilot_json", "port": self.address,
+            "frame_rate_hz": self.rate_hz, "frames": self.frames})
 
 
 def make_link(spec: Any, fc: Any) -> ArduPilotJsonLink:
     """The link kind ``ardupilot_json`` (``hil_bridge.run.registry.LINK_KINDS``)."""
-    return ArduPilotJsonLink("ardupilot", fc.profile, fc.port)
+    from hil_bridge.run.build import initial_setpoints
+
+    return ArduPilotJsonLink("ardupilot", fc.profile, fc.port, initial_setpoints(spec))

@@ -86,15 +86,19 @@ class AutopilotLink(FlightComputer):
     kind: ClassVar[str] = "flight_computer"
     vehicle = "glider"
 
-    def __init__(self, name: str, profile: FlightComputerProfile, port: str) -> None:
+    def __init__(self, name: str, profile: FlightComputerProfile, port: str,
+                 initial: ActuatorSetpoints | None = None) -> None:
         super().__init__(name)
         self.profile = profile
         self.port_url = port
+        self.address = port
         self.subscriptions = ALL_SAMPLES  # filtered to the glider's in on_samples
         self.interp = CycleInterpolator()
         self.counts: Counter[str] = Counter()
-        self._setpoints = ActuatorSetpoints()
-        self._commanded = ActuatorSetpoints()
+        # before the autopilot's first command: what the run builder says (pump full buoyant, at the surface)
+        self._setpoints = initial if initial is not None else ActuatorSetpoints()
+        self._commanded = self._setpoints
+        self.watchdog_events: list[dict[str, Any]] = []
         self._last_cmd_ns: int | None = None
         self._failsafe_active = False
         self._acked_ns: int | None = None
@@ -140,6 +144,10 @@ class AutopilotLink(FlightComputer):
         sentence = (f"t={t_ns / 1e9:.3f}s: no valid command for {self.profile.watchdog_timeout_s:g} s: "
                     f"failsafe {self.profile.failsafe.value}")
         self.events.append(sentence)
+        sp = self._setpoints
+        self.watchdog_events.append({"t_s": t_ns / 1e9, "t_ns": t_ns, "silent_ns": t_ns - since,
+                                     "failsafe": self.profile.failsafe.value, "link": self.name,
+                                     "setpoints": dataclasses.asdict(sp)})
         return sentence
 
     # --------------------------------------------------------------------- samples
@@ -183,6 +191,16 @@ class AutopilotLink(FlightComputer):
     def base_summary(self) -> dict[str, Any]:
         return {"counts": dict(sorted(self.counts.items())), "events": self.events[-20:],
                 "setpoints": dataclasses.asdict(self._setpoints)}
+
+    def run_summary(self, link: dict[str, Any]) -> dict[str, Any]:
+        """The run summary's part: ``links.<name>`` (this link's counters) and, as the line link
+        reports them, ``actuator_commands`` and ``watchdog_events``."""
+        c = self.counts
+        accepted = c["commands"]
+        return {"links": {self.name: {**link, **self.base_summary()}},
+                "actuator_commands": {"received": accepted + c["commands_rejected"], "accepted": accepted,
+                                      "rejected": c["commands_rejected"], "clamped": c["commands_clamped"]},
+                "watchdog_events": list(self.watchdog_events)}
 
     @staticmethod
     def wall_ns() -> int:

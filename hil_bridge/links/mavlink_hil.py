@@ -170,7 +170,7 @@ def _clip_u16(x: float) -> int:
 
 
 def _clip_i16(x: float) -> int:
-    if x != x or x in (math.inf, -math.inf):  # not finite
+    if not math.isfinite(x):
         return 0
     r = round(x)
     return r if -32768 <= r <= 32767 else (-32768 if r < 0 else 32767)
@@ -182,7 +182,8 @@ HIL_GPS = mavlink2.MAVLink_hil_gps_message
 HIL_STATE_QUATERNION = mavlink2.MAVLink_hil_state_quaternion_message
 
 
-def hil_gps_args(time_usec: int, gps: GpsSample | None, velocity_ned_m_s: tuple[float, float, float]) -> tuple[Any, ...]:
+def hil_gps_args(time_usec: int, gps: GpsSample | None,
+                 velocity_ned_m_s: tuple[float, float, float]) -> tuple[Any, ...]:
     """The fields of :func:`hil_gps` in constructor order (for :meth:`MavlinkCodec.pack_args`)."""
     if gps is None or not gps.valid or not (math.isfinite(gps.lat_deg) and math.isfinite(gps.lon_deg)):
         return (time_usec, 0, 0, 0, 0, UINT16_UNKNOWN, UINT16_UNKNOWN, UINT16_UNKNOWN, 0, 0, 0, UINT16_UNKNOWN, 0, 0, 0)

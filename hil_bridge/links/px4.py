@@ -34,12 +34,12 @@ from urllib.parse import urlsplit, urlunsplit
 from hil_bridge.links.autopilot import AutopilotLink, Settings
 from hil_bridge.links.frames import FrameClock, Kinematics
 from hil_bridge.links.mavlink_hil import (
+    HIL_GPS,
+    HIL_STATE_QUATERNION,
     ChannelMap,
     EarthField,
     MavlinkCodec,
     TlogWriter,
-    HIL_GPS,
-    HIL_STATE_QUATERNION,
     decode_actuators,
     distance_sensor,
     hil_gps_args,
@@ -50,6 +50,7 @@ from hil_bridge.links.mavlink_hil import (
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
 from hil_bridge.transports.base import Transport
+from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = ["Px4Link", "Px4Settings", "make_link"]
 
@@ -113,8 +114,9 @@ class Px4Link(AutopilotLink):
 
     kind: ClassVar[str] = "flight_computer"
 
-    def __init__(self, name: str, profile: FlightComputerProfile, port: str) -> None:
-        super().__init__(name, profile, port)
+    def __init__(self, name: str, profile: FlightComputerProfile, port: str,
+                 initial: ActuatorSetpoints | None = None) -> None:
+        super().__init__(name, profile, port, initial)
         self.cfg = Px4Settings(profile)
         self.channels = ChannelMap(profile)
         self.codec = MavlinkCodec(self.cfg.system_id, self.cfg.component_id)
@@ -136,6 +138,8 @@ class Px4Link(AutopilotLink):
         self._disconnects_seen = 0
         self.armed = False
         self._fd: int | None = None
+        self._said_waiting = False
+        self._tlog_base_us = self._t0_ns = 0
         self._boot_step_ns = round(self.cfg.boot_step_wall_s * 1e9)
         self._burst_ns = 0
         self._out: list[bytes] = []
@@ -146,10 +150,13 @@ class Px4Link(AutopilotLink):
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
         self.port = ctx.open_port(self.name, _with_instance(self.port_url, self.cfg.instance))
+        self.address = self.port.address
+        """Where the link listens (host:port as bound), for the summary."""
         if self.cfg.tlog:
             self.tlog = TlogWriter(Path(ctx.run_dir) / f"{self.name}.tlog")
         self.clock = FrameClock(ctx.t0_ns)
         self.clock.set_period(self.interval_us * 1000)
+        self._tlog_base_us, self._t0_ns = ctx.start_utc_ns // 1000, ctx.t0_ns
         # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
         self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
         lat, lon, _ = ctx.frame.to_geodetic(0.0, 0.0, 0.0)
@@ -178,7 +185,7 @@ class Px4Link(AutopilotLink):
         return t_ns // 1000
 
     def _tlog_usec(self, t_ns: int) -> int:
-        return self.context.start_utc_ns // 1000 + (t_ns - self.context.t0_ns) // 1000
+        return self._tlog_base_us + (t_ns - self._t0_ns) // 1000
 
     def _send(self, msg: Any, t_ns: int, *, flush: bool = True) -> None:
         self._queue(self.codec.pack(msg), t_ns)
@@ -420,20 +427,30 @@ class Px4Link(AutopilotLink):
             self._acked_ns = self._world_ns if not self._awaiting else self._acked_ns
         return None
 
+    def release(self, hold: Hold) -> None:
+        """The loop would fly on after 5 s of a ``flow`` hold; the PX4 link keeps holding (the world must
+        not run ahead of PX4's clock) and says once that it waits for PX4 to (re)connect."""
+        if not self._heartbeats and not self._said_waiting:
+            self._said_waiting = True
+            self.context.log(f"{self.name}: PX4 is not connected: the simulation waits for it on "
+                             f"{self.port.address if self.port is not None else self.port_url} (Ctrl-C ends the run)")
+
     def on_end(self, t_ns: int, reason: str) -> None:
         if self.tlog is not None:
             self.tlog.close()
 
     def summary(self) -> dict[str, Any]:
         c = dict(self.codec.counts)
-        return {"links": {self.name: {
-            "kind": "px4", "port": self.port.address if self.port is not None else self.port_url,
+        return self.run_summary({
+            "kind": "px4", "port": self.address,
             "step_us": self.interval_us, "armed": self.armed, "mavlink": dict(sorted(c.items())),
             "tlog": str(self.tlog.path) if self.tlog is not None else None,
-            "tlog_records": self.tlog.records if self.tlog is not None else 0, **self.base_summary()}}}
+            "tlog_records": self.tlog.records if self.tlog is not None else 0})
 
 
 def make_link(spec: Any, fc: Any) -> Px4Link:
     """The link kind ``px4`` (``hil_bridge.run.registry.LINK_KINDS``)."""
-    return Px4Link("px4", fc.profile, fc.port)
+    from hil_bridge.run.build import initial_setpoints
+
+    return Px4Link("px4", fc.profile, fc.port, initial_setpoints(spec))
 

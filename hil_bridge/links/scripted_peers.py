@@ -45,11 +45,15 @@ class ScriptedPx4(threading.Thread):
     def __init__(self, port: int, *, boot_steps: int = 0, target_depth_m: float = 5.0, kp: float = 0.5,
                  armed: bool = False, gcs_port: int | None = None, max_steps: int | None = None,
                  answer_every: int = 1, sensor_interval_us: int | None = None, nan_after: int | None = None,
-                 silent_after: int | None = None, connect_timeout_s: float = 10.0) -> None:
+                 silent_after: int | None = None, connect_timeout_s: float = 10.0,
+                 garbage_every: int | None = None) -> None:
         super().__init__(daemon=True)
         self.port = port
         self.connect_timeout_s = connect_timeout_s
         self.silent_after = silent_after
+        self.garbage_every = garbage_every
+        """Every N steps, bad input before the answer: a copy of it with a broken CRC, bytes that start no
+        frame, and a frame of an unknown message id (a link must count and skip all three)."""
         """Stop answering after this many steps (PX4 hung): the bridge's lockstep or watchdog takes over."""
         self.boot_steps = boot_steps
         self.target = target_depth_m
@@ -153,8 +157,12 @@ class ScriptedPx4(threading.Thread):
         if self.nan_after is not None and self.steps > self.nan_after:
             controls[0] = math.nan  # a broken output: the bridge must reject it, then fail safe
         mode = 1 | (128 if self.armed else 0)
-        out = mavlink2.MAVLink_hil_actuator_controls_message(m.time_usec, controls, mode, 1)
-        sock.sendall(out.pack(mav))
+        out = bytes(mavlink2.MAVLink_hil_actuator_controls_message(m.time_usec, controls, mode, 1).pack(mav))
+        if self.garbage_every and self.steps % self.garbage_every == 0:
+            bad_crc = out[:-2] + bytes([out[-2] ^ 0xFF, out[-1]])
+            unknown = bytes([0xFD, 1, 0, 0, 0, 1, 1, 0x60, 0xEA, 0x00, 7, 0x12, 0x34])  # msgid 60000
+            sock.sendall(bad_crc + b"\x01\x02garbage\x03" + unknown)
+        sock.sendall(out)
         self.answers += 1
 
     def _gcs(self, gcs: socket.socket, mav: mavlink2.MAVLink) -> None:
@@ -366,6 +374,7 @@ def main(argv: list[str] | None = None) -> int:
     px.add_argument("--gcs-port", type=int, help="arm only after a GCS heartbeat and ARM command on this UDP port")
     px.add_argument("--nan-after", type=int, help="answer NaN controls after this many steps")
     px.add_argument("--silent-after", type=int, help="stop answering after this many steps")
+    px.add_argument("--garbage-every", type=int, help="bad input (CRC error, garbage, unknown id) every N steps")
     js = sub.add_parser("ardusub", help="an ArduSub-SITL-like JSON client (servo packets on UDP)")
     js.add_argument("--port", type=int, default=9002)
     js.add_argument("--frames", type=int, default=2400)
@@ -386,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.which == "px4":
         p4 = ScriptedPx4(a.port, boot_steps=a.boot_steps, target_depth_m=a.target_depth, armed=not a.disarmed,
                          gcs_port=a.gcs_port, max_steps=a.steps, nan_after=a.nan_after, silent_after=a.silent_after,
-                         connect_timeout_s=a.connect_timeout)
+                         connect_timeout_s=a.connect_timeout, garbage_every=a.garbage_every)
         p4.run()
         report = px4_report(p4)
     else:

@@ -4,6 +4,7 @@ with its own socket, checking each reply by SITL's own key rule), driven through
 from __future__ import annotations
 
 import json
+import math
 import socket
 import struct
 from pathlib import Path
@@ -95,3 +96,24 @@ def test_32_channel_packets_and_identical_replies_across_two_runs(tmp_path: Path
         assert sub.error is None and summary["links"]["ardupilot"]["counts"]["packets"] == 480
         runs.append(b"".join(sub.raw_replies))
     assert runs[0] == runs[1] and runs[0].count(b"\n{") == 480
+
+
+def test_the_formatted_reply_is_the_compact_json_of_the_state() -> None:
+    """encode_state formats the reply directly; it must be byte for byte what json.dumps writes with
+    compact separators (the form SITL's parser needs), numpy scalars and non-finite values included."""
+    ip = CycleInterpolator()
+    for t, d in ((0, 10.0), (200_000_000, 10.05)):
+        ip.push(CycleState(t, "glider", np.array([1.5, -2.25, d, 0.01, -0.3, 3.1]),
+                           np.array([0.4, 0.0, 0.25, 0.0, 0.001, -0.002]), np.zeros(5), ActuatorSetpoints()))
+    for j, rng in enumerate((12.345, None, -1.0, np.float64(7.5), math.nan)):
+        k = ip.at(j * 40_000_000)
+        got = encode_state(j / 1200, k, (0.5, -0.25), rng)
+        p, v, f, w, a = k.position_ned_m, k.velocity_ned_m_s, k.specific_force_body_m_s2, k.rates_body_rad_s, \
+            k.attitude_rad
+        obj: dict[str, Any] = {"timestamp": j / 1200, "imu": {"gyro": list(w), "accel_body": list(f)},
+                               "position": [p[0] - 0.5, p[1] + 0.25, p[2]], "velocity": list(v),
+                               "attitude": list(a)}
+        if rng is not None:
+            obj["rng_1"] = float(rng) if math.isfinite(rng) else 0.0
+        assert got == b"\n" + json.dumps(obj, separators=(",", ":")).encode() + b"\n"
+        assert json.loads(got) == obj

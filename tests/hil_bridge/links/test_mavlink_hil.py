@@ -12,6 +12,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 from hil_bridge.links.frames import CycleInterpolator, FrameClock
 from hil_bridge.links.mavlink_hil import (
     FIELDS_BARO,
+    HIL_GPS,
+    HIL_STATE_QUATERNION,
     ChannelMap,
     EarthField,
     MavlinkCodec,
@@ -19,8 +21,10 @@ from hil_bridge.links.mavlink_hil import (
     decode_actuators,
     distance_sensor,
     hil_gps,
+    hil_gps_args,
     hil_sensor,
     hil_state_quaternion,
+    hil_state_quaternion_args,
     odometry_from_dvl,
     read_tlog,
 )
@@ -193,3 +197,25 @@ def test_fast_packing_equals_pymavlink_for_every_message_we_send() -> None:
         assert m is not None
         ref.seq = i
         assert ours.pack(m) == bytes(m.pack(ref)), m.get_type()
+
+
+def test_packing_from_constructor_arguments_equals_pymavlink() -> None:
+    """The link's hot path packs HIL_GPS and HIL_STATE_QUATERNION from their constructor arguments
+    (no pymavlink object): the same bytes as pymavlink packing the message, fix or no fix."""
+    ip = CycleInterpolator()
+    ip.push(_state(0, 4.0, 0.1, 2.0))
+    ip.push(_state(200_000_000, 4.3, 0.2, 2.2))
+    ours = MavlinkCodec()
+    ref = mavlink2.MAVLink(None, 1, 51)
+    cases = []
+    for i, t in enumerate((0, 40_000_000, 200_000_000)):
+        k = ip.at(t)
+        cases.append((HIL_STATE_QUATERNION, hil_state_quaternion_args(t // 1000, k, 47.5 + i * 1e-5, -53.0),
+                      hil_state_quaternion(t // 1000, k, 47.5 + i * 1e-5, -53.0)))
+        for g in (GpsSample(0, 0, 47.5, -53.0, sog_m_s=0.3, cog_deg=45.0), GpsSample(0, 0, math.nan, math.nan,
+                                                                                     fix_quality=0), None):
+            cases.append((HIL_GPS, hil_gps_args(t // 1000, g, k.velocity_ned_m_s),
+                          hil_gps(t // 1000, g, k.velocity_ned_m_s)))
+    for i, (cls, args, msg) in enumerate(cases):
+        ref.seq = i % 256
+        assert ours.pack_args(cls, *args) == bytes(msg.pack(ref)), msg.get_type()
