@@ -286,6 +286,7 @@ class ArduPilotJsonLink(AutopilotLink):
         else:
             if clamped:
                 self.counts["commands_clamped"] += 1
+            self.counts["commands"] += 1
             self.command(c.time_ns(c.index), sp)
         self._pending = pkt
         self._answer_pending()

@@ -224,6 +224,8 @@ def test_ardusub_sitl_one_reply_per_frame_through_the_run_loop(
     assert link["frames"] == 5 * FRAMES_PER_S
     assert r["parse_failures"] == 0 and r["stale_replies"] == 0
     assert r["first_timestamp"] == pytest.approx(1 / 1200) and r["last_timestamp"] == pytest.approx(5.0)
+    # every servo packet is a command (and the one beyond the end, if it was read before the end)
+    assert s["actuator_commands"]["accepted"] in (5 * FRAMES_PER_S, 5 * FRAMES_PER_S + 1)
     # bad servo packets (a short one, a wrong magic) counted, never answered
     assert link["counts"]["bad_size"] == 2 and link["counts"]["bad_magic"] == 2
     # rng_1 from the rig's echo sounder: a real range (the seabed is tens of metres down)
@@ -246,7 +248,12 @@ def test_ardusub_two_runs_are_byte_identical(sub_runs: list[tuple[dict[str, Any]
     assert r1["replies_sha256"] == r2["replies_sha256"]
     for name in ("truth.csv", "actuators.csv"):
         assert (t1 / "cap" / name).read_bytes() == (t2 / "cap" / name).read_bytes(), name
-    taps = [[(r.direction, r.payload) for r in read_tap(t / "cap" / "ardupilot.tap")] for t in (t1, t2)]
+    taps = []
+    for t in (t1, t2):
+        tap = [(r.direction, r.payload) for r in read_tap(t / "cap" / "ardupilot.tap")]
+        last_reply = max(i for i, (d, _) in enumerate(tap) if d == 0)
+        # the servo packet of the frame beyond the run's end may or may not be read before it ends
+        taps.append(tap[:last_reply + 1])
     assert taps[0] == taps[1] and sum(1 for d, _ in taps[0] if d == 0) == 5 * FRAMES_PER_S
     digest = [hashlib.sha256(b"".join(p for _, p in t)).hexdigest() for t in taps]
     assert digest[0] == digest[1]
