@@ -1,8 +1,11 @@
 """A minimal driver of ONE flight-computer peer's hooks in the run loop's order, over a heave model.
 
-Until the run loop (``hil_bridge/run/loop.py``) drives the autopilot links, tests and benchmarks
-use this: per control cycle ``on_samples`` -> ``service`` -> ``on_cycle`` -> while ``holds``: select
-on ``waitables`` and ``service`` -> watchdog -> setpoints into the model. The model is a 1-DOF
+``hil-bridge run px4-sitl`` / ``ardusub-sitl`` drive the autopilot links through the real run loop
+(``hil_bridge/run/loop.py``; tested in ``tests/hil_bridge/links/test_run_autopilots.py``, measured by
+``hil-bridge bench --only links``). This driver remains for the link-level tests and the
+real-autopilot tests, which want a 1-DOF physics they can reason about: per control cycle
+``on_samples`` -> ``service`` -> ``on_cycle`` -> while ``holds``: select on ``waitables`` and
+``service`` -> watchdog -> setpoints into the model. The model is a 1-DOF
 heave of a glider (buoyancy from the pump, linear and quadratic drag), integrated in integer-ns
 steps: enough for an autopilot's depth hold to move it; not the 6-DOF glider.
 """

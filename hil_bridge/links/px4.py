@@ -19,6 +19,13 @@ step (0.004 s, with a vehicle ``dt_s`` of 0.004) is exact classic lockstep; the 
 uses a 0.2 s cycle (50 PX4 steps per model step) so the 6-DOF model runs at its own step.
 
 Every MAVLink message both ways is written to ``<run_dir>/<name>.tlog`` (simulation-time stamps).
+
+In the run loop: the clock starts at PX4's first HEARTBEAT (:meth:`Px4Link.ready`); while a step is
+out the link holds the loop (``lockstep``: an error after ``--lockstep-timeout``; ``flow`` while PX4
+boots or is not connected, which the link keeps holding: the world must not run ahead of PX4's
+clock). In the unpaced modes :meth:`Px4Link.service` plays a cycle's steps back to back, waiting on
+PX4's socket for each answer (``burst_wall_s`` per call), instead of one trip through the loop's
+select per step.
 """
 
 from __future__ import annotations
