@@ -49,10 +49,13 @@ def steady_6dof(
     options: ModelOptions | None = None,
     settle_s: float = 600.0,
     dt_s: float = 0.2,
+    depth_m: float = 1000.0,
 ) -> Glide:
-    """Fly the 6-DOF model from rest, level, 1000 m deep (no surface, no seabed, still water) with the
-    inputs imposed directly for ``settle_s`` and return its final, settled glide."""
-    veh = Glider6DOF(profile, dt_s, InitialState(depth_m=1000.0), options)
+    """Fly the 6-DOF model from rest, level, ``depth_m`` deep (no surface, no seabed, still water) with
+    the inputs imposed directly for ``settle_s`` and return its final, settled glide. The depth matters
+    for a compressible hull (``compressibility_per_pa``): at 1000 m a hull that is 7e-10 /Pa stiffer
+    than the water is several hundred cc heavier than at 20 m."""
+    veh = Glider6DOF(profile, dt_s, InitialState(depth_m=depth_m), options)
     veh.impose(pump_cc=pump_cc, battery_m=battery_m, rudder_rad=rudder_rad)
     veh.advance(round(settle_s / dt_s))
     eta, nu = veh.eta, veh.nu

@@ -38,13 +38,15 @@ def _run(tmp: Path, *args: str, timeout: float = 900.0) -> tuple[dict[str, Any],
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Path]:
     tmp = tmp_path_factory.mktemp("mission")
-    summary, proc = _run(tmp, "--max-speed", "--duration", "2h", "--capture", str(tmp / "cap"),
+    # 2 h 30 min: the Slocum-like default glider (slocum-g2 at 0.22-0.25 m/s over ground) needs about
+    # 2 h 10 min for the box; slocum-hybrid, which flew it in under two hours, glided unrealistically fast
+    summary, proc = _run(tmp, "--max-speed", "--duration", "2h30m", "--capture", str(tmp / "cap"),
                          "--plots", str(tmp / "plots"))
     assert proc.returncode == 0, proc.stderr[-3000:]
     return summary, tmp
 
 
-def test_two_hour_mission_reaches_every_waypoint(mission: tuple[dict[str, Any], Path]) -> None:
+def test_loopback_mission_reaches_every_waypoint(mission: tuple[dict[str, Any], Path]) -> None:
     s, _ = mission
     m = s["mission"]
     assert s["mode"] == "max"
@@ -53,7 +55,8 @@ def test_two_hour_mission_reaches_every_waypoint(mission: tuple[dict[str, Any], 
     for wp in m["waypoints"]:
         assert wp["true_distance_m"] < 100.0, wp
     assert m["surfacings"] >= 1 and m["gps_fixes"] >= 1
-    assert s["sim_seconds"] <= 7200.0
+    assert s["sim_seconds"] <= 9000.0
+    assert s["ended_by"].startswith("flight computer ended the mission"), s["ended_by"]
 
 
 def test_every_stream_decoded_without_error(mission: tuple[dict[str, Any], Path]) -> None:
