@@ -29,7 +29,10 @@ the few seconds after an inflection, which the comparison leaves out), induced d
 cl1 over a record's narrow range of attack angles), lateral CG (roll is not compared).
 
 Kinematic (:data:`KINEMATIC`): the pitch map (battery, pump, offset: linear least squares on the
-compared samples, exactly the model's instantaneous map), then ``kinematic.cd0`` on w, with the
+compared samples) with its first-order lag (``kinematic.pitch_time_constant_s``: the lag whose
+least-squares map fits best, a 1-D search; a real glider's pitch trails its battery by its rotational
+dynamics, and on the amadeus record the lag took the held-out pitch RMS from 2.45 to about 2.0 deg),
+then ``kinematic.cd0`` on w, with the
 hull volume and compressibility of the 6-DOF fit (one hull; both fitted too when only the kinematic
 model is calibrated). The lift slope is left as fitted to the 6-DOF glides: on the amadeus record its
 formal uncertainty was a thousand times its value (the glide path hardly depends on it at these
@@ -329,16 +332,18 @@ def fit_kinematic_record(
         profile = nominal_water(profile, rec, window)
     win = (rec.t_s >= window[0]) & (rec.t_s <= window[1])
     sel = mask & win & np.isfinite(wm)
-    A = np.column_stack([rec.battery_m[sel], rec.pump_cc[sel], np.ones(int(sel.sum()))])
+    tau, tau_sigma, tau_bounded = _pitch_lag(rec, sel)
+    A = _lagged_design(rec, tau)[sel]
     coef, *_ = np.linalg.lstsq(A, rec.pitch_rad[sel], rcond=None)
     resid = rec.pitch_rad[sel] - A @ coef
-    cov = np.linalg.inv(A.T @ A) * float(resid @ resid) / max(1, sel.sum() - 3)
+    cov = np.linalg.inv(A.T @ A) * float(resid @ resid) / max(1, sel.sum() - 4)
     psig = np.sqrt(np.diag(cov)) * _n_eff_factor(resid)
     pitch_params = [
         FittedParam(n, float(v), float(s), _get(profile, n), -math.inf, math.inf, False)
         for n, v, s in zip(KINEMATIC[:3], coef, psig, strict=True)
     ]
-    p = profile.with_params({n: float(v) for n, v in zip(KINEMATIC[:3], coef, strict=True)})
+    pitch_params.append(FittedParam(PITCH_LAG, tau, tau_sigma, _get(profile, PITCH_LAG), 0.0, _TAU_MAX_S, tau_bounded))
+    p = profile.with_params({PITCH_LAG: tau, **{n: float(v) for n, v in zip(KINEMATIC[:3], coef, strict=True)}})
     names: tuple[str, ...] = KINEMATIC[3:]
     start: dict[str, float] = {}
     if with_hull:
@@ -352,5 +357,56 @@ def fit_kinematic_record(
         return (rp.model_w_m_s[k] - rp.w_m_s[k]) / SIGMA_W
 
     p2, params, n, notes = _least_squares(p, rec, names, res, start)
+    if tau_bounded:
+        notes = [f"kinematic: {PITCH_LAG}: bounded at {tau:g} s (range 0..{_TAU_MAX_S:g}): the data pushes past it",
+                 *notes]
     fit = replay(p2, rec, "kinematic", window, water=water, w_meas=wm, mask=mask)
     return FitResult("kinematic", p2, pitch_params + params, fit, n, notes)
+
+
+PITCH_LAG = "kinematic.pitch_time_constant_s"
+_TAU_MAX_S = 60.0
+_TAU_GRID_S = tuple(float(t) for t in range(0, 61))
+
+
+def _lagged_design(rec: DiveRecord, tau_s: float) -> FloatArray:
+    """Columns (battery, pump, 1) of the whole record, the actuators passed through the kinematic
+    model's first-order pitch lag (the map is linear: lagging its inputs lags its output). Run over
+    the record's own sample times from its first sample; the model's resets from the measured pitch
+    at each dive and climb start differ from this only within the first few time constants after an
+    inflection, which the selection leaves out (30 s after the pump moved)."""
+    cols = np.column_stack([rec.battery_m, rec.pump_cc, np.ones(rec.t_s.size)])
+    if tau_s <= 0.0:
+        return cols
+    out = cols.copy()
+    a = 1.0 - np.exp(-np.diff(rec.t_s, prepend=rec.t_s[0]) / tau_s)
+    for i in range(1, out.shape[0]):
+        out[i] = out[i - 1] + a[i] * (cols[i] - out[i - 1])
+    return out
+
+
+def _pitch_lag(rec: DiveRecord, sel: npt.NDArray[np.bool_]) -> tuple[float, float, bool]:
+    """The pitch lag (s) whose linear map fits the selected samples best: a 1 s grid over 0..60 s,
+    refined by a parabola through the best point and its neighbours; 1-sigma from the parabola's
+    curvature (sum of squares rises by s^2 at one sigma; s^2 inflated for autocorrelation). Returns
+    (tau, sigma, at_bound)."""
+    y = rec.pitch_rad[sel]
+
+    def ssr(tau: float) -> tuple[float, FloatArray]:
+        A = _lagged_design(rec, tau)[sel]
+        c, *_ = np.linalg.lstsq(A, y, rcond=None)
+        r = y - A @ c
+        return float(r @ r), r
+
+    vals = [ssr(t)[0] for t in _TAU_GRID_S]
+    k = int(np.argmin(vals))
+    if k in (0, len(vals) - 1):
+        return _TAU_GRID_S[k], math.nan, k == len(vals) - 1
+    y0, y1, y2 = vals[k - 1], vals[k], vals[k + 1]
+    h = _TAU_GRID_S[k + 1] - _TAU_GRID_S[k]
+    curv = (y0 - 2.0 * y1 + y2) / (h * h)
+    tau = _TAU_GRID_S[k] + (0.5 * h * (y0 - y2) / (y0 - 2.0 * y1 + y2) if curv > 0.0 else 0.0)
+    smin, r = ssr(tau)
+    s2 = smin / max(1, y.size - 4) * _n_eff_factor(r) ** 2
+    sigma = math.sqrt(2.0 * s2 / curv) if curv > 0.0 else math.nan
+    return float(tau), float(sigma), False

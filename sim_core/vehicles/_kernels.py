@@ -78,6 +78,7 @@ from sim_core.vehicles._layout import (
     P_KIN_PITCH0,
     P_KIN_PITCH_B,
     P_KIN_PITCH_P,
+    P_KIN_PITCH_TAU,
     P_KIN_S,
     P_KIN_TURN,
     P_L_REF,
@@ -845,7 +846,8 @@ def run_kinematic(  # type: ignore[no-untyped-def]
 ):
     """Advance the kinematic (flight-model) glider n steps; same arrays as :func:`run_6dof`.
 
-    Pitch follows the battery (and the ballast) through theta = k_b battery + k_p pump + theta_0; speed
+    Pitch follows the battery (and the ballast) through theta = k_b battery + k_p pump + theta_0 (with a
+    first-order lag of time constant P_KIN_PITCH_TAU when that is positive, from the pitch state); speed
     and attack angle are the steady flight of :func:`steady_glide` for the net buoyancy at the current
     depth (hull compressibility included); heading turns at r = k_turn U delta. Position moves with the
     relative velocity plus the current at the vehicle (exact for a constant velocity over the step).
@@ -864,6 +866,9 @@ def run_kinematic(  # type: ignore[no-untyped-def]
             sp[2] = sched[k, 2]
         _step_actuators(act, sp, lim, direct, dt)
         theta = P[P_KIN_PITCH_B] * act[1] + P[P_KIN_PITCH_P] * act[0] + P[P_KIN_PITCH0]
+        if P[P_KIN_PITCH_TAU] > 0.0:
+            # first-order lag towards the map (exact for a target held over the step)
+            theta = x[4] + (theta - x[4]) * (1.0 - math.exp(-dt / P[P_KIN_PITCH_TAU]))
         if ns > 0 and not math.isnan(sched[k, 3]):
             theta = sched[k, 3]  # pitch imposed (e.g. a record's measured pitch)
         z = x[2]

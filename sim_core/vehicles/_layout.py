@@ -44,6 +44,7 @@ __all__ = [
     "P_KIN_PITCH0",
     "P_KIN_PITCH_B",
     "P_KIN_PITCH_P",
+    "P_KIN_PITCH_TAU",
     "P_KIN_S",
     "P_KIN_TURN",
     "P_K_IXX",
@@ -154,6 +155,7 @@ PARAM_NAMES: tuple[str, ...] = (
     "battery_zero",
     "thermal_expansion",
     "t_ref",
+    "kin_pitch_tau",
 )
 
 P_G = 0
@@ -227,4 +229,5 @@ P_Y_CG = 67
 P_BATTERY_ZERO = 68
 P_THERMAL_EXPANSION = 69
 P_T_REF = 70
-N_PARAMS = 71
+P_KIN_PITCH_TAU = 71
+N_PARAMS = 72

@@ -253,6 +253,7 @@ def pack(profile: VehicleProfile, options: ModelOptions | None = None) -> npt.ND
     P[lay.P_KIN_PITCH_B] = k.pitch_per_battery_rad_m
     P[lay.P_KIN_PITCH_P] = k.pitch_per_pump_rad_cc
     P[lay.P_KIN_PITCH0] = k.pitch_offset_rad
+    P[lay.P_KIN_PITCH_TAU] = k.pitch_time_constant_s
     P[lay.P_KIN_S] = k.area_m2
     P[lay.P_KIN_LIFT] = k.lift_slope
     P[lay.P_KIN_CD0] = k.cd0

@@ -201,9 +201,11 @@ class Actuators:
 class Kinematic:
     """Steady-glide (flight-model) coefficients, Merckelbach et al. (2019) form on reference area S.
 
-    theta = pitch_per_battery_rad_m * battery + pitch_per_pump_rad_cc * pump + pitch_offset_rad;
+    theta = pitch_per_battery_rad_m * battery + pitch_per_pump_rad_cc * pump + pitch_offset_rad,
+    reached through a first-order lag of ``pitch_time_constant_s`` (0: at once, the steady map);
     L = q S lift_slope alpha, D = q S (cd0 + cd1 alpha^2); heading rate = turn_per_rad_m * U * rudder.
-    Fitted to the 6-DOF steady glides by :func:`sim_core.vehicles.steady.fit_kinematic`.
+    Fitted to the 6-DOF steady glides by :func:`sim_core.vehicles.steady.fit_kinematic` (the lag is
+    not: steady glides cannot tell it), or to a record by ``hil-bridge calibrate``.
     """
 
     pitch_per_battery_rad_m: float = _c("any")
@@ -214,6 +216,9 @@ class Kinematic:
     pitch_per_pump_rad_cc: float = _c("any", 0.0)
     pitch_offset_rad: float = _c("any", 0.0)
     turn_per_rad_m: float = _c("any", 0.0)
+    pitch_time_constant_s: float = _c("nonneg", 0.0)
+    """Time constant (s) of the pitch's first-order approach to the map: a real glider's pitch trails
+    its battery and pump by its rotational dynamics (about 10 s on the amadeus record)."""
 
 
 @dataclass(frozen=True)

@@ -93,7 +93,10 @@ def test_shipped_slocum_g2_kinematic_beats_the_uncalibrated_profile(record: Dive
     win = _second_half(record)
     cal = replay(load_vehicle_profile("slocum-g2"), record, "kinematic", win)
     raw = replay(load_vehicle_profile("slocum-hybrid"), record, "kinematic", win)
-    assert cal.w_rms_m_s < 0.017 and cal.pitch_rms_deg < 2.6
+    # with its fitted pitch lag (9 s) the kinematic pitch beats the kinematic reference, 2.02 deg
+    # (without it: 2.42 deg), and w its 1.52 cm/s
+    assert cal.w_rms_m_s < 0.0152 and cal.pitch_rms_deg < 2.02
+    assert 3.0 < load_vehicle_profile("slocum-g2").kinematic.pitch_time_constant_s < 30.0
     assert raw.w_rms_m_s > 2 * cal.w_rms_m_s and raw.pitch_rms_deg > 5 * cal.pitch_rms_deg
 
 
