@@ -14,9 +14,14 @@ Thresholds (reasons):
 * positions within 10 m of the truth: the receiver's noise is 1.5 m (1 sigma, profile) and a
   129025 frame is dated by the last ``BridgeTime`` frame, at most 1 s old: 0.3 m of glider motion;
 * heading within 5 deg of the truth: 0.5 deg compass noise, plus the yaw change in 1 s of dating;
-* depth below transducer: a slant range along the body's down axis, so its vertical component is
-  compared with the truth's water below the glider, within 1.5 m (0.05 m sounder noise, the seabed
-  slope under a footprint of a few metres and the attitude change in 1 s of dating);
+* depth below transducer: a slant range along the body's down axis, compared with the range along
+  that axis to the rig's own DEM from the truth's position and attitude, within 1.5 m (0.05 m sounder
+  noise, the DEM between its nodes), at one of the truth rows from 3 s before to 1 s after (the
+  attitude changes fast while the glider settles at the surface; 1 s of dating). (It was the vertical
+  component against the water straight below, which held for slocum-hybrid floating level; slocum-g2
+  is far from level while it settles at the surface with the battery at zero, its zero being
+  13.7 mm forward of trim (19 deg of tilt at the first sample that failed), and its beam then
+  meets the shelf away from the point below it.)
 * commands: every tick answered, so at least 90 % of the 120 ticks are received (UDP on loopback
   loses nothing in practice; the margin covers frames in flight when the run ends); none rejected.
 """
@@ -182,11 +187,38 @@ def test_n2k_streams_decode_with_the_independent_decoder(bench: tuple[dict[str, 
         r = _at(truth, t)
         err = (math.degrees(f["heading"]) - r["heading_deg"] + 180.0) % 360.0 - 180.0
         assert abs(err) < 5.0, (t, f, r)
+    beam = _beam_range()
     for t, f in fc.decoded[128267]:
-        r = _at(truth, t)
-        water_below = r["seabed_depth_m"] - r["depth_m"]
-        vertical = f["depth"] * math.cos(math.radians(r["pitch_deg"])) * math.cos(math.radians(r["roll_deg"]))
-        assert abs(vertical - water_below) < 1.5, (t, f, r)
+        # the truth rows from 3 s before to 1 s after (as the pty bench): the glider pitches at up to
+        # 10 deg/s while it settles at the surface, and the frame's dating is up to 1 s old
+        want = [beam(r) for r in truth if t - 3.0 <= r["t_s"] <= t + 1.0]
+        assert min(abs(f["depth"] - w) for w in want) < 1.5, (t, f, want)
+
+
+def _beam_range() -> Any:
+    """range(truth row): metres along the body's down axis from the glider to the rig's DEM."""
+    from hil_bridge.environment.dem import open_profile_seabed
+    from hil_bridge.rig import load_rig
+    from sim_core.environment.profile import load_environment
+
+    env = load_environment(load_rig(RIG).environment)
+    frame = env.frame()
+    seabed = open_profile_seabed(env, frame)
+    assert seabed is not None
+
+    def rng(r: dict[str, float]) -> float:
+        n0, e0, _ = (float(x) for x in frame.ned_of(r["lat_deg"], r["lon_deg"], 0.0))
+        th, ph, ps = (math.radians(r[k]) for k in ("pitch_deg", "roll_deg", "heading_deg"))
+        # the body z axis in NED (ZYX Euler angles, Fossen 2011 eq. 2.18, third column)
+        dn = math.cos(ps) * math.sin(th) * math.cos(ph) + math.sin(ps) * math.sin(ph)
+        de = math.sin(ps) * math.sin(th) * math.cos(ph) - math.cos(ps) * math.sin(ph)
+        dz = math.cos(th) * math.cos(ph)
+        s = (r["seabed_depth_m"] - r["depth_m"]) / dz
+        for _ in range(20):  # the range where the beam's depth meets the seabed's
+            s = (seabed.depth(n0 + s * dn, e0 + s * de) - r["depth_m"]) / dz
+        return s
+
+    return rng
 
 
 def test_the_glider_obeys_the_dive_command(bench: tuple[dict[str, Any], FlightComputer, Path]) -> None:

@@ -23,6 +23,8 @@ from typing import Any
 
 import pytest
 
+from hil_bridge.rig import load_rig
+
 REPO = Path(__file__).resolve().parents[3]
 
 
@@ -83,7 +85,9 @@ def test_actuator_commands_move_the_glider(mission: tuple[dict[str, Any], Path])
     assert max(east) > 600.0  # the box's far side is 750 m east of the start
     acts = (tmp / "cap" / "actuators.csv").read_text().splitlines()[1:]
     pumps = {round(float(r.split(",")[1])) for r in acts}
-    assert {-200, 200} <= pumps  # dive and climb setpoints crossed the link
+    m = load_rig("loopback").mission
+    assert m is not None
+    assert {round(m.dive_pump_cc), round(m.climb_pump_cc)} <= pumps  # dive and climb setpoints crossed the link
 
 
 def test_capture_and_plots_written(mission: tuple[dict[str, Any], Path]) -> None:
