@@ -24,22 +24,19 @@ class Mission:
     gps_fixes_per_surfacing: int = 5
     surface_depth_m: float = 1.0
     waypoint_radius_m: float = 60.0
-    # The actuator defaults fly the default rigs' glider, slocum-g2 (calibrated on a real Slocum G2,
-    # whose battery zero sits 13.7 mm forward of trim and whose hull is about 120 cc light at zero
-    # pump), the way that Slocum flew (its c_pitch was +-0.43 rad): dive full heavy with the battery
-    # 12 mm aft of zero at about -24.5 deg and 0.27 m/s; climb 35 cc light with the battery full aft at
-    # about +24 deg and 0.29 m/s (6-DOF steady glides at 22 m, sim_core.vehicles.steady; asserted by
-    # tests/hil_bridge/rigs/test_default_glide.py). Another glider needs its own values in [mission]
-    # (slocum-hybrid flew +-200 cc with the battery +-12 mm).
-    dive_pump_cc: float = -230.0
-    climb_pump_cc: float = 35.0
+    # The actuator defaults are the ones slocum-hybrid flies (+-200 cc, battery +-12 mm, 3 deg of attack).
+    # A rig flying slocum-g2 (calibrated on a real Slocum G2: battery zero 13.7 mm forward of trim, hull
+    # about 120 cc light at zero pump) sets its own in [mission], as loopback.toml does: dive -230 cc with
+    # the battery at -12 mm (-24.5 deg, 0.27 m/s), climb +35 cc with it full aft at -25.4 mm (+24 deg,
+    # 0.29 m/s), 1 deg of attack; with these defaults slocum-g2 would dive at -49 deg.
+    dive_pump_cc: float = -200.0
+    climb_pump_cc: float = 200.0
     surface_pump_cc: float = 230.0
-    dive_battery_m: float = -0.012
-    climb_battery_m: float = -0.0254
+    dive_battery_m: float = 0.012
+    climb_battery_m: float = -0.012
     thruster: float = 0.0
-    assumed_attack_deg: float = 1.0
-    """Attack angle (deg) the dead reckoning assumes without DVL bottom lock: slocum-g2's steady glides
-    above fly at 0.9-1.0 deg."""
+    assumed_attack_deg: float = 3.0
+    """Attack angle (deg) the dead reckoning assumes without DVL bottom lock."""
     heading_gain: float = 0.4
     heading_rate_gain: float = 1.0
     rudder_limit_rad: float = 0.45
