@@ -24,6 +24,11 @@ class Mission:
     gps_fixes_per_surfacing: int = 5
     surface_depth_m: float = 1.0
     waypoint_radius_m: float = 60.0
+    # The actuator defaults are the ones slocum-hybrid flies (+-200 cc, battery +-12 mm, 3 deg of attack).
+    # A rig flying slocum-g2 (calibrated on a real Slocum G2: battery zero 13.7 mm forward of trim, hull
+    # about 120 cc light at zero pump) sets its own in [mission], as loopback.toml does: dive -230 cc with
+    # the battery at -12 mm (-24.5 deg, 0.27 m/s), climb +35 cc with it full aft at -25.4 mm (+24 deg,
+    # 0.29 m/s), 1 deg of attack; with these defaults slocum-g2 would dive at -49 deg.
     dive_pump_cc: float = -200.0
     climb_pump_cc: float = 200.0
     surface_pump_cc: float = 230.0
@@ -31,6 +36,7 @@ class Mission:
     climb_battery_m: float = -0.012
     thruster: float = 0.0
     assumed_attack_deg: float = 3.0
+    """Attack angle (deg) the dead reckoning assumes without DVL bottom lock."""
     heading_gain: float = 0.4
     heading_rate_gain: float = 1.0
     rudder_limit_rad: float = 0.45
