@@ -71,7 +71,7 @@ def _good_text() -> str:
             "geometry.inertia_model",
             "one of 'paper', 'solid'",
         ),
-        (lambda t: t.replace("z_cg_m = 0.006", "z_cgm = 0.006"), "geometry.z_cgm", "one of"),
+        (lambda t: t.replace("z_cg_m = 0.006", "z_cgm = 0.006"), "geometry.z_cgm", "did you mean 'z_cg_m'"),
         (lambda t: t.replace("z_cg_m = 0.006", ""), "geometry.z_cg_m", "a value (required)"),
         (lambda t: t.replace("[damping]", "[dampng]"), "dampng", "a section among"),
         (lambda t: t.replace("enabled = true", "enabled = 1", 1), "wings.enabled", "true or false"),
