@@ -24,6 +24,7 @@ AREAS: dict[str, str] = {
     "links": "hil_bridge.benchmarks.links",
     "slocum": "hil_bridge.benchmarks.slocum",
     "record": "hil_bridge.benchmarks.record",
+    "campaign": "hil_bridge.benchmarks.campaign",  # issue 15: fleet kernel, campaigns on dask
 }
 DEFAULT_OFF = frozenset({"soak"})
 """Areas that run only when asked for with --only (the soak flies a simulated week)."""

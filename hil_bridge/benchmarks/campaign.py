@@ -1,0 +1,88 @@
+"""Benchmarks of issue 15: the fleet kernel and Monte-Carlo campaigns on dask.distributed.
+
+Figures (``hil-bridge bench --only campaign``):
+
+* ``fleet_glider_s_per_s``: simulated glider-seconds per wall second, 10,000 gliders (slocum-g2,
+  6-DOF, the default 0.2 s step) diving and climbing with rate-limited actuators, each in its own
+  current, stepped by :class:`sim_core.vehicles.fleet.Fleet` (one compiled ``prange`` call over all
+  gliders, as many threads as numba has: the machine's cores). ``fleet_glider_s_per_s_dt01`` the same
+  at 0.1 s. ``fleet_glider_s_per_cpu_s`` per second of process CPU (the machine is shared).
+* ``single_glider_s_per_s``: the same gliders stepped one by one through ``Glider6DOF.advance``
+  (one core, the speed of the existing kernel) for comparison.
+* ``campaign_runs_per_min``: whole missions (``campaign_mission_h`` hours each, the loopback flight
+  computer in-process, every sensor of the rig) on a LocalCluster of 2 workers.
+* ``campaign_serial_runs_per_min`` the same runs one after the other in this process, and
+  ``dask_overhead_pct`` = serial wall time per run against the cluster's wall time x workers
+  (100 (t_cluster * workers / t_serial - 1)): what dask costs on top of the runs themselves.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+__all__ = ["fleet_throughput", "run"]
+
+
+def fleet_throughput(n_gliders: int, sim_s: float, dt_s: float = 0.2, mode: str = "6dof") -> dict[str, float]:
+    """glider-s per wall s and per CPU s of ``n_gliders`` stepped as a fleet for ``sim_s`` seconds."""
+    from sim_core.fields import CurrentProfile
+    from sim_core.vehicles import build_vehicle
+    from sim_core.vehicles.base import ActuatorSetpoints
+    from sim_core.vehicles.fleet import Fleet
+    from sim_core.vehicles.glider import InitialState
+
+    rng = np.random.default_rng(15)
+    vehicles = []
+    for i in range(n_gliders):
+        v = build_vehicle("slocum-g2", mode, dt_s=dt_s, initial=InitialState(depth_m=float(rng.uniform(5, 90))))  # type: ignore[arg-type]
+        v.set_environment(CurrentProfile.uniform(float(rng.normal(0, 0.1)), float(rng.normal(0, 0.1))))
+        v.set_setpoints(ActuatorSetpoints(pump_cc=-250.0 if i % 2 else 250.0, battery_m=0.01 if i % 2 else -0.01))
+        vehicles.append(v)
+    fleet = Fleet(vehicles)
+    fleet.advance(2)  # compile / load the cache outside the timing
+    block = round(60.0 / dt_s)
+    blocks = max(1, round(sim_s / 60.0))
+    w0, c0 = time.perf_counter(), time.process_time()
+    for b in range(blocks):
+        fleet.SP[:, 0] = np.where(np.arange(n_gliders) % 2 == b % 2, 250.0, -250.0)  # dive / climb flips
+        fleet.advance(block)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    gs = n_gliders * blocks * block * dt_s
+    return {"glider_s_per_s": gs / wall, "glider_s_per_cpu_s": gs / cpu}
+
+
+def _single_throughput(n_gliders: int, sim_s: float) -> float:
+    from sim_core.vehicles import build_vehicle
+    from sim_core.vehicles.base import ActuatorSetpoints
+
+    vs = [build_vehicle("slocum-g2") for _ in range(n_gliders)]
+    for v in vs:
+        v.set_setpoints(ActuatorSetpoints(pump_cc=-250.0, battery_m=0.01))
+        v.advance(2)
+    n = round(sim_s / vs[0].dt_s)
+    w0 = time.perf_counter()
+    for v in vs:
+        v.advance(n)
+    return n_gliders * n * vs[0].dt_s / (time.perf_counter() - w0)
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    n = 2000 if quick else 10_000
+    sim = 120.0 if quick else 600.0
+    f = fleet_throughput(n, sim)
+    out["fleet_gliders"] = n
+    out["fleet_glider_s_per_s"] = round(f["glider_s_per_s"])
+    out["fleet_glider_s_per_cpu_s"] = round(f["glider_s_per_cpu_s"])
+    f01 = fleet_throughput(n, sim / 2, dt_s=0.1)
+    out["fleet_glider_s_per_s_dt01"] = round(f01["glider_s_per_s"])
+    out["single_glider_s_per_s"] = round(_single_throughput(20, sim))
+    try:
+        from hil_bridge.campaign.bench import campaign_figures
+    except ModuleNotFoundError:
+        return out
+    out.update(campaign_figures(quick))
+    return out
