@@ -47,6 +47,7 @@ class LinkKind(StrEnum):
     ARDUPILOT_JSON = "ardupilot_json"  # ArduPilot's JSON physics (hil_bridge/links/ardupilot_json.py)
     ZENOH = "zenoh"  # commands over zenoh (hil_bridge/telemetry/zenoh_link.py)
     SLOCUM = "slocum"  # the in-process Slocum flight computer (hil_bridge/slocum/peer.py), its [slocum] table
+    LOOPBACK_INPROCESS = "loopback-inprocess"  # the loopback controller in-process (hil_bridge/loopback/inprocess.py)
 
 
 LINK_SETTINGS = {LinkKind.PX4: "px4", LinkKind.ARDUPILOT_JSON: "ardupilot", LinkKind.SLOCUM: "slocum"}

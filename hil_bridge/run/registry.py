@@ -58,6 +58,7 @@ LINK_KINDS: Mapping[str, str] = {
     "ardupilot_json": "hil_bridge.links.ardupilot_json",
     "slocum": "hil_bridge.slocum.peer",
     "zenoh": "hil_bridge.telemetry.zenoh_link",
+    "loopback-inprocess": "hil_bridge.loopback.inprocess",
 }
 
 
