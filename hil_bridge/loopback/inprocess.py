@@ -10,7 +10,9 @@ from the samples:
 * DVL: attitude (heading, pitch, roll), the bottom-track velocity over ground (earth frame; the
   wire's PD0 carries the bottom moving past the DVL and the process negates it back), and the
   altitude from the beam ranges x cos 30 deg when the rig has no altimeter;
-* altimeter: the range when valid; pressure: the depth (or pressure / 1.0053 dbar per m).
+* altimeter: the range when valid; pressure: the depth when the instrument's format carries one
+  (found at open by encoding a probe sample with the instrument's own codec and parsing it back),
+  else the pressure / 1.0053 dbar per m, as the process does with what it decodes.
 
 Once per control cycle (on the loop's ``on_cycle``, where the wire link sends ``$HBTIM``) it runs
 ``Controller.update`` at the tick's millisecond time and maps the setpoints through the profile's
@@ -64,6 +66,7 @@ class InProcessLoopback(FlightComputer):
         self.subscriptions = frozenset(("glider", name) for name, k in self.kinds.items()
                                        if k in ("gps", "dvl", "altimeter", "pressure"))
         self._has_altimeter = "altimeter" in self.kinds.values()
+        self._wire_depth = {s.name: _format_carries_depth(s) for s in rig.instruments if s.profile.sensor_kind == "pressure"}
         self.nav = Nav()
         self.controller: Controller | None = None
         self._sp = initial
@@ -107,7 +110,7 @@ class InProcessLoopback(FlightComputer):
             elif isinstance(s, AltimeterSample):
                 nav.altitude_m = s.range_m if s.valid and math.isfinite(s.range_m) else math.nan
             elif isinstance(s, PressureSample):
-                depth = s.depth_m
+                depth = s.depth_m if self._wire_depth.get(d.sensor, True) else math.nan
                 if not math.isfinite(depth):
                     depth = s.pressure_dbar / 1.0053 if math.isfinite(s.pressure_dbar) else math.nan
                 if math.isfinite(depth):
@@ -168,9 +171,29 @@ class InProcessLoopback(FlightComputer):
             "dead_reckoning_error_m": round(max(dr), 2) if dr else None,
             "fc": {"link": "loopback-inprocess", "ticks": self.ticks, "phase": c.phase.value,
                    "dead_reckoning_error_at_fix_m": list(c.dr_error_at_fix_m),
+                   "surface_fix_times_s": [t for t, _, _ in c.dr_before_fix],
                    "dead_reckoning_true_error_at_fix_m": [round(x, 3) for x in dr],
                    "current_estimate_ne_m_s": list(c.current_ne)},
         }
+
+
+def _format_carries_depth(spec: Any) -> bool:
+    """Whether the instrument's wire format gives the flight computer a depth (else it has a pressure)."""
+    from hil_bridge.codecs.registry import default_registry
+
+    try:
+        prof = spec.profile
+        codec = default_registry().get(prof.protocol)
+        probe = PressureSample(t_ns=0, pressure_dbar=10.0, depth_m=9.9, temperature_c=10.0)
+        parser = codec.make_parser(prof.options)
+        for m in prof.messages:
+            for msg in parser.feed(codec.encoders[m.name](probe, prof.options)):
+                d = getattr(msg, "depth_m", None)
+                if d is not None and math.isfinite(d):
+                    return True
+    except Exception:  # a format we cannot probe: take the depth the sample carries
+        return True
+    return False
 
 
 def make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer:
