@@ -33,6 +33,7 @@ COMMANDS: dict[str, str] = {
     "map": "hil_bridge.commands.map",  # issue 13: the map a mission makes
     "bag": "hil_bridge.commands.bag",
     "replay": "hil_bridge.commands.replay",
+    "campaign": "hil_bridge.commands.campaign",  # issue 15: Monte-Carlo campaigns on dask
 }
 
 

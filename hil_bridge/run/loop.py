@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import select
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -89,7 +90,9 @@ class RunLoop:
 
     # ------------------------------------------------------------------------------------ running
     def run(self) -> dict[str, Any]:
-        old = {s: signal.signal(s, self.stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        # a run in a worker thread (a dask task) cannot take signals: Python allows handlers in the main thread only
+        main = threading.current_thread() is threading.main_thread()
+        old = {s: signal.signal(s, self.stop) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
         t0, error, wall0, opened = self.source.t_ns, None, time.perf_counter(), 0
         try:
             for p in self.peers:

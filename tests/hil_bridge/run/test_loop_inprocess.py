@@ -232,3 +232,20 @@ def test_a_bench_rig_waits_for_the_flight_computers_first_message(tmp_path: Path
     stopper = StopAfter()
     s, _, _ = _run(tmp_path, Mode.MAX, fc=Silent(dive_at_s=0.0), more=[stopper])
     assert s["sim_seconds"] == 0.0 and stopper.polls >= 50  # it waited, serviced, and never advanced
+
+
+def test_a_run_in_a_worker_thread_needs_no_signal_handlers(tmp_path: Path) -> None:
+    """A campaign's dask worker runs the loop in a thread, where signal.signal raises ValueError."""
+    import threading
+
+    from hil_bridge.campaign.runone import run_one
+    from hil_bridge.campaign.spec import spec_from_dict
+
+    spec = spec_from_dict({"rig": "loopback", "runs": 1, "seed": 3, "duration": "10m"})
+    out: list[dict] = []
+    th = threading.Thread(target=lambda: out.append(run_one(spec.as_dict(), 0, str(tmp_path))))
+    th.start()
+    th.join()
+    row = out[0]["row"]
+    assert row["error"] is None, row["error"]
+    assert row["mission_time_s"] == 600.0

@@ -1,0 +1,140 @@
+"""Running a campaign's runs: serially in this process, or as dask.distributed tasks.
+
+:func:`run_campaign` submits run ``i`` as the task ``<campaign key>-<i>`` (explicit keys: one task per
+index, so a result can never be counted twice) on a dask ``Client``: a ``LocalCluster`` on 127.0.0.1
+with ``workers`` single-threaded worker processes by default, or the scheduler at ``scheduler``
+(``tcp://HOST:8786``). A worker that dies mid-campaign loses its running tasks; the scheduler reruns
+them on the others (dask's ``allowed-failures``, default 3). Results are collected by index as they
+complete; the summary says how many runs completed, how many were rerun after a worker was lost
+(the scheduler's ``suspicious`` count of each task: times it was running on a worker that died), which
+workers took part and which were lost, and checks that every index came back exactly once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+from hil_bridge.campaign.runone import run_one
+from hil_bridge.campaign.spec import CampaignSpec
+from hil_bridge.errors import HilBridgeError
+
+__all__ = ["Progress", "campaign_key", "run_campaign", "run_serial"]
+
+
+def campaign_key(spec: CampaignSpec) -> str:
+    """A task-key prefix from the spec's content (the same spec resubmitted names the same tasks)."""
+    h = hashlib.sha1(json.dumps(spec.as_dict(), sort_keys=True, default=str).encode()).hexdigest()[:10]
+    return f"campaign-{spec.name}-{h}"
+
+
+class Progress:
+    """``runs done/total, per second, ETA`` on stderr, at most twice a second (and at the end)."""
+
+    def __init__(self, total: int, enabled: bool = True, stream: Any = None) -> None:
+        self.total, self.enabled = total, enabled
+        self.stream = stream or sys.stderr
+        self.t0 = time.monotonic()
+        self._last = 0.0
+        self.done = 0
+
+    def __call__(self, done: int, final: bool = False) -> None:
+        self.done = done
+        now = time.monotonic()
+        if not self.enabled or (not final and now - self._last < 0.5):
+            return
+        self._last = now
+        el = now - self.t0
+        rate = done / el if el > 0 else 0.0
+        eta = (self.total - done) / rate if rate > 0 else float("nan")
+        eta_s = f"{int(eta) // 60}:{int(eta) % 60:02d}" if eta == eta else "?"
+        end = "\n" if final else "\r"
+        print(f"runs {done}/{self.total}  {rate:.2f}/s  ETA {eta_s}   ", end=end, file=self.stream, flush=True)
+
+
+def run_serial(spec: CampaignSpec, indices: list[int] | None = None,
+               progress: Callable[[int], None] | None = None) -> dict[int, dict[str, Any]]:
+    """Every run one after the other in this process (the reference for determinism and overhead)."""
+    out: dict[int, dict[str, Any]] = {}
+    d = spec.as_dict()
+    for k, i in enumerate(indices if indices is not None else range(spec.runs)):
+        out[i] = run_one(d, i)
+        if progress is not None:
+            progress(k + 1)
+    return out
+
+
+def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None = None, dashboard: bool = False,
+                 progress: Progress | None = None, log: Callable[[str], None] = lambda s: None,
+                 on_result: Callable[[int, dict[str, Any]], None] | None = None) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
+    """All runs on dask; (results by index, the execution summary)."""
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ModuleNotFoundError:
+        raise HilBridgeError("hil-bridge campaign needs dask.distributed: pip install 'dask[distributed]'") from None
+    cluster = None
+    t0 = time.perf_counter()
+    try:
+        if scheduler:
+            client = Client(scheduler, timeout=30)
+        else:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address="127.0.0.1:8787" if dashboard else None)
+            client = Client(cluster)
+    except OSError as exc:
+        raise HilBridgeError(f"cannot reach the dask scheduler {scheduler or '(local)'}: {exc}") from None
+    try:
+        if dashboard:
+            log(f"dask dashboard: {client.dashboard_link}")
+        workers_seen = set(client.scheduler_info()["workers"])
+        key = campaign_key(spec)
+        d = client.scatter(spec.as_dict(), broadcast=True)
+        keys = [f"{key}-{i}" for i in range(spec.runs)]
+        futures = [client.submit(run_one, d, i, key=k, pure=False, retries=0) for i, k in enumerate(keys)]
+        by_key = {f.key: i for i, f in enumerate(futures)}
+        results: dict[int, dict[str, Any]] = {}
+        duplicates = 0
+        failed: dict[int, str] = {}
+        ac = as_completed(futures, with_results=False)
+        for fut in ac:
+            i = by_key[fut.key]
+            workers_seen |= set(client.scheduler_info()["workers"])
+            if fut.status == "error":
+                failed[i] = repr(fut.exception())
+                continue
+            if i in results:
+                duplicates += 1
+                continue
+            results[i] = fut.result()
+            if on_result is not None:
+                on_result(i, results[i])
+            if progress is not None:
+                progress(len(results))
+        if progress is not None:
+            progress(len(results), final=True)
+
+        def _suspicious(dask_scheduler: Any, keys: list[str]) -> dict[str, int]:
+            return {k: int(ts.suspicious) for k in keys if (ts := dask_scheduler.tasks.get(k)) is not None}
+
+        susp = client.run_on_scheduler(_suspicious, keys=keys)
+        workers_now = set(client.scheduler_info()["workers"])
+        rerun = sorted(by_key[k] for k, n in susp.items() if n > 0)
+        summary = {
+            "runs": spec.runs, "completed": len(results), "failed": len(failed), "failures": failed,
+            "missing": sorted(set(range(spec.runs)) - set(results) - set(failed)),
+            "counted_twice": duplicates, "rerun_after_worker_loss": len(rerun), "rerun_indices": rerun,
+            "workers_seen": len(workers_seen), "workers_lost": sorted(workers_seen - workers_now),
+            "scheduler": scheduler or "LocalCluster 127.0.0.1", "wall_s": round(time.perf_counter() - t0, 3),
+            "dashboard": client.dashboard_link if dashboard else None,
+        }
+        for f in futures:
+            f.release()
+        return results, summary
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
