@@ -80,9 +80,33 @@ def run(quick: bool = False) -> dict[str, Any]:
     f01 = fleet_throughput(n, sim / 2, dt_s=0.1)
     out["fleet_glider_s_per_s_dt01"] = round(f01["glider_s_per_s"])
     out["single_glider_s_per_s"] = round(_single_throughput(20, sim))
-    try:
-        from hil_bridge.campaign.bench import campaign_figures
-    except ModuleNotFoundError:
-        return out
     out.update(campaign_figures(quick))
     return out
+
+
+def campaign_figures(quick: bool = False, runs: int | None = None, workers: int = 2) -> dict[str, Any]:
+    """Whole 2-hour missions of the loopback rig (every sensor, 6-DOF) on a LocalCluster and serially."""
+    from hil_bridge.campaign.execute import run_campaign, run_serial
+    from hil_bridge.campaign.spec import spec_from_dict
+
+    n = runs or (2 * workers if quick else 4 * workers)
+    spec = spec_from_dict({"name": "bench", "rig": "loopback", "runs": n, "seed": 15, "duration": "2h",
+                           "vary": {"tide_phase_deg": [0, 360], "start_sigma_m": 30.0}}, "<bench>")
+    w0 = time.perf_counter()
+    res, summ = run_campaign(spec, workers=workers)
+    t_cluster = time.perf_counter() - w0  # includes starting and stopping the cluster
+    w0 = time.perf_counter()
+    ser = run_serial(spec)
+    t_serial = time.perf_counter() - w0
+    sim_h = sum(r["row"].get("mission_time_s", 0.0) for r in res.values()) / 3600.0
+    task_s = sum(r["row"]["wall_s"] for r in res.values())
+    return {
+        "campaign_runs": n, "campaign_workers": workers, "campaign_mission_h": round(sim_h / n, 3),
+        "campaign_runs_per_min": round(n / t_cluster * 60.0, 2),
+        "campaign_serial_runs_per_min": round(len(ser) / t_serial * 60.0, 2),
+        "campaign_wall_s": round(t_cluster, 2), "campaign_serial_wall_s": round(t_serial, 2),
+        "campaign_task_s_mean": round(task_s / n, 2),
+        "dask_overhead_pct": round(100.0 * (t_cluster * workers / t_serial - 1.0), 1),
+        "dask_overhead_per_task_pct": round(100.0 * ((t_cluster * workers - task_s) / task_s), 1),
+        "campaign_complete": summ["completed"] == n and not summ["missing"],
+    }
