@@ -47,7 +47,7 @@ class EnergyMeter:
     hotel_j: float = 0.0
     _last: tuple[float, float] | None = None
 
-    def add(self, dt_s: float, depth_m: float, pitch_rad: float, pump_cc: float, battery_m: float,
+    def add(self, dt_s: float, depth_m: float, *, pitch_rad: float, pump_cc: float, battery_m: float,
             thruster_w: float) -> None:
         if self._last is not None:
             pump0, bat0 = self._last
@@ -56,7 +56,8 @@ class EnergyMeter:
                 p = self.rho * self.g * max(depth_m, 0.0) + P_ATM
                 self.pump_j += p * dv / self.pump_efficiency
             dx = abs(battery_m - bat0)
-            self.battery_motor_j += self.battery_kg * self.g * abs(math.sin(pitch_rad)) * dx / self.battery_motor_efficiency
+            lift = self.battery_kg * self.g * abs(math.sin(pitch_rad)) * dx
+            self.battery_motor_j += lift / self.battery_motor_efficiency
         self._last = (pump_cc, battery_m)
         self.thruster_j += max(thruster_w, 0.0) * dt_s
         self.hotel_j += self.hotel_w * dt_s

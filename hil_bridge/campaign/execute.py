@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -51,7 +52,7 @@ class Progress:
         el = now - self.t0
         rate = done / el if el > 0 else 0.0
         eta = (self.total - done) / rate if rate > 0 else float("nan")
-        eta_s = f"{int(eta) // 60}:{int(eta) % 60:02d}" if eta == eta else "?"
+        eta_s = f"{int(eta) // 60}:{int(eta) % 60:02d}" if math.isfinite(eta) else "?"
         end = "\n" if final else "\r"
         print(f"runs {done}/{self.total}  {rate:.2f}/s  ETA {eta_s}   ", end=end, file=self.stream, flush=True)
 
@@ -70,7 +71,8 @@ def run_serial(spec: CampaignSpec, indices: list[int] | None = None,
 
 def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None = None, dashboard: bool = False,
                  progress: Progress | None = None, log: Callable[[str], None] = lambda s: None,
-                 on_result: Callable[[int, dict[str, Any]], None] | None = None) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
+                 on_result: Callable[[int, dict[str, Any]], None] | None = None,
+                 ) -> tuple[dict[int, dict[str, Any]], dict[str, Any]]:
     """All runs on dask; (results by index, the execution summary)."""
     try:
         from distributed import Client, LocalCluster, as_completed

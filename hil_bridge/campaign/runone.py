@@ -80,15 +80,16 @@ class CampaignScore(Peer):
             cur = self.glider._current_at(z)  # the current the model flies in (m/s NED)
             self.dist_water_m += math.hypot(float(v_ned[0] - cur[0]), float(v_ned[1] - cur[1])) * dt
             a = state.actuators
-            self.energy.add(dt, z, th, float(a[0]), float(a[1]), float(a[4]) if len(a) > 4 else 0.0)
+            self.energy.add(dt, z, pitch_rad=th, pump_cc=float(a[0]), battery_m=float(a[1]),
+                            thruster_w=float(a[4]) if len(a) > 4 else 0.0)
         else:
             a = state.actuators
-            self.energy.add(0.0, z, th, float(a[0]), float(a[1]), 0.0)
+            self.energy.add(0.0, z, pitch_rad=th, pump_cc=float(a[0]), battery_m=float(a[1]), thruster_w=0.0)
         self._last = (t_ns, n, e)
         if math.isfinite(self._footprint_r):
             r = self._footprint_r
             c = AREA_CELL_M
-            k = int(math.ceil(r / c))
+            k = math.ceil(r / c)
             i0, j0 = math.floor(n / c), math.floor(e / c)
             for i in range(i0 - k, i0 + k + 1):
                 for j in range(j0 - k, j0 + k + 1):
@@ -139,7 +140,12 @@ def rig_variant(spec: CampaignSpec, rd: RunDraw) -> tuple[Any, Any]:
 
         raise ConfigError(f"{spec.source}: rig {spec.rig}: a campaign needs a rig with a [mission]")
     env = load_environment(rig.environment)
-    start = (rig.start_time or env.start_utc) + timedelta(seconds=rd.start_offset_s)
+    base = rig.start_time or env.start_utc
+    if base is None:
+        from hil_bridge.errors import ConfigError
+
+        raise ConfigError(f"{spec.source}: rig {spec.rig}: a campaign needs a start time in the rig or its environment")
+    start = base + timedelta(seconds=rd.start_offset_s)
     lat = rig.start.lat_deg + math.degrees(rd.start_dn_m / _EARTH_R)
     lon = rig.start.lon_deg + math.degrees(rd.start_de_m / (_EARTH_R * math.cos(math.radians(rig.start.lat_deg))))
     prof = _vehicle_variant(load_vehicle_profile(rig.vehicle_profile), rd.vehicle)

@@ -142,12 +142,12 @@ def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "
     for k in vary:
         if k not in vknown:
             raise ConfigError(f"{source}: vary.{k}: unknown key (known: {', '.join(sorted(vknown))})")
-    vehicle = {}
+    vehicle: dict[str, float] = {}
     for k, v in vary.get("vehicle", {}).items():
         if "." not in k or not isinstance(v, int | float) or v < 0:
             raise ConfigError(f"{source}: vary.vehicle.{k}: expected \"section.key\" = a 1-sigma >= 0")
         vehicle[k] = float(v)
-    mission = {}
+    mission: dict[str, Any] = {}
     from hil_bridge.mission import Mission
 
     mfields = {f.name for f in dataclasses.fields(Mission)}
@@ -173,7 +173,8 @@ def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "
     return CampaignSpec(
         source=source, name=str(raw.get("name", Path(source).stem)), rig=raw["rig"], runs=runs, seed=seed,
         model=model, duration_s=duration_s, current_noise=bool(vary.get("current_noise", True)),
-        tide_phase_deg=_pair(vary["tide_phase_deg"], f"{source}: vary.tide_phase_deg") if "tide_phase_deg" in vary else None,
+        tide_phase_deg=(_pair(vary["tide_phase_deg"], f"{source}: vary.tide_phase_deg")
+                        if "tide_phase_deg" in vary else None),
         start_time_h=_pair(vary["start_time_h"], f"{source}: vary.start_time_h") if "start_time_h" in vary else None,
         start_sigma_m=sigma_m, vehicle_uncertainty=bool(vary.get("vehicle_uncertainty", False)),
         vehicle=vehicle, mission=mission, pump_efficiency=eff["pump_efficiency"],

@@ -27,7 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--serial", action="store_true", help="no dask: every run in this process, one after another")
     p.add_argument("--out", type=Path, default=None, help="output directory (default: campaign-<name>)")
     p.add_argument("--runs", type=int, default=None, help="override the spec's number of runs")
-    p.add_argument("--dashboard", action="store_true", help="serve the dask dashboard (127.0.0.1:8787) and print its link")
+    p.add_argument("--dashboard", action="store_true",
+                   help="serve the dask dashboard (127.0.0.1:8787) and print its link")
     p.add_argument("--no-plots", action="store_true", help="the table only")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
 

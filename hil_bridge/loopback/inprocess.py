@@ -66,7 +66,8 @@ class InProcessLoopback(FlightComputer):
         self.subscriptions = frozenset(("glider", name) for name, k in self.kinds.items()
                                        if k in ("gps", "dvl", "altimeter", "pressure"))
         self._has_altimeter = "altimeter" in self.kinds.values()
-        self._wire_depth = {s.name: _format_carries_depth(s) for s in rig.instruments if s.profile.sensor_kind == "pressure"}
+        self._wire_depth = {s.name: _format_carries_depth(s) for s in rig.instruments
+                            if s.profile.sensor_kind == "pressure"}
         self.nav = Nav()
         self.controller: Controller | None = None
         self._sp = initial
@@ -128,7 +129,7 @@ class InProcessLoopback(FlightComputer):
         self._sp = self._through_the_mapping(sp)
         self._acked = t_ns
         self.ticks += 1
-        if c.phase is Phase.DONE and self.ended is None:
+        if c.phase.value == Phase.DONE.value and self.ended is None:  # (update moves the phase: mypy narrowed it)
             self.ended = "flight computer ended the mission (done)"
 
     def _through_the_mapping(self, sp: ActuatorSetpoints) -> ActuatorSetpoints:
@@ -156,7 +157,8 @@ class InProcessLoopback(FlightComputer):
         for i, t in c.waypoints_reached:
             n, e = self._truth_ne(t)
             wn, we, _ = ctx.frame.ned_of(wps[i][0], wps[i][1], 0.0)
-            details.append({"index": i, "t_s": t, "true_distance_m": round(math.hypot(n - float(wn), e - float(we)), 2)})
+            miss = math.hypot(n - float(wn), e - float(we))
+            details.append({"index": i, "t_s": t, "true_distance_m": round(miss, 2)})
         dr = []
         for t, lat, lon in c.dr_before_fix:
             n, e = self._truth_ne(t)

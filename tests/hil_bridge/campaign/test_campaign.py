@@ -47,17 +47,17 @@ yos_per_surfacing = {choices = [1, 2]}
 
 def _same(a: dict[int, dict[str, Any]], b: dict[int, dict[str, Any]]) -> None:
     assert sorted(a) == sorted(b)
-    for i in a:
-        ra = {k: v for k, v in a[i]["row"].items() if k not in DETERMINISTIC_EXCLUDE}
+    for i, ai in a.items():
+        ra = {k: v for k, v in ai["row"].items() if k not in DETERMINISTIC_EXCLUDE}
         rb = {k: v for k, v in b[i]["row"].items() if k not in DETERMINISTIC_EXCLUDE}
         assert ra.keys() == rb.keys()
-        for k in ra:
-            va, vb = ra[k], rb[k]
+        for k, va in ra.items():
+            vb = rb[k]
             if isinstance(va, float) and math.isnan(va):
                 assert isinstance(vb, float) and math.isnan(vb), (i, k)
             else:
                 assert va == vb, (i, k, va, vb)
-        assert a[i]["track"] == b[i]["track"]
+        assert ai["track"] == b[i]["track"]
 
 
 def test_results_depend_only_on_spec_and_index(tmp_path: Path) -> None:
@@ -68,7 +68,7 @@ def test_results_depend_only_on_spec_and_index(tmp_path: Path) -> None:
     assert len({r["seed"] for r in rows}) == 4  # each run its own draws
     assert len({r["mission_draws"] for r in rows}) == 4
     assert all(r["energy_pump_wh"] > 0 and r["dist_water_m"] > 100 for r in rows)
-    one, s1 = run_campaign(spec, workers=1)
+    one, _ = run_campaign(spec, workers=1)
     two, s2 = run_campaign(spec, workers=2)
     _same(serial, one)
     _same(serial, two)
@@ -137,7 +137,7 @@ def test_real_cluster_survives_a_killed_worker(tmp_path: Path) -> None:
             time.sleep(0.05)
         assert len(list((tmp_path / "wa").glob("campaign-run-*"))) >= 2, "worker a never started a second run"
         wa.send_signal(signal.SIGKILL)
-        stdout, stderr = camp.communicate(timeout=400)
+        _, stderr = camp.communicate(timeout=400)
         assert camp.returncode == 0, stderr.decode()[-2000:]
         doc = json.loads((out / "campaign.json").read_text())
         ex = doc["execution"]

@@ -14,7 +14,8 @@ from sim_core.vehicles.glider import InitialState
 
 def _setup(i: int) -> tuple[InitialState, ActuatorSetpoints, CurrentProfile, dict[str, float]]:
     rng = np.random.default_rng(i)
-    ini = InitialState(north_m=rng.normal(0, 50), depth_m=float(rng.uniform(1, 80)), heading_rad=float(rng.uniform(-3, 3)))
+    ini = InitialState(north_m=float(rng.normal(0, 50)), depth_m=float(rng.uniform(1, 80)),
+                       heading_rad=float(rng.uniform(-3, 3)))
     sp = ActuatorSetpoints(pump_cc=float(rng.choice([-250.0, 250.0])), battery_m=float(rng.uniform(-0.01, 0.01)),
                            rudder_rad=float(rng.uniform(-0.2, 0.2)), thruster=float(rng.choice([0.0, 0.6])))
     z = np.array([0.0, 50.0, 200.0])
@@ -39,7 +40,7 @@ def test_fleet_is_bit_identical_to_gliders_stepped_alone(mode: str) -> None:
     fleet = Fleet(members)
     for block, steps in enumerate((1, 37, 300, 5)):
         fleet.advance(steps)
-        for i, v in enumerate(alone):
+        for v in alone:
             v.advance(steps)
         for i, v in enumerate(alone):
             assert np.array_equal(fleet.X[i], np.concatenate([v.eta, v.nu])), (mode, block, i)
