@@ -13,7 +13,12 @@ Figures (``hil-bridge bench --only campaign``):
   computer in-process, every sensor of the rig) on a LocalCluster of 2 workers.
 * ``campaign_serial_runs_per_min`` the same runs one after the other in this process, and
   ``dask_overhead_pct`` = serial wall time per run against the cluster's wall time x workers
-  (100 (t_cluster * workers / t_serial - 1)): what dask costs on top of the runs themselves.
+  (100 (t_cluster * workers / t_serial - 1)): what dask costs on top of the runs themselves, IF the
+  machine is otherwise idle (on a shared one it measures the neighbours);
+  ``dask_overhead_per_task_pct``: the cluster's wall time x workers against the tasks' own wall time;
+  ``dask_overhead_cpu_pct``: the CPU of the worker processes (all threads) plus this process (client
+  and LocalCluster scheduler) against the CPU of the same runs in one process: the figure a shared
+  machine does not distort. ``campaign_cpu_s_per_run`` / ``campaign_serial_cpu_s_per_run``: per run.
 """
 
 from __future__ import annotations
@@ -86,18 +91,22 @@ def run(quick: bool = False) -> dict[str, Any]:
 
 def campaign_figures(quick: bool = False, runs: int | None = None, workers: int = 2) -> dict[str, Any]:
     """Whole 2-hour missions of the loopback rig (every sensor, 6-DOF) on a LocalCluster and serially."""
-    from hil_bridge.campaign.execute import run_campaign, run_serial
+    from hil_bridge.campaign.execute import preload, run_campaign, run_serial
     from hil_bridge.campaign.spec import spec_from_dict
 
     n = runs or (2 * workers if quick else 4 * workers)
     spec = spec_from_dict({"name": "bench", "rig": "loopback", "runs": n, "seed": 15, "duration": "2h",
                            "vary": {"tide_phase_deg": [0, 360], "start_sigma_m": 30.0}}, "<bench>")
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     res, summ = run_campaign(spec, workers=workers)
-    t_cluster = time.perf_counter() - w0  # includes starting and stopping the cluster
-    w0 = time.perf_counter()
+    # from the workers' preload to the last result (starting the cluster is in campaign_startup_s)
+    t_cluster = time.perf_counter() - w0 - summ["startup_s"]
+    c_client = time.process_time() - c0  # this process: the client and the LocalCluster's scheduler
+    preload()
+    w0, c0 = time.perf_counter(), time.process_time()
     ser = run_serial(spec)
     t_serial = time.perf_counter() - w0
+    c_serial = time.process_time() - c0
     sim_h = sum(r["row"].get("mission_time_s", 0.0) for r in res.values()) / 3600.0
     task_s = sum(r["row"]["wall_s"] for r in res.values())
     return {
@@ -108,5 +117,11 @@ def campaign_figures(quick: bool = False, runs: int | None = None, workers: int 
         "campaign_task_s_mean": round(task_s / n, 2),
         "dask_overhead_pct": round(100.0 * (t_cluster * workers / t_serial - 1.0), 1),
         "dask_overhead_per_task_pct": round(100.0 * ((t_cluster * workers - task_s) / task_s), 1),
+        "campaign_startup_s": summ["startup_s"],
+        "campaign_cpu_s_per_run": round(summ["task_cpu_s"] / n, 2),
+        "campaign_serial_cpu_s_per_run": round(c_serial / n, 2),
+        # what dask costs in CPU beyond the same runs in one process: workers (all their threads) and
+        # the client with the scheduler, against the serial runs' CPU
+        "dask_overhead_cpu_pct": round(100.0 * ((summ["worker_cpu_s"] + c_client) / c_serial - 1.0), 1),
         "campaign_complete": summ["completed"] == n and not summ["missing"],
     }

@@ -24,7 +24,7 @@ from hil_bridge.campaign.runone import run_one
 from hil_bridge.campaign.spec import CampaignSpec
 from hil_bridge.errors import HilBridgeError
 
-__all__ = ["Progress", "campaign_key", "run_campaign", "run_serial"]
+__all__ = ["Progress", "campaign_key", "preload", "run_campaign", "run_serial"]
 
 
 def campaign_key(spec: CampaignSpec) -> str:
@@ -55,6 +55,32 @@ class Progress:
         eta_s = f"{int(eta) // 60}:{int(eta) % 60:02d}" if math.isfinite(eta) else "?"
         end = "\n" if final else "\r"
         print(f"runs {done}/{self.total}  {rate:.2f}/s  ETA {eta_s}   ", end=end, file=self.stream, flush=True)
+
+
+def preload() -> None:
+    """What every run needs loaded: the run loop, the in-process flight computer, the glider kernels."""
+    import hil_bridge.campaign.runone  # noqa: F401
+    import hil_bridge.loopback.inprocess  # noqa: F401
+    import hil_bridge.run.build  # noqa: F401
+    import sim_core.vehicles._kernels  # noqa: F401  (numba: loads the compiled cache)
+    from sim_core.vehicles import build_vehicle
+
+    build_vehicle("slocum-g2").advance(1)
+
+
+def _worker_cpu(client: Any) -> dict[str, float]:
+    """CPU seconds (user + system, all threads) of every worker process so far, by worker address."""
+
+    def cpu() -> float:
+        import psutil
+
+        t = psutil.Process().cpu_times()
+        return float(t.user + t.system)
+
+    try:
+        return {str(k): float(v) for k, v in client.run(cpu).items()}
+    except Exception:  # a worker going away while asked: its figure is simply missing
+        return {}
 
 
 def run_serial(spec: CampaignSpec, indices: list[int] | None = None,
@@ -93,6 +119,9 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
         if dashboard:
             log(f"dask dashboard: {client.dashboard_link}")
         workers_seen = set(client.scheduler_info()["workers"])
+        client.run(preload)  # imports and the compiled kernels' cache, once per worker, before the clock
+        startup_s = time.perf_counter() - t0
+        cpu0 = _worker_cpu(client)
         key = campaign_key(spec)
         d = client.scatter(spec.as_dict(), broadcast=True)
         keys = [f"{key}-{i}" for i in range(spec.runs)]
@@ -123,6 +152,7 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
             return {k: int(ts.suspicious) for k in keys if (ts := dask_scheduler.tasks.get(k)) is not None}
 
         susp = client.run_on_scheduler(_suspicious, keys=keys)
+        cpu1 = _worker_cpu(client)
         workers_now = set(client.scheduler_info()["workers"])
         rerun = sorted(by_key[k] for k, n in susp.items() if n > 0)
         summary = {
@@ -131,7 +161,10 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
             "counted_twice": duplicates, "rerun_after_worker_loss": len(rerun), "rerun_indices": rerun,
             "workers_seen": len(workers_seen), "workers_lost": sorted(workers_seen - workers_now),
             "scheduler": scheduler or "LocalCluster 127.0.0.1", "wall_s": round(time.perf_counter() - t0, 3),
+            "startup_s": round(startup_s, 3),
             "dashboard": client.dashboard_link if dashboard else None,
+            "worker_cpu_s": round(sum(cpu1.get(w, 0.0) - c for w, c in cpu0.items() if w in cpu1), 3),
+            "task_cpu_s": round(sum(float(r["row"].get("cpu_s", 0.0)) for r in results.values()), 3),
         }
         for f in futures:
             f.release()

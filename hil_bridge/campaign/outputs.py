@@ -21,7 +21,7 @@ from hil_bridge.campaign.spec import CampaignSpec
 
 __all__ = ["statistics", "write_outputs"]
 
-DETERMINISTIC_EXCLUDE = ("wall_s", "worker")
+DETERMINISTIC_EXCLUDE = ("wall_s", "cpu_s", "worker")
 """Row columns that depend on where and when a run ran, not on the spec and index."""
 
 

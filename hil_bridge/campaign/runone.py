@@ -3,7 +3,7 @@
 :func:`run_one` is what a dask task runs. It depends only on the spec and the index: the draws come
 from (spec.seed, i) (:func:`hil_bridge.campaign.spec.draw`), the flight computer is the in-process
 loopback (:mod:`hil_bridge.loopback.inprocess`, lockstep semantics, no wall clock in any decision),
-and the row holds no wall-clock figure except ``wall_s`` and ``worker`` (left out of the
+and the row holds no wall-clock figure except ``wall_s``, ``cpu_s`` and ``worker`` (left out of the
 determinism comparison).
 
 :class:`CampaignScore` is the peer that measures the run once per control cycle: energy
@@ -124,7 +124,9 @@ def _vehicle_variant(profile: Any, deltas: Mapping[str, float]) -> Any:
         changes[key] = float(base) + delta
     six = {k: v for k, v in changes.items() if not k.startswith("kinematic.")}
     kin = {k: v for k, v in changes.items() if k.startswith("kinematic.")}
-    out = with_params(profile, six) if six else profile
+    # no refit of the [kinematic] section: a 6-DOF run does not fly it, and a kinematic run varies
+    # the kinematic fit's own parameters (their sigmas), not the 6-DOF ones
+    out = with_params(profile, six, refit_kinematic=False) if six else profile
     return out.with_params(kin) if kin else out
 
 
@@ -148,7 +150,7 @@ def rig_variant(spec: CampaignSpec, rd: RunDraw) -> tuple[Any, Any]:
     start = base + timedelta(seconds=rd.start_offset_s)
     lat = rig.start.lat_deg + math.degrees(rd.start_dn_m / _EARTH_R)
     lon = rig.start.lon_deg + math.degrees(rd.start_de_m / (_EARTH_R * math.cos(math.radians(rig.start.lat_deg))))
-    prof = _vehicle_variant(load_vehicle_profile(rig.vehicle_profile), rd.vehicle)
+    prof = _vehicle_variant(load_vehicle_profile(spec.vehicle_profile or rig.vehicle_profile), rd.vehicle)
     mission = dataclasses.replace(rig.mission, **rd.mission) if rd.mission else rig.mission
     rig = dataclasses.replace(rig, start=dataclasses.replace(rig.start, lat_deg=lat, lon_deg=lon),
                               vehicle_profile=prof, vehicle_model=spec.model or rig.vehicle_model, mission=mission)
@@ -164,7 +166,7 @@ def sigmas_of(spec: CampaignSpec) -> dict[str, float]:
     if spec.vehicle_uncertainty:
         rig = load_rig(spec.rig)
         model = spec.model or rig.vehicle_model
-        all_s = profile_sigmas(load_vehicle_profile(rig.vehicle_profile).source)
+        all_s = profile_sigmas(load_vehicle_profile(spec.vehicle_profile or rig.vehicle_profile).source)
         # the mode flies one set: the 6-DOF's parameters or the kinematic fit's
         out = {k: v for k, v in all_s.items() if k.startswith("kinematic.") == (model == "kinematic")}
     out.update(spec.vehicle)
@@ -180,7 +182,7 @@ def run_one(spec_d: Mapping[str, Any], index: int, run_dir: str | None = None) -
     from hil_bridge.run.options import RunOptions
     from hil_bridge.timing import Mode
 
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.thread_time()
     spec = _spec(spec_d)
     rd = draw(spec, index, sigmas_of(spec))
     row: dict[str, Any] = {"index": index, "seed": rd.seed, "start_offset_s": rd.start_offset_s,
@@ -226,6 +228,7 @@ def run_one(spec_d: Mapping[str, Any], index: int, run_dir: str | None = None) -
     except Exception as exc:  # one bad draw is a row with its error, never a lost campaign
         row["error"] = f"{type(exc).__name__}: {exc}"
     row["wall_s"] = time.perf_counter() - w0
+    row["cpu_s"] = time.thread_time() - c0  # this thread's CPU: the run's own cost on a shared machine
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return {"row": row, "track": track}
 

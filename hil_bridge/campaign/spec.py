@@ -4,6 +4,7 @@
 
     name = "box-under-uncertainty"
     rig = "loopback"              # a shipped rig name or a path; its [mission] is flown in-process
+    vehicle_profile = "slocum-g2" # optional: fly this vehicle profile instead of the rig's
     runs = 100
     seed = 15                     # the campaign's seed: run i's seeds come from (seed, i) only
     model = "6dof"                # or "kinematic" (default: the rig's)
@@ -64,6 +65,7 @@ class CampaignSpec:
     runs: int
     seed: int
     model: str | None = None
+    vehicle_profile: str | None = None
     duration_s: float | None = None
     current_noise: bool = True
     tide_phase_deg: tuple[float, float] | None = None
@@ -119,7 +121,7 @@ def load_spec(path: str | Path) -> CampaignSpec:
 def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "") -> CampaignSpec:
     from hil_bridge.durations import parse_duration
 
-    known = {"name", "rig", "runs", "seed", "model", "duration", "vary", "energy"}
+    known = {"name", "rig", "vehicle_profile", "runs", "seed", "model", "duration", "vary", "energy"}
     for k in raw:
         if k not in known:
             raise ConfigError(f"{source}: {k}: unknown key (known: {', '.join(sorted(known))})")
@@ -172,7 +174,8 @@ def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "
         raise ConfigError(f"{source}: vary.start_sigma_m: expected metres >= 0")
     return CampaignSpec(
         source=source, name=str(raw.get("name", Path(source).stem)), rig=raw["rig"], runs=runs, seed=seed,
-        model=model, duration_s=duration_s, current_noise=bool(vary.get("current_noise", True)),
+        model=model, vehicle_profile=_opt_str(raw, "vehicle_profile", source),
+        duration_s=duration_s, current_noise=bool(vary.get("current_noise", True)),
         tide_phase_deg=(_pair(vary["tide_phase_deg"], f"{source}: vary.tide_phase_deg")
                         if "tide_phase_deg" in vary else None),
         start_time_h=_pair(vary["start_time_h"], f"{source}: vary.start_time_h") if "start_time_h" in vary else None,
@@ -180,6 +183,13 @@ def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "
         vehicle=vehicle, mission=mission, pump_efficiency=eff["pump_efficiency"],
         battery_motor_efficiency=eff["battery_motor_efficiency"], hotel_w=hotel, text=text,
     )
+
+
+def _opt_str(raw: Mapping[str, Any], key: str, source: str) -> str | None:
+    v = raw.get(key)
+    if v is not None and not isinstance(v, str):
+        raise ConfigError(f"{source}: {key}: expected a name or a path, got {v!r}")
+    return v
 
 
 def profile_sigmas(profile_source: str) -> dict[str, float]:
