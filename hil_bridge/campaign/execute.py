@@ -59,8 +59,8 @@ class Progress:
 
 def preload() -> None:
     """What every run needs loaded: the run loop, the in-process flight computer, the glider kernels."""
-    import hil_bridge.campaign.runone  # noqa: F401
-    import hil_bridge.loopback.inprocess  # noqa: F401
+    import hil_bridge.campaign.runone
+    import hil_bridge.loopback.inprocess
     import hil_bridge.run.build  # noqa: F401
     import sim_core.vehicles._kernels  # noqa: F401  (numba: loads the compiled cache)
     from sim_core.vehicles import build_vehicle
