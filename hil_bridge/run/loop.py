@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import select
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -78,7 +79,9 @@ class RunLoop:
 
     # ------------------------------------------------------------------------------------ running
     def run(self) -> dict[str, Any]:
-        old = {s: signal.signal(s, self.stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        # a run in a worker thread (a dask task) cannot take signals: Python allows handlers in the main thread only
+        main = threading.current_thread() is threading.main_thread()
+        old = {s: signal.signal(s, self.stop) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
         t0, error, wall0, opened = self.source.t_ns, None, time.perf_counter(), 0
         try:
             for p in self.peers:
