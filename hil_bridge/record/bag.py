@@ -79,8 +79,33 @@ def make_peers(spec: Any) -> list[Peer]:
     path = extra.get("record")
     if path is None:
         return []
-    return [BagRecorder(Path(path), fmt=str(extra.get("record_format", "mcap")),
-                        min_free_mb=float(extra.get("record_min_free_mb", 64.0)))]
+    fmt = str(extra.get("record_format", "mcap"))
+    min_free = float(extra.get("record_min_free_mb", 64.0))
+    # checked when the run is built, before any port opens or the flight computer starts: one line, no summary
+    check_path(Path(path), fmt, min_free)
+    return [BagRecorder(Path(path), fmt=fmt, min_free_mb=min_free)]
+
+
+def check_path(p: Path, fmt: str, min_free_mb: float) -> None:
+    """A one-line :class:`ConfigError` unless a bag of ``fmt`` can be created at ``p``: a new path in a
+    writable directory of a file system with ``min_free_mb`` free."""
+    import os
+
+    if fmt not in FORMATS:
+        raise ConfigError(f"--record-format: {fmt!r}: expected one of {', '.join(FORMATS)}")
+    if p.exists():
+        raise ConfigError(f"--record {p}: exists already (a bag is never overwritten)")
+    parent = p.parent if p.parent != Path("") else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"--record {p}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK):
+        raise ConfigError(f"--record {p}: {parent} is not writable")
+    try:
+        free = shutil.disk_usage(parent).free / 2**20
+    except OSError as exc:
+        raise ConfigError(f"--record {p}: {parent}: {exc.strerror or exc}") from None
+    if free < min_free_mb:
+        raise ConfigError(f"--record {p}: only {free:.0f} MB free on its file system (need {min_free_mb:g} MB)")
 
 
 # ---------------------------------------------------------------------------------------- writer
@@ -105,14 +130,7 @@ class BagWriter:
 
     def _open(self, min_free_mb: float) -> None:
         p = self.path
-        if p.exists():
-            raise ConfigError(f"--record {p}: exists already (a bag is never overwritten)")
-        parent = p.parent if p.parent != Path("") else Path(".")
-        if not parent.is_dir():
-            raise ConfigError(f"--record {p}: {parent} is not a directory")
-        free = shutil.disk_usage(parent).free / 2**20
-        if free < min_free_mb:
-            raise ConfigError(f"--record {p}: only {free:.0f} MB free on its file system (need {min_free_mb:g} MB)")
+        check_path(p, self.fmt, min_free_mb)
         try:
             if self.ros1:
                 from rosbags.rosbag1 import Writer as Writer1
