@@ -25,6 +25,7 @@ from hil_bridge.run.registry import RunSpec, peer_modules
 from sim_core.environment.geodesy import LocalFrame
 from sim_core.fields import Seabed
 from sim_core.vehicles.base import ActuatorSetpoints, Vehicle
+from sim_core.vehicles.remote import RemoteVehicle
 from sim_core.world import World, WorldStep
 
 __all__ = ["BuiltRun", "WorldSource", "build_run", "initial_setpoints", "run_rig"]
@@ -49,11 +50,14 @@ class _Step:
 class WorldSource:
     """The simulated world as the run loop's sample source: the glider flies the flight computer's setpoints."""
 
-    def __init__(self, world: World, glider: Vehicle, frame: LocalFrame, seabed: Seabed | None) -> None:
+    def __init__(self, world: World, glider: Vehicle, frame: LocalFrame, seabed: Seabed | None,
+                 remote: dict[str, RemoteVehicle] | None = None) -> None:
         self.world = world
         self.glider = glider
         self.frame = frame
         self.seabed = seabed
+        self.remote: dict[str, RemoteVehicle] = dict(remote or {})
+        """Vehicles of other processes (fleet runs): their states come from a peer, not from here."""
         self._contacts: dict[str, int] = {}
 
     @property
@@ -70,7 +74,8 @@ class WorldSource:
 
     def state(self, setpoints: ActuatorSetpoints) -> CycleState:
         g = self.glider
-        others = {name: (v.eta.copy(), v.nu.copy()) for name, v in self.world.vehicles.items() if v is not g}
+        others = {name: (v.eta.copy(), v.nu.copy()) for name, v in self.world.vehicles.items()
+                  if v is not g and name not in self.remote}
         return CycleState(self.world.t_ns, GLIDER, g.eta.copy(), g.nu.copy(),
                           np.asarray(g.actuators, dtype=float).copy(), setpoints, others)
 
@@ -144,14 +149,41 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
             pts = [tuple(float(x) for x in frame.ned_of(la, lo, 0.0)[:2]) for la, lo in rig.vessel.track]
             ship.follow_track(pts, loop=rig.vessel.loop)  # type: ignore[arg-type]
         world.add_vehicle(ship, env.current_model(np.random.default_rng([seed, 7]), start))
+    remote = remote_targets(rig, options)
+    ghosts: dict[str, RemoteVehicle] = {}
+    for name in remote:  # the gliders of other bridge processes (fed by a peer that hears them: --zenoh-track)
+        ghosts[name] = RemoteVehicle(name, dt_s=glider.dt_ns / NS, t0_ns=glider.t_ns)
+        world.add_vehicle(ghosts[name], name=name)
     for spec in rig.instruments:
         kind = spec.profile.sensor_kind
         cfg = _sensor_config(rig, spec)
         if sensor_vehicle(kind) == VESSEL:
-            world.add_usbl(VESSEL, {GLIDER: 1}, cfg if cfg is not None else UsblConfig(), name=spec.name)
+            world.add_usbl(VESSEL, {GLIDER: 1, **remote}, cfg if cfg is not None else UsblConfig(), name=spec.name)
         else:
             world.add_sensor(GLIDER, kind, cfg, name=spec.name, source=spec.profile.source)
-    return WorldSource(world, glider, frame, seabed), start
+    return WorldSource(world, glider, frame, seabed, ghosts), start
+
+
+def remote_targets(rig: Rig, options: RunOptions) -> dict[str, int]:
+    """The remote vehicles the vessel's USBL tracks (``extra["remote_vehicles"]``: ``RIG/VEHICLE[=ID]``
+    strings, transponder ids 2, 3, ... unless given; this rig's own glider is 1)."""
+    items = list(options.extra.get("remote_vehicles") or [])
+    if not items:
+        return {}
+    if rig.vessel is None or not any(sensor_vehicle(i.profile.sensor_kind) == VESSEL for i in rig.instruments):
+        raise ConfigError(f"{rig.source}: tracking remote vehicles needs a [vessel] and a USBL instrument")
+    out: dict[str, int] = {}
+    for k, item in enumerate(items):
+        name, sep, tid = str(item).partition("=")
+        try:
+            n = int(tid) if sep else k + 2
+        except ValueError:
+            n = -1
+        if name.count("/") != 1 or not all(name.split("/")) or n < 2 or n in out.values() or name in out:
+            raise ConfigError(f"--zenoh-track {item!r}: expected RIG/VEHICLE[=ID], a new name and a transponder "
+                              "id >= 2 not used yet (1 is this rig's glider)")
+        out[name] = n
+    return out
 
 
 def build_run(rig: Rig, options: RunOptions) -> BuiltRun:
@@ -170,6 +202,7 @@ def build_run(rig: Rig, options: RunOptions) -> BuiltRun:
         t0_ns=source.t_ns, run_dir=options.run_dir.resolve(), seed=seed, rig_name=rig.name,
         sim_clock=lambda: source.t_ns, seabed=source.seabed, log=options.log,
         waypoints=rig.mission.waypoints if rig.mission is not None else (),
+        remote_vehicles=dict(source.remote),
     )
     return BuiltRun(source, peers, ctx, spec, start)
 

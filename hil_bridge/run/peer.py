@@ -136,6 +136,9 @@ class RunContext:
     """Filters every sample passes, in order, before the instrument ports see it (sample-level faults)."""
     waypoints: tuple[tuple[float, float], ...] = ()
     """The mission's waypoints (lat, lon), where the rig has them: for plots and scoring."""
+    remote_vehicles: dict[str, Any] = field(default_factory=dict)
+    """Vehicles of other processes in this world (``<rig>/<vehicle>`` to a
+    :class:`~sim_core.vehicles.remote.RemoteVehicle`): a peer that hears their states sets them."""
 
     def open_port(self, name: str, url: str) -> Transport[Any]:
         """Open the transport ``url`` for port ``name`` through the hooks; registered in :attr:`ports`."""

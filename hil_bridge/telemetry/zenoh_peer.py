@@ -27,7 +27,12 @@ Key expressions (``<rig>`` is the rig's name, ``<vehicle>`` ``glider`` or ``ship
 
 Commands are queued (:meth:`ZenohPeer.take_commands`) and counted; a command that is not a JSON
 object is counted as rejected. States of vehicles published by OTHER rigs (``hil/*/*/state``) are
-kept in :attr:`ZenohPeer.remote` (a fleet run feeds them to its USBL: see the report to the lead).
+kept in :attr:`ZenohPeer.remote`; those named by ``--zenoh-track RIG/VEHICLE[=ID]`` are vehicles of this
+run's world too (:class:`~sim_core.vehicles.remote.RemoteVehicle`, fed in :meth:`ZenohPeer.service`), which
+the vessel's USBL tracks as transponder ``ID``: a fleet is one bridge process per glider, e.g.::
+
+    hil-bridge run loopback --zenoh --zenoh-track glider2/glider=2      # the vessel and glider 1
+    hil-bridge run other-glider.toml --zenoh --zenoh-name glider2      # glider 2, another process
 """
 
 from __future__ import annotations
@@ -62,16 +67,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="vehicle states per simulated second (default 1)")
     g.add_argument("--zenoh-scout", action="store_true", help="turn multicast scouting on (off by default)")
     g.add_argument("--zenoh-no-cdr", action="store_true", help="publish JSON only (no CDR copies)")
+    g.add_argument("--zenoh-name", metavar="NAME", default=None,
+                   help="the <rig> of the keys (default: the rig's name; one per bridge process of a fleet)")
+    g.add_argument("--zenoh-track", action="append", default=[], dest="remote_vehicles",
+                   metavar="RIG/VEHICLE[=ID]",
+                   help="put another bridge's vehicle (heard on hil/RIG/VEHICLE/state) into this world, where "
+                        "the vessel's USBL tracks it as transponder ID (default 2, 3, ...); implies --zenoh")
 
 
 def make_peers(spec: Any) -> list[Peer]:
     extra = getattr(spec, "extra", {}) or {}
-    if not extra.get("zenoh"):
+    if not extra.get("zenoh") and not extra.get("remote_vehicles"):
         return []
     return [ZenohPeer(listen=str(extra.get("zenoh_listen", DEFAULT_LISTEN)),
                       connect=list(extra.get("zenoh_connect", []) or []),
                       rate_hz=float(extra.get("zenoh_rate", 1.0)), scout=bool(extra.get("zenoh_scout", False)),
-                      cdr=not extra.get("zenoh_no_cdr", False))]
+                      cdr=not extra.get("zenoh_no_cdr", False), prefix_name=extra.get("zenoh_name"))]
 
 
 def _config(listen: Sequence[str], connect: Sequence[str], scout: bool) -> Any:
@@ -125,8 +136,14 @@ class ZenohPeer(Peer):
     subscriptions = ALL_SAMPLES
 
     def __init__(self, *, listen: str = DEFAULT_LISTEN, connect: Sequence[str] = (), rate_hz: float = 1.0,
-                 scout: bool = False, cdr: bool = True, name: str = "zenoh") -> None:
+                 scout: bool = False, cdr: bool = True, name: str = "zenoh", prefix_name: str | None = None) -> None:
         super().__init__(name)
+        if prefix_name is not None and (not prefix_name or any(c in prefix_name for c in "/*$#?")):
+            raise ConfigError(f"--zenoh-name {prefix_name!r}: expected one key chunk (no / * $ # ?)")
+        self.prefix_name = prefix_name
+        self.fed: dict[str, int] = {}
+        """Remote vehicle to how many of its states went into this world."""
+        self._fed_utc: dict[str, float] = {}
         if not (rate_hz > 0 and math.isfinite(rate_hz)):
             raise ConfigError(f"--zenoh-rate {rate_hz}: expected a rate > 0 Hz")
         self.listen = listen
@@ -154,7 +171,7 @@ class ZenohPeer(Peer):
         super().open(ctx)
         import zenoh
 
-        self._prefix = f"hil/{ctx.rig_name}"
+        self._prefix = f"hil/{self.prefix_name or ctx.rig_name}"
         self.session = open_session(self.listen, self.connect, self.scout)
         s = self.session
         self._decls.append(s.declare_subscriber(f"{self._prefix}/*/cmd/*", self._on_command))
@@ -302,15 +319,17 @@ class ZenohPeer(Peer):
                     "last_commands": dict(self.last_commands), "remote": sorted(self.remote)}
         query.reply(f"{self._prefix}/status", json.dumps(_jsonable(body)).encode())
 
-    def remote_vehicles(self, frame: Any) -> dict[str, tuple[Any, Any]]:
+    def remote_vehicles(self, frame: Any, states: dict[str, dict[str, Any]] | None = None
+                        ) -> dict[str, tuple[Any, Any]]:
         """The other rigs' vehicles in this run's local frame: ``<rig>/<vehicle>`` to (eta, nu) as
         :class:`~hil_bridge.run.peer.CycleState` has them (north, east, down, roll, pitch, yaw; body
         u, v, w and zero rates), for a world that puts them beside its own (a vessel's USBL tracking
         the gliders of other processes)."""
         import numpy as np
 
-        with self._lock:
-            states = dict(self.remote)
+        if states is None:
+            with self._lock:
+                states = dict(self.remote)
         out: dict[str, tuple[Any, Any]] = {}
         for name, b in states.items():
             try:
@@ -323,6 +342,27 @@ class ZenohPeer(Peer):
             out[name] = (eta, nu)
         return out
 
+    def service(self, t_ns: int) -> None:
+        """Hand the remote vehicles of this world (``ctx.remote_vehicles``) their latest states, each
+        placed at the simulation time of its UTC (the processes share the UTC of their clocks)."""
+        ctx = self.ctx
+        if ctx is None or not ctx.remote_vehicles:
+            return
+        with self._lock:
+            fresh = {k: v for k, v in self.remote.items() if k in ctx.remote_vehicles
+                     and v.get("utc") is not None and v.get("utc") != self._fed_utc.get(k)}
+        if not fresh:
+            return
+        for name, (eta, nu) in self.remote_vehicles(ctx.frame, fresh).items():
+            utc = float(fresh[name]["utc"])
+            t_state = round(utc * 1e3) * 1_000_000 - ctx.start_utc_ns + ctx.t0_ns
+            try:
+                ctx.remote_vehicles[name].set_state(t_state, eta, nu)
+            except ValueError:
+                continue
+            self._fed_utc[name] = utc
+            self.fed[name] = self.fed.get(name, 0) + 1
+
     def take_commands(self) -> list[tuple[str, str, dict[str, Any]]]:
         """The commands received since the last call: (vehicle, ``actuators`` | ``mission``, body)."""
         with self._lock:
@@ -332,4 +372,5 @@ class ZenohPeer(Peer):
 
     def summary(self) -> dict[str, Any]:
         with self._lock:
-            return {"zenoh": {"prefix": self._prefix, **self.counts, "remote_vehicles": sorted(self.remote)}}
+            return {"zenoh": {"prefix": self._prefix, **self.counts, "remote_vehicles": sorted(self.remote),
+                              "remote_states_used": dict(self.fed)}}
