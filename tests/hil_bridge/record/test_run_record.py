@@ -165,10 +165,10 @@ def test_unwritable_record_path_is_one_line_before_the_clock_starts(tmp_path: Pa
                                       "--record", str(bad)), cwd=tmp_path, env=_env(), capture_output=True,
                               text=True, timeout=120)
         assert done.returncode == 2
-        lines = done.stderr.strip().splitlines()
+        lines = [ln for ln in done.stderr.strip().splitlines() if not ln.startswith("compiling")]  # first run only
         assert len(lines) == 1 and why in lines[0] and lines[0].startswith("hil-bridge run: --record")
         assert done.stdout == "" and not summary.exists()  # nothing ran
     done = subprocess.run(_bridge("--max-speed", "--duration", "1m", "--record", str(tmp_path / "big"),
                                   "--record-min-free-mb", "1e12"), cwd=tmp_path, env=_env(), capture_output=True,
                           text=True, timeout=120)
-    assert done.returncode == 2 and "MB free" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert done.returncode == 2 and "MB free" in done.stderr and len([ln for ln in done.stderr.splitlines() if not ln.startswith("compiling")]) == 1
