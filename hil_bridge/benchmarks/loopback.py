@@ -8,7 +8,12 @@ flight computer in its own process, its commands parsed back into the glider. Fi
   start-up (process spawn, port opening, numba cache loads) excluded;
 * ``rtf_loopback_lockstep``: the same in lockstep (one command round trip per simulated second);
 * ``loopback_decode_errors``: decode errors the flight computer counted (must be 0);
-* ``loopback_bytes_per_sim_s``: bytes on the wire per simulated second.
+* ``loopback_bytes_per_sim_s``: bytes on the wire per simulated second;
+* ``rtf_loopback_wire_recording``: the same mission with ``--record`` (an MCAP bag of everything: truth,
+  samples, raw bytes both ways, setpoints, events), run alternately with the plain one (best of two each;
+  ``recording_cost_pct`` is how much slower, the goal is within 20 %);
+* ``rtf_replay_raw_recorded``: that recording's raw bytes replayed at max speed onto ptys of the same
+  names, read by a separate process (``replay_raw_recorded_bytes_read`` must equal the bytes sent).
 """
 
 from __future__ import annotations
@@ -20,23 +25,72 @@ from typing import Any
 __all__ = ["run"]
 
 
-def _one(mode: str, duration_s: float) -> dict[str, Any]:
+def _one(mode: str, duration_s: float, record: Path | None = None) -> dict[str, Any]:
     from hil_bridge.rig import load_rig
     from hil_bridge.run.build import run_rig
     from hil_bridge.run.options import RunOptions
     from hil_bridge.timing import Mode
 
+    extra: dict[str, Any] = {} if record is None else {"record": record, "record_format": "mcap",
+                                                         "record_min_free_mb": 1.0}
     with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp:
         opts = RunOptions(mode=Mode(mode), duration_s=duration_s, run_dir=Path(tmp), progress=False,
-                          log=lambda s: None)
+                          log=lambda s: None, extra=extra)
         return run_rig(load_rig("loopback"), opts)
+
+
+def _replay_recorded(bag: Path) -> dict[str, Any]:
+    """The recording's raw bytes back onto ptys at max speed, read by another process (load excluded)."""
+    import subprocess
+    import sys
+    import time
+
+    from hil_bridge.benchmarks.record import _READER, _Clock, _ctx
+    from hil_bridge.replay.raw import RawReplayer, raw_from_bag
+
+    rec = raw_from_bag(bag)
+    devices = {"gps": "ttyGPS", "dvl": "ttyDVL", "altimeter": "ttyALT", "pressure": "ttyPRS", "usbl": "ttyUSBL",
+               "flight_computer": "ttyFC"}
+    names = [n for n in devices if n in rec.ports]
+    with tempfile.TemporaryDirectory(prefix="hil-bench-replay-") as d:
+        sub = Path(d)
+        ctx = _ctx(sub, _Clock())
+        ports = {n: ctx.open_port(n, f"pty://{devices[n]}?max_backlog=65536") for n in names}
+        total = sum(len(i.data) for i in rec.sent if i.port in ports and isinstance(i.data, bytes | bytearray))
+        reader = subprocess.Popen([sys.executable, "-c", _READER, str(total), *(str(sub / devices[n]) for n in names)],
+                                  stdout=subprocess.PIPE, text=True)
+        assert reader.stdout is not None
+        reader.stdout.readline()
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(p.room() is None for p in ports.values()):
+            for p in ports.values():
+                p.pump()
+            time.sleep(0.01)
+        result = RawReplayer(rec, ports, mode="max").run()
+        got = int(reader.communicate(timeout=120)[0].strip() or 0)
+        for p in ports.values():
+            p.close()
+    sim_s = ((result.t_last_ns or 0) - (result.t_first_ns or 0)) / 1e9
+    return {"rtf_replay_raw_recorded": round(sim_s / result.wall_s), "replay_raw_recorded_sim_s": round(sim_s),
+            "replay_raw_recorded_bytes": total, "replay_raw_recorded_bytes_read": got}
 
 
 def run(quick: bool) -> dict[str, Any]:
     duration = 1200.0 if quick else 7200.0
     out: dict[str, Any] = {}
-    s = _one("max", duration)
-    out["rtf_loopback_wire"] = s["rtf"]
+    with tempfile.TemporaryDirectory(prefix="hil-bench-bag-") as bags:
+        plain, recorded = [], []
+        for k in range(2):  # alternately, so that the machine's slow moments fall on both
+            s = _one("max", duration)
+            plain.append(s["rtf"])
+            r = _one("max", duration, record=Path(bags) / f"run{k}")
+            recorded.append(r["rtf"])
+        out["rtf_loopback_wire_recording"] = max(recorded)
+        out["recording_cost_pct"] = round(100.0 * (1.0 - max(recorded) / max(plain)), 1)
+        out["recording_messages"] = r["record"]["messages"]
+        out["recording_mb"] = round(sum(f.stat().st_size for f in (Path(bags) / "run1").iterdir()) / 2**20, 1)
+        out.update(_replay_recorded(Path(bags) / "run1"))
+    out["rtf_loopback_wire"] = max(plain)
     out["loopback_sim_s"] = s["sim_seconds"]
     out["loopback_decode_errors"] = sum(int(v["decode_errors"] or 0) for v in s["streams"].values())
     out["loopback_bytes_per_sim_s"] = round(sum(v["bytes"] for v in s["streams"].values()) / s["sim_seconds"], 1)
