@@ -41,9 +41,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import queue
 import shutil
 import sqlite3
-import queue
 import struct
 import threading
 import time
@@ -416,11 +416,12 @@ class BagRecorder(Peer):
         self._seq += 1
         if not isinstance(item, CanFrame):
             item = bytes(item)  # type: ignore[call-overload]
-        self._do(self._write_raw, port, direction, item, t, self._seq, time.time_ns())
+        self._do(self._write_raw, port, direction, item, (t, self._seq, time.time_ns()))
         if t >= self._next_flush_ns:
             self._maybe_flush(t)
 
-    def _write_raw(self, port: str, direction: int, item: object, t: int, seq: int, wall_ns: int) -> None:
+    def _write_raw(self, port: str, direction: int, item: object, stamps: tuple[int, int, int]) -> None:
+        t, seq, wall_ns = stamps
         if self.bag is None:
             self.lost += 1
             return

@@ -6,6 +6,7 @@ including after SIGKILL of the bridge's whole process group and ``hil-bridge bag
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -70,15 +71,15 @@ def test_run_record_reads_back_in_anyreader(tmp_path: Path, fmt: str) -> None:
     # truth every control cycle (4 s), stamped start UTC + simulation time
     odom = [t for t, _ in msgs["/glider/truth/odom"]]
     assert odom[0] >= UTC0 and odom[-1] <= UTC0 + 120 * NS
-    assert all(b - a == 4 * NS for a, b in zip(odom, odom[1:], strict=False))
+    assert all(b - a == 4 * NS for a, b in itertools.pairwise(odom))
     assert len(odom) >= 29
     # the flight computer's bytes in both directions: the bridge's ticks out, its commands in
-    dirs = {getattr(m, "direction") for _, m in msgs["/raw/flight_computer"]}
+    dirs = {m.direction for _, m in msgs["/raw/flight_computer"]}
     assert {0, 1} <= dirs
-    sent = b"".join(bytes(getattr(m, "data")) for _, m in msgs["/raw/flight_computer"] if getattr(m, "direction") == 0)
-    got = b"".join(bytes(getattr(m, "data")) for _, m in msgs["/raw/flight_computer"] if getattr(m, "direction") == 1)
+    sent = b"".join(bytes(m.data) for _, m in msgs["/raw/flight_computer"] if m.direction == 0)
+    got = b"".join(bytes(m.data) for _, m in msgs["/raw/flight_computer"] if m.direction == 1)
     assert b"$HBTIM" in sent and b"$HBACT" in got
-    assert any("duration" in getattr(m, "text") for _, m in msgs["/events"])
+    assert any("duration" in m.text for _, m in msgs["/events"])
 
 
 def test_run_record_reads_in_foxglove_libraries(tmp_path: Path) -> None:
@@ -93,7 +94,8 @@ def test_run_record_reads_in_foxglove_libraries(tmp_path: Path) -> None:
     seen: Counter[str] = Counter()
     fixed = 0
     with f.open("rb") as fh:
-        for _schema, channel, message, ros in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _schema, channel, message, ros in reader.iter_decoded_messages():
             seen[channel.topic] += 1
             assert message.log_time >= UTC0
             if channel.topic == "/glider/gps/fix" and ros.status.status >= 0:  # no fix (NaN) while acquiring
@@ -101,7 +103,8 @@ def test_run_record_reads_in_foxglove_libraries(tmp_path: Path) -> None:
                 fixed += 1
             if channel.topic == "/glider/dvl/dvl":
                 assert len(ros.range) == 4
-    assert fixed > 0 and seen["/glider/gps/fix"] > 10 and seen["/glider/dvl/dvl"] > 10 and seen["/raw/flight_computer"] > 10
+    assert fixed > 0
+    assert seen["/glider/gps/fix"] > 10 and seen["/glider/dvl/dvl"] > 10 and seen["/raw/flight_computer"] > 10
 
 
 def _odom_stamps_in_killed(f: Path) -> list[int]:
@@ -111,8 +114,8 @@ def _odom_stamps_in_killed(f: Path) -> list[int]:
 
 
 def test_sigkill_of_the_bridge_then_bag_recover(tmp_path: Path) -> None:
-    from mcap.stream_reader import StreamReader
     from mcap.records import Message
+    from mcap.stream_reader import StreamReader
 
     bag = tmp_path / "killed"
     proc = subprocess.Popen(_bridge("--speed", "20", "--duration", "30m", "--record", str(bag)), cwd=tmp_path,
@@ -139,7 +142,7 @@ def test_sigkill_of_the_bridge_then_bag_recover(tmp_path: Path) -> None:
         try:
             for rec in StreamReader(fh, skip_magic=False).records:
                 n_stream += isinstance(rec, Message)
-        except Exception:  # noqa: BLE001 (the unterminated tail: the reader stops there)
+        except Exception:
             pass
     done = subprocess.run([sys.executable, "-m", "hil_bridge.cli", "bag", "recover", str(bag)], cwd=tmp_path,
                           env=_env(), capture_output=True, text=True, timeout=120)
@@ -150,7 +153,7 @@ def test_sigkill_of_the_bridge_then_bag_recover(tmp_path: Path) -> None:
     odom = [t for t, _ in msgs["/glider/truth/odom"]]
     # every cycle from the start to the last one written before the kill (at least what we saw before killing)
     assert odom[0] == UTC0 + 4 * NS and odom[-1] >= reached[-1]
-    assert all(b - a == 4 * NS for a, b in zip(odom, odom[1:], strict=False))
+    assert all(b - a == 4 * NS for a, b in itertools.pairwise(odom))
     # the other streams reach within a second of the truth's last stamp (at most the last second is lost)
     fixes = [t for t, _ in msgs["/glider/gps/fix"]]
     assert fixes[-1] >= odom[-1] - NS
@@ -171,4 +174,26 @@ def test_unwritable_record_path_is_one_line_before_the_clock_starts(tmp_path: Pa
     done = subprocess.run(_bridge("--max-speed", "--duration", "1m", "--record", str(tmp_path / "big"),
                                   "--record-min-free-mb", "1e12"), cwd=tmp_path, env=_env(), capture_output=True,
                           text=True, timeout=120)
-    assert done.returncode == 2 and "MB free" in done.stderr and len([ln for ln in done.stderr.splitlines() if not ln.startswith("compiling")]) == 1
+    lines = [ln for ln in done.stderr.splitlines() if not ln.startswith("compiling")]
+    assert done.returncode == 2 and "MB free" in lines[0] and len(lines) == 1
+
+
+def test_regression_against_a_lockstep_bag_recording(tmp_path: Path) -> None:
+    """``hil-bridge run --lockstep --record`` then ``hil-bridge replay BAG --lockstep``: the same loopback flight
+    software passes, a changed controller gain fails with the first divergence printed."""
+    bag = tmp_path / "dive"
+    done = subprocess.run(_bridge("--lockstep", "--duration", "3m", "--record", str(bag)), cwd=tmp_path, env=_env(),
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+
+    def replay(run_dir: str, *extra: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "hil_bridge.cli", "replay", str(bag), "loopback", "--lockstep",
+                               "--run-dir", str(tmp_path / run_dir), *extra], cwd=tmp_path, env=_env(),
+                              capture_output=True, text=True, timeout=300)
+
+    same = replay("a")
+    assert same.returncode == 0, same.stdout[-2000:] + same.stderr
+    assert "PASS" in same.stdout or '"passed": true' in same.stdout
+    changed = replay("b", "--fc-set", "heading_gain=0.8")
+    assert changed.returncode == 1, changed.stdout[-2000:] + changed.stderr
+    assert "first divergence at t=" in changed.stdout and "rudder_deg" in changed.stdout
