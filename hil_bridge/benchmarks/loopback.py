@@ -67,12 +67,18 @@ def _replay_recorded(bag: Path) -> dict[str, Any]:
                 p.pump()
             time.sleep(0.01)
         result = RawReplayer(rec, ports, mode="max").run()
+        deadline = time.monotonic() + 10  # what is still queued in the ports reaches the reader before they close
+        while time.monotonic() < deadline and any(p.backlog() for p in ports.values()):
+            for p in ports.values():
+                p.pump()
+            time.sleep(0.001)
         got = int(reader.communicate(timeout=120)[0].strip() or 0)
         for p in ports.values():
             p.close()
     sim_s = ((result.t_last_ns or 0) - (result.t_first_ns or 0)) / 1e9
     return {"rtf_replay_raw_recorded": round(sim_s / result.wall_s), "replay_raw_recorded_sim_s": round(sim_s),
-            "replay_raw_recorded_bytes": total, "replay_raw_recorded_bytes_read": got}
+            "replay_raw_recorded_bytes": total, "replay_raw_recorded_bytes_read": got,
+            "replay_raw_recorded_dropped": result.dropped}
 
 
 def run(quick: bool) -> dict[str, Any]:

@@ -3,10 +3,7 @@
 * ``bag_write_us_per_cycle``: :class:`~hil_bridge.record.bag.BagRecorder` (MCAP) per 4 s control cycle of
   the loopback rig's traffic: 4 samples each of GPS, DVL, altimeter and pressure, one USBL fix, 8 raw
   port items of 450 bytes (the loopback mission's 3.6 kB a cycle), the truth of two vehicles, setpoints
-  and actuators (the per-second chunk flush included, waited for); ``bag_write_us_per_message`` the same per
-  message; ``bag_write_us_per_message_in_loop_thread`` with ``threaded=False`` (no worker thread). With
-  nothing else to do the worker only adds hand-over costs: it pays off in a run, where the loop's thread
-  waits in pty writes and select (compare ``rtf_loopback_wire_recording`` with ``rtf_loopback_wire``).
+  and actuators (the per-second chunk flush included); ``bag_write_us_per_message`` the same per message.
 * ``zenoh_publish_us_per_sample``: :meth:`~hil_bridge.telemetry.zenoh_peer.ZenohPeer.on_samples` per
   sample (JSON and CDR, and JSON only), with a second zenoh session subscribed over TCP loopback.
 * ``rtf_replay_raw``: a synthetic recording with the loopback rig's byte rates (``2 h``; quick: 10 min)
@@ -103,12 +100,12 @@ def _state(t_ns: int) -> Any:
                       {"ship": (np.array([300.0, 200.0, 0, 0, 0, 0]), np.zeros(6))})
 
 
-def _bag_write(quick: bool, tmp: Path, *, threaded: bool = True) -> dict[str, float]:
+def _bag_write(quick: bool, tmp: Path) -> dict[str, float]:
     from hil_bridge.record.bag import BagRecorder
 
     clk = _Clock()
     ctx = _ctx(tmp, clk)
-    rec = BagRecorder(tmp / f"bench_bag_{threaded}", "mcap", min_free_mb=1, threaded=threaded)
+    rec = BagRecorder(tmp / "bench_bag", "mcap", min_free_mb=1)
     rec.open(ctx)
     port = ctx.open_port("dvl", "loop://dvl?echo=0")  # through the recorder's raw-byte hook
     payload = bytes(450)
@@ -129,8 +126,6 @@ def _bag_write(quick: bool, tmp: Path, *, threaded: bool = True) -> dict[str, fl
     port.close()
     rec.close()
     us = statistics.median(times) / 1e3
-    if not threaded:
-        return {"bag_write_us_per_message_in_loop_thread": round(us / per_cycle_msgs, 2)}
     return {"bag_write_us_per_cycle": round(us, 1), "bag_write_us_per_message": round(us / per_cycle_msgs, 2),
             "bag_messages_per_cycle": round(per_cycle_msgs, 1)}
 
@@ -248,7 +243,6 @@ def run(quick: bool) -> dict[str, Any]:
         tmp = Path(d)
         out: dict[str, Any] = {}
         out.update(_bag_write(quick, tmp))
-        out.update(_bag_write(quick, tmp, threaded=False))
         out.update(_zenoh(quick, tmp))
         out.update(_replay(quick, tmp))
         out.update(_replay(quick, tmp, realtime_s=10.0 if quick else 30.0))

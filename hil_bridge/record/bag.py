@@ -41,11 +41,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import queue
 import shutil
 import sqlite3
 import struct
-import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -249,21 +247,12 @@ class RawTap(Wrapper[T], Generic[T]):
 
 
 class BagRecorder(Peer):
-    """The ``--record`` peer: see the module docstring for the topics.
-
-    With ``threaded`` (the default) the messages are built, serialized and written by one worker thread,
-    in the order the hooks saw them: the loop hands it a sample, a state or the bytes of a port item and
-    goes on, and the worker runs while the loop's thread waits in system calls (pty writes, select). Each
-    simulated second the hook that crosses it asks the worker to flush, and the next ``service``,
-    ``on_samples`` or ``on_cycle`` waits until that flush is on disk: the crash-safety promise is the same
-    as writing in the loop's thread (everything older than the last simulated second survives a kill).
-    """
+    """The ``--record`` peer: see the module docstring for the topics."""
 
     kind = "recorder"
     subscriptions = ALL_SAMPLES
 
-    def __init__(self, path: Path, fmt: str = "mcap", *, min_free_mb: float = 64.0, name: str = "record",
-                 threaded: bool = True) -> None:
+    def __init__(self, path: Path, fmt: str = "mcap", *, min_free_mb: float = 64.0, name: str = "record") -> None:
         super().__init__(name)
         self.path = Path(path)
         self.fmt = fmt
@@ -279,12 +268,6 @@ class BagRecorder(Peer):
         self._t0 = 0
         self._log: Callable[[str], None] | None = None
         self._topics: dict[tuple[str, str, str], str] = {}
-        self.threaded = threaded
-        self._queue: queue.SimpleQueue[tuple[Callable[..., None], tuple[Any, ...]] | None] = queue.SimpleQueue()
-        self._worker: threading.Thread | None = None
-        self._flushed = threading.Event()
-        self._flushed.set()
-        self._pending_log: list[str] = []
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -298,9 +281,6 @@ class BagRecorder(Peer):
                 "origin": [ctx.frame.lat0_deg, ctx.frame.lon0_deg]}
         self._write(RUN_INFO_TOPIC, "std_msgs/msg/String", ctx.t0_ns, self.bag.msgs.string(json.dumps(info)))
         self._flush()
-        if self.threaded and self.fmt != "sqlite3":  # sqlite3 connections stay in the thread that made them
-            self._worker = threading.Thread(target=self._work, name="bag-writer", daemon=True)
-            self._worker.start()
         ctx.transport_hooks.append(self._hook)
         # every line the run logs (watchdog, link events) also goes into /events
         self._log = ctx.log
@@ -314,41 +294,7 @@ class BagRecorder(Peer):
         if self._log is not None:
             self._log(line)
 
-    # ------------------------------------------------------------------ the worker
-    def _work(self) -> None:
-        while (job := self._queue.get()) is not None:
-            fn, args = job
-            try:
-                fn(*args)
-            except Exception as exc:  # a bug or a bad value must not kill the writer silently
-                self.lost += 1
-                self._fail(f"{type(exc).__name__}: {exc}")
-
-    def _do(self, fn: Callable[..., None], *args: Any) -> None:
-        """Run ``fn(*args)`` in the worker (in order), or now when not threaded."""
-        if self._worker is not None:
-            self._queue.put((fn, args))
-        else:
-            fn(*args)
-
-    def _settle(self) -> None:
-        """Wait for the flush asked for at the last simulated-second boundary; log what the worker could not."""
-        if self._worker is not None:
-            self._flushed.wait()
-        while self._pending_log:
-            line = self._pending_log.pop(0)
-            if self._log is not None:
-                self._log(line)
-
-    def _stop_worker(self) -> None:
-        w, self._worker = self._worker, None
-        if w is not None:
-            self._queue.put(None)
-            w.join()
-
     def close(self) -> None:
-        self._stop_worker()
-        self._settle()
         bag, self.bag = self.bag, None
         if bag is not None:
             try:
@@ -375,9 +321,8 @@ class BagRecorder(Peer):
     def _fail(self, why: str) -> None:
         if self.error is None:
             self.error = why
-            self._pending_log.append(f"record: {self.path}: recording stopped: {why} (flushed data stays recoverable)")
-            if self._worker is None or threading.current_thread() is not self._worker:
-                self._settle()
+            if self._log is not None:
+                self._log(f"record: {self.path}: recording stopped: {why} (flushed data stays recoverable)")
         if self.bag is not None:
             self.bag.abort()
             self.bag = None
@@ -390,20 +335,10 @@ class BagRecorder(Peer):
         except OSError as exc:
             self._fail(str(exc.strerror or exc))
 
-    def _flushed_set(self) -> None:
-        try:
-            self._flush()
-        finally:
-            self._flushed.set()
-
     def _maybe_flush(self, t_ns: int) -> None:
         if t_ns >= self._next_flush_ns:
+            self._flush()
             self._next_flush_ns = (t_ns // NS + 1) * NS
-            if self._worker is not None:
-                self._flushed.clear()
-                self._queue.put((self._flushed_set, ()))
-            else:
-                self._flush()
 
     def _now(self) -> int:
         return self.context.sim_clock()
@@ -413,50 +348,26 @@ class BagRecorder(Peer):
             self.lost += 1
             return
         t = self._now()
-        self._seq += 1
-        if not isinstance(item, CanFrame):
-            item = bytes(item)  # type: ignore[call-overload]
-        self._do(self._write_raw, port, direction, item, (t, self._seq, time.time_ns()))
-        if t >= self._next_flush_ns:
-            self._maybe_flush(t)
-
-    def _write_raw(self, port: str, direction: int, item: object, stamps: tuple[int, int, int]) -> None:
-        t, seq, wall_ns = stamps
-        if self.bag is None:
-            self.lost += 1
-            return
         m = self.bag.msgs
+        self._seq += 1
         if isinstance(item, CanFrame):
             self._write(f"/can/{port}", "hil_bridge_msgs/msg/CanFrame", t,
-                        m.can(self.utc(t), port, direction, seq=seq, sim_ns=t, wall_ns=wall_ns,
+                        m.can(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
                               can_id=item.can_id, ext=item.extended, data=item.data))
         else:
             self._write(f"/raw/{port}", "hil_bridge_msgs/msg/RawBytes", t,
-                        m.raw(self.utc(t), port, direction, seq=seq, sim_ns=t, wall_ns=wall_ns,
-                              data=item))  # type: ignore[arg-type]
+                        m.raw(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
+                              data=bytes(item)))  # type: ignore[call-overload]
+        self._maybe_flush(t)
 
     def event(self, kind: str, text: str, t_ns: int | None = None) -> None:
         """Record one event (the loop may call this for watchdog and link events it sees)."""
         if self.bag is None or self.ctx is None:
             return
         t = self._now() if t_ns is None else t_ns
-        self._do(self._write_event, kind, text, t)
-
-    def _write_event(self, kind: str, text: str, t: int) -> None:
-        if self.bag is None:
-            self.lost += 1
-            return
         self._write("/events", "hil_bridge_msgs/msg/Event", t, self.bag.msgs.event(self.utc(t), kind, text))
 
     def on_samples(self, t_ns: int, items: Sequence[Delivered]) -> None:
-        self._settle()
-        if self.bag is None:
-            self.lost += len(items)
-            return
-        self._do(self._write_samples, list(items))
-        self._maybe_flush(t_ns)
-
-    def _write_samples(self, items: Sequence[Delivered]) -> None:
         if self.bag is None:
             self.lost += len(items)
             return
@@ -471,15 +382,9 @@ class BagRecorder(Peer):
             if type(d.sample) not in m.converters:
                 name = type(d.sample).__name__
                 self.unmapped[name] = self.unmapped.get(name, 0) + 1
-
-    def on_cycle(self, t_ns: int, state: CycleState) -> None:
-        self._settle()
-        if self.bag is None:
-            return
-        self._do(self._write_cycle, t_ns, state)
         self._maybe_flush(t_ns)
 
-    def _write_cycle(self, t_ns: int, state: CycleState) -> None:
+    def on_cycle(self, t_ns: int, state: CycleState) -> None:
         if self.bag is None:
             return
         m = self.bag.msgs
@@ -498,23 +403,16 @@ class BagRecorder(Peer):
             a.append(float("nan"))
         self._write(f"/{state.vehicle}/actuators", "hil_bridge_msgs/msg/Actuators", t_ns,
                     m.actuators(utc, state.vehicle, a))
+        self._maybe_flush(t_ns)
 
     def service(self, t_ns: int) -> None:
-        self._settle()
         self._maybe_flush(t_ns)
 
     def on_end(self, t_ns: int, reason: str) -> None:
         self.event("run", f"end: {reason}", t_ns)
-        self._settle()
-        self._next_flush_ns = t_ns  # a flush now, waited for
-        self._maybe_flush(t_ns)
-        self._settle()
+        self._flush()
 
     def summary(self) -> dict[str, Any]:
-        self._settle()
-        return self._summary()
-
-    def _summary(self) -> dict[str, Any]:
         out: dict[str, Any] = {"path": str(self.path), "format": self.fmt, "messages": self.written,
                                "lost": self.lost}
         if self.error:
