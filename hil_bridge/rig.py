@@ -9,6 +9,11 @@ the loopback flight computer is started for it, with its mission). Example (the 
     mode = "max"                        # default time mode: realtime | speed | max | lockstep
     environment = "conception_bay"      # device_profiles/environments/<name>.toml, or a path
     seed = 1
+    seabed_depth_m = 1000.0             # optional: a flat seabed where the environment names none
+
+A flight computer whose link places the run itself (``link = "slocum"``: at its mission's position)
+may go without ``environment`` (still water about the start, over ``seabed_depth_m`` or no seabed)
+and without ``[vehicle].start``.
 
     [vehicle]
     profile = "slocum-hybrid"           # device_profiles/vehicles/<name>.toml
@@ -58,10 +63,11 @@ from hil_bridge.mission import Mission
 from hil_bridge.paths import PROFILES_DIR, resolve_profile
 from hil_bridge.timing import Mode
 
-__all__ = ["FlightComputerSpec", "InstrumentSpec", "Rig", "Start", "VesselSpec", "load_rig", "shipped_rigs"]
+__all__ = ["FlightComputerSpec", "InstrumentSpec", "Rig", "Start", "VesselSpec", "load_rig", "places_itself",
+           "shipped_rigs"]
 
 _TOP = {"name", "description", "mode", "environment", "seed", "start_time", "duration", "vehicle", "instrument",
-        "vessel", "flight_computer", "mission", "fault"}
+        "vessel", "flight_computer", "mission", "fault", "seabed_depth_m"}
 
 
 @dataclass(frozen=True)
@@ -105,25 +111,50 @@ class Rig:
     name: str
     description: str
     mode: Mode
-    environment: Path
+    environment: Path | None
+    """None only for a flight computer whose link places the run (:func:`places_itself`): still water
+    about the start, over ``seabed_depth_m``."""
     seed: int
     start_time: datetime | None
     duration_s: float | None
     vehicle_profile: str
     vehicle_model: str
     vehicle_dt_s: float | None
-    start: Start
+    start: Start | None
+    """None only for a flight computer whose link places the run (the mission's position); the run's
+    builder fills it in (hil_bridge.run.build.placed)."""
     instruments: tuple[InstrumentSpec, ...]
     vessel: VesselSpec | None
     flight_computer: FlightComputerSpec | None
     mission: Mission | None
     faults: FaultScript = field(default_factory=FaultScript)
     """The rig's ``[[fault]]`` tables (hil_bridge/faults/script.py), checked against its ports."""
+    seabed_depth_m: float | None = None
+    """A flat seabed at this depth (m) where the environment names no seabed (or there is none)."""
+
+    def require_start(self, what: str) -> Start:
+        """The start, or a one-line error for ``what`` needs one (a rig placed by its flight computer)."""
+        if self.start is None:
+            raise ConfigError(f"{self.source}: vehicle.start: {what} needs a start position in the rig")
+        return self.start
 
     @property
     def has_external_hardware(self) -> bool:
         """Whether something outside this process tree is on the other end (real flight software)."""
         return self.flight_computer is None or not self.flight_computer.loopback
+
+
+def places_itself(fc: FlightComputerSpec | None) -> bool:
+    """Whether the flight computer's link module knows where the run is (it defines ``place(spec) -> Start``,
+    e.g. the slocum link: its mission's position), so the rig may name no environment and no start."""
+    if fc is None:
+        return False
+    from hil_bridge.run.registry import link_module
+
+    try:
+        return callable(getattr(link_module(fc.profile.link.value), "place", None))
+    except ConfigError:
+        return False
 
 
 def shipped_rigs() -> list[Path]:
@@ -321,12 +352,16 @@ def load_rig(name_or_path: str | Path) -> Rig:
         mode = Mode(raw.get("mode", "realtime"))
     except ValueError:
         raise c.fail("mode", f"one of {[m.value for m in Mode]}", raw.get("mode")) from None
-    env_name = c.text(raw, "environment", "environment")
-    env = Path(env_name) if env_name.endswith(".toml") else PROFILES_DIR / "environments" / f"{env_name}.toml"
-    if not env.is_absolute() and env_name.endswith(".toml"):
-        env = path.parent / env
-    if not env.is_file():
-        raise c.fail("environment", "an environment profile name or .toml path that exists", env_name)
+    env: Path | None = None
+    if "environment" in raw:
+        env_name = c.text(raw, "environment", "environment")
+        env = Path(env_name) if env_name.endswith(".toml") else PROFILES_DIR / "environments" / f"{env_name}.toml"
+        if not env.is_absolute() and env_name.endswith(".toml"):
+            env = path.parent / env
+        if not env.is_file():
+            raise c.fail("environment", "an environment profile name or .toml path that exists", env_name)
+    seabed_depth = (c.number(raw, "seabed_depth_m", "seabed_depth_m", lo=1.0, hi=11000.0, unit="m")
+                    if "seabed_depth_m" in raw else None)
     seed = raw.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise c.fail("seed", "a non-negative integer", seed)
@@ -384,6 +419,12 @@ def load_rig(name_or_path: str | Path) -> Rig:
             raise c.fail("flight_computer.loopback", "true or false", loop)
         fc = FlightComputerSpec(fc_prof, c.text(f, "port", "flight_computer.port"), loop)
     mission = _mission(c, raw)
+    placed = places_itself(fc)
+    if env is None and not placed:
+        raise c.fail("environment", "an environment profile name or .toml path (only a flight computer that "
+                     "places the run, link = \"slocum\", may go without)")
+    if "start" not in veh and not placed:
+        raise c.fail("vehicle.start", "a table")
     if fc is not None and fc.loopback and mission is None:
         raise c.fail("mission", "a [mission] table for the loopback flight computer")
     if fc is not None and "dt_s" in veh:
@@ -404,12 +445,13 @@ def load_rig(name_or_path: str | Path) -> Rig:
         vehicle_profile=c.text(veh, "profile", "vehicle.profile"),
         vehicle_model=model,
         vehicle_dt_s=c.number(veh, "dt_s", "vehicle.dt_s", lo=1e-4, hi=10.0) if "dt_s" in veh else None,
-        start=c.start(veh, "vehicle"),
+        start=c.start(veh, "vehicle") if "start" in veh else None,
         instruments=tuple(instruments),
         vessel=vessel,
         flight_computer=fc,
         mission=mission,
         faults=_faults(raw, source, instruments, fc),
+        seabed_depth_m=seabed_depth,
     )
 
 

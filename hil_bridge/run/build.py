@@ -11,23 +11,27 @@ import math
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from datetime import datetime
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hil_bridge.errors import ConfigError
 from hil_bridge.instruments.port import sensor_vehicle
 from hil_bridge.instruments.profile import sensor_config_class
-from hil_bridge.rig import InstrumentSpec, Rig
+from hil_bridge.rig import InstrumentSpec, Rig, Start
 from hil_bridge.run.options import RunOptions
 from hil_bridge.run.peer import CycleState, Peer, RunContext
-from hil_bridge.run.registry import RunSpec, peer_modules
+from hil_bridge.run.registry import RunSpec, link_module, peer_modules
 from sim_core.environment.geodesy import LocalFrame
-from sim_core.fields import Seabed
+from sim_core.fields import FlatSeabed, Seabed
 from sim_core.vehicles.base import ActuatorSetpoints, Vehicle
 from sim_core.world import World, WorldStep
 
-__all__ = ["BuiltRun", "WorldSource", "build_run", "initial_setpoints", "run_rig"]
+if TYPE_CHECKING:
+    from sim_core.environment.profile import EnvironmentProfile
+
+__all__ = ["BuiltRun", "WorldSource", "build_run", "initial_setpoints", "placed", "run_rig", "still_water"]
 
 NS = 1_000_000_000
 GLIDER = "glider"
@@ -120,20 +124,23 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
     from sim_core.vehicles.glider import InitialState, build_vehicle
     from sim_core.vessel import SurfaceVessel
 
-    env = load_environment(rig.environment)
+    start_pos = rig.require_start("the run")
+    env = load_environment(rig.environment) if rig.environment is not None else still_water(rig, start_pos)
     start = options.start_time or rig.start_time or env.start_utc
     if start is None:
         raise ConfigError(f"{rig.source}: start_time: expected a UTC start time in the rig, its environment "
                           "or --start-time")
     frame = env.frame()
     seabed = open_profile_seabed(env, frame)
+    if seabed is None and rig.seabed_depth_m is not None:
+        seabed = FlatSeabed(rig.seabed_depth_m)
     world = World(frame, start_utc_ns=int(start.timestamp() * NS), seabed=seabed, declination=env.declination(),
                   water=env.water_column(), block_s=period_s, seed=seed)
-    n, e, _ = frame.ned_of(rig.start.lat_deg, rig.start.lon_deg, 0.0)
+    n, e, _ = frame.ned_of(start_pos.lat_deg, start_pos.lon_deg, 0.0)
     kwargs: dict[str, Any] = {} if rig.vehicle_dt_s is None else {"dt_s": rig.vehicle_dt_s}
     glider = build_vehicle(rig.vehicle_profile, mode=rig.vehicle_model,  # type: ignore[arg-type]
-                           initial=InitialState(north_m=float(n), east_m=float(e), depth_m=rig.start.depth_m,
-                                                heading_rad=math.radians(rig.start.heading_deg)), **kwargs)
+                           initial=InitialState(north_m=float(n), east_m=float(e), depth_m=start_pos.depth_m,
+                                                heading_rad=math.radians(start_pos.heading_deg)), **kwargs)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0xC0FFEE]))
     # no world-side dead reckoning: the flight computer keeps its own (and is judged against the truth)
     world.add_vehicle(glider, env.current_model(rng, start), name=GLIDER)
@@ -154,8 +161,29 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
     return WorldSource(world, glider, frame, seabed), start
 
 
+def still_water(rig: Rig, start: Start) -> EnvironmentProfile:
+    """The environment of a rig that names none: still water, a uniform column, no declination, its
+    origin at the start (the flat seabed is the rig's ``seabed_depth_m``)."""
+    from sim_core.environment.profile import EnvironmentProfile
+
+    return EnvironmentProfile(f"{rig.source} (no environment: still water at the start)", "still-water", None,
+                              (start.lat_deg, start.lon_deg, 0.0), {}, Path(rig.source).parent, None)
+
+
+def placed(rig: Rig, options: RunOptions) -> Rig:
+    """``rig`` with its start: a rig that names none is placed by its flight computer's link module
+    (``place(spec) -> Start``: the slocum link puts the glider at its mission's position)."""
+    if rig.start is not None or rig.flight_computer is None:
+        return rig
+    place = getattr(link_module(rig.flight_computer.profile.link.value), "place", None)
+    if place is None:
+        rig.require_start(f"link {rig.flight_computer.profile.link.value!r}")
+    return replace(rig, start=place(RunSpec(rig, options, dict(options.extra))))
+
+
 def build_run(rig: Rig, options: RunOptions) -> BuiltRun:
     """The source, the peers (in registry order) and the context of one run of ``rig``."""
+    rig = placed(rig, options)
     seed = rig.seed if options.seed is None else options.seed
     period_s = rig.flight_computer.profile.control_period_s if rig.flight_computer else 1.0
     source, start = build_world(rig, options, seed, period_s)

@@ -43,10 +43,11 @@ from sim_core.vehicles.base import ActuatorSetpoints
 
 if TYPE_CHECKING:
     from hil_bridge.links.profile import FlightComputerProfile
-    from hil_bridge.rig import FlightComputerSpec
+    from hil_bridge.rig import FlightComputerSpec, Start
     from hil_bridge.run.registry import RunSpec
 
-__all__ = ["SlocumFlightComputer", "SlocumSettings", "add_arguments", "make_link", "make_peers", "mission_position"]
+__all__ = ["SlocumFlightComputer", "SlocumSettings", "add_arguments", "make_link", "make_peers", "mission_position",
+           "place"]
 
 NS = 1_000_000_000
 
@@ -55,6 +56,7 @@ _FLOATS = {"battpos_trim_in", "surface_battpos_in", "battery_m_per_in", "battery
 _STRS = {"mission", "firmware", "extctl_port", "extctl_ini", "extctl_flow", "console_port", "vehicle_name",
          "stack_idle"}
 _BOOLS = {"stay_in_gliderdos", "ma_wins"}
+_HOME = {"home_lat_deg": (-90.0, 90.0), "home_lon_deg": (-180.0, 360.0)}
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,8 @@ class SlocumSettings:
     extctl_flow: str = "auto"
     console_port: str | None = None
     sets: Mapping[str, float] = field(default_factory=dict)
+    home: tuple[float, float] | None = None
+    """Where a run starts whose mission names no lat/lon (LMC waypoints, a waypoint the backseat sends)."""
 
     @classmethod
     def from_table(cls, table: Mapping[str, Any], src: str, base: Path, *, mission: str | None = None,
@@ -77,7 +81,12 @@ class SlocumSettings:
         out: dict[str, Any] = {}
         for k, v in table.items():
             where = f"{src}: slocum.{k}"
-            if k in _FLOATS:
+            if k in _HOME:
+                lo, hi = _HOME[k]
+                if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
+                    raise ConfigError(f"{where}: expected a number in [{lo:g}, {hi:g}] deg, got {v!r}")
+                out[k] = float(v)
+            elif k in _FLOATS:
                 if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                     raise ConfigError(f"{where}: expected a finite number, got {v!r}")
                 cfg[k] = float(v)
@@ -93,7 +102,7 @@ class SlocumSettings:
                 else:
                     out[k] = v
             else:
-                known = ", ".join(sorted(_FLOATS | _STRS | _BOOLS))
+                known = ", ".join(sorted(_FLOATS | _STRS | _BOOLS | set(_HOME)))
                 raise ConfigError(f"{where}: no such key (one of {known})")
         if cfg.get("firmware", "mit-sim") not in FIRMWARE_TABLES:
             raise ConfigError(f"{src}: slocum.firmware: expected one of {', '.join(FIRMWARE_TABLES)}")
@@ -109,18 +118,22 @@ class SlocumSettings:
             q = Path(p).expanduser()
             return q if q.is_absolute() else (base / q)
 
+        if ("home_lat_deg" in out) != ("home_lon_deg" in out):
+            raise ConfigError(f"{src}: slocum.home_lat_deg: expected both home_lat_deg and home_lon_deg")
+        home = (out["home_lat_deg"], out["home_lon_deg"]) if "home_lat_deg" in out else None
         mi = Path(mission).expanduser() if mission else path(out.get("mission"))
         parsed_sets = dict(parse_set(s) for s in sets)
         return cls(SlocumConfig(**cfg), mi, out.get("extctl_port"), path(out.get("extctl_ini")), flow,
-                   out.get("console_port"), parsed_sets)
+                   out.get("console_port"), parsed_sets, home)
 
 
-def mission_position(mission: Mission) -> tuple[float, float] | None:
+def mission_position(mission: Mission, sets: Mapping[str, float] | None = None) -> tuple[float, float] | None:
     """Where a mission is (lat, lon deg): its first lat/lon waypoint (goto_list .ma, goto_wpt in DDMM,
-    u_mission_param a/b set by its sensor lines), or None. For a rig that names no place."""
+    u_mission_param a/b set by its sensor lines or by ``sets``, the run's --set), or None. For a rig
+    that names no place."""
     from hil_bridge.links.extctl import ddmm_to_deg
 
-    sensors = {k: a.value for k, a in mission.sensors.items()}
+    sensors = {**{k: a.value for k, a in mission.sensors.items()}, **(sets or {})}
     for b in mission.behaviors:
         if b.waypoints:
             x, y = b.waypoints[0]
@@ -239,13 +252,22 @@ class SlocumFlightComputer(FlightComputer):
         if n <= 0:
             return
         cut = out.rfind(b"\n", 0, n) + 1 if n < len(out) else n  # whole lines only
-        if cut > 0 and port.send(bytes(out[:cut])):
+        if cut > 0:
+            # within the room the port has, a refused send means nobody has the port open (the transport
+            # counts the drop, as an instrument port's): keeping the bytes would hold the loop for nobody
+            port.send(bytes(out[:cut]))
             del out[:cut]
 
     def holds(self, t_ns: int) -> Hold | None:
         if self._ext_out and self._ext_port is not None and self._ext_port.is_open:
             return Hold("flow", f"extctl: {len(self._ext_out)} bytes wait for the backseat to read")
         return None
+
+    def release(self, hold: Hold) -> None:
+        """The backseat did not read for the loop's flow limit: its pending lines are dropped (counted)."""
+        if self._ext_out and self._ext_port is not None:
+            self._ext_port.drop(len(self._ext_out), "backseat not reading")
+            self._ext_out.clear()
 
     def on_samples(self, t_ns: int, items: Sequence[Delivered]) -> None:
         inp = self.inputs
@@ -372,8 +394,7 @@ def make_peers(spec: RunSpec) -> list[Peer]:
     return []
 
 
-def make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer:
-    """The slocum flight computer of a run: the profile's [slocum] table plus --mission and --set."""
+def _settings(spec: RunSpec, fc: FlightComputerSpec) -> SlocumSettings:
     extra = {**spec.options.extra, **spec.extra}
     table = dict(fc.profile.settings)
     if fc.port and fc.port != "none":  # the rig's flight_computer.port is the extctl UART
@@ -382,4 +403,28 @@ def make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer:
         table, fc.profile.source, Path(fc.profile.source).parent,
         mission=extra.get("mission"), sets=extra.get("slocum_set") or (),
     )
-    return SlocumFlightComputer("slocum", settings, fc.profile)
+    return settings
+
+
+def make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer:
+    """The slocum flight computer of a run: the profile's [slocum] table plus --mission and --set."""
+    return SlocumFlightComputer("slocum", _settings(spec, fc), fc.profile)
+
+
+def place(spec: RunSpec) -> Start:
+    """Where a rig that names no start begins (hil_bridge.run.build.placed): at the surface at its
+    mission's position (:func:`mission_position`, with --set), else at the profile's ``slocum.home_*``;
+    heading 0. A mission with neither is a one-line error."""
+    from hil_bridge.rig import Start
+
+    fc = spec.rig.flight_computer
+    assert fc is not None
+    s = _settings(spec, fc)
+    if s.mission is None:
+        raise ConfigError(f"{spec.rig.source}: the slocum flight computer needs a mission (--mission PATH.mi or "
+                          "slocum.mission in its profile)")
+    pos = mission_position(parse_mission(s.mission, ma_wins=s.config.ma_wins), s.sets) or s.home
+    if pos is None:
+        raise ConfigError(f"{s.mission}: names no lat/lon waypoint: give the rig a [vehicle].start, --set "
+                          "u_mission_param_a/b, or slocum.home_lat_deg/home_lon_deg in the profile")
+    return Start(pos[0], pos[1], 0.3, 0.0)
