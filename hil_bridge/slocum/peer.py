@@ -37,7 +37,7 @@ from hil_bridge.slocum.extctl_glider import DirectoryFiles, ExtctlGlider, load_e
 from hil_bridge.slocum.interpreter import Inputs, Interpreter, SlocumConfig
 from hil_bridge.slocum.mission import Mission, parse_mission
 from hil_bridge.slocum.variables import parse_set
-from hil_bridge.transports.base import Transport
+from hil_bridge.transports.base import Transport, Wrapper
 from sim_core.samples import AltimeterSample, DvlSample, GpsSample, HeadingSample, ImuSample, PressureSample
 from sim_core.vehicles.base import ActuatorSetpoints
 
@@ -243,23 +243,23 @@ class SlocumFlightComputer(FlightComputer):
     @staticmethod
     def _flush(port: Transport[Any] | None, out: bytearray) -> None:
         """Write what the port has room for (a backseat reading slowly must not lose a file's chunks);
-        the rest waits, and :meth:`holds` asks the loop to wait for the reader."""
+        the rest waits, and :meth:`holds` asks the loop to wait for the reader. While nobody has the
+        port open the bytes wait (START reaches a backseat that connects late) without holding the loop."""
         if port is None or not out:
             return
-        port.pump()
+        port.pump()  # also reads who has the port open
+        if not _listening(port):
+            return
         room = port.room()
         n = len(out) if room is None else min(len(out), max(room, 0))
         if n <= 0:
             return
         cut = out.rfind(b"\n", 0, n) + 1 if n < len(out) else n  # whole lines only
-        if cut > 0:
-            # within the room the port has, a refused send means nobody has the port open (the transport
-            # counts the drop, as an instrument port's): keeping the bytes would hold the loop for nobody
-            port.send(bytes(out[:cut]))
+        if cut > 0 and port.send(bytes(out[:cut])):
             del out[:cut]
 
     def holds(self, t_ns: int) -> Hold | None:
-        if self._ext_out and self._ext_port is not None and self._ext_port.is_open:
+        if self._ext_out and self._ext_port is not None and _listening(self._ext_port):
             return Hold("flow", f"extctl: {len(self._ext_out)} bytes wait for the backseat to read")
         return None
 
@@ -304,10 +304,10 @@ class SlocumFlightComputer(FlightComputer):
         self._sp = fc.cycle(self.inputs)
         self.inputs.gps = None
         self._acked = t_ns
-        if self.extctl is not None:
-            sd = self.extctl.cycle()
-            if len(self._ext_out) < 2048:  # a backseat that is not reading gets the newest values later
-                self._send_ext(sd)
+        # no backseat on the port, or one that is not reading: it gets the newest values later
+        if (self.extctl is not None and len(self._ext_out) < 2048 and self._ext_port is not None
+                and _listening(self._ext_port)):
+            self._send_ext(self.extctl.cycle())
         if self.console is not None:
             self._send_con(self.console.cycle())
         if fc.ended is not None and self.ended is None:
@@ -372,6 +372,14 @@ class SlocumFlightComputer(FlightComputer):
         for p in (self._ext_port, self._con_port):
             if p is not None:
                 p.close()
+
+
+def _listening(port: Transport[Any]) -> bool:
+    """Whether someone has the port's other end open (a pty's reader; other transports: while open)."""
+    inner: Any = port
+    while isinstance(inner, Wrapper):
+        inner = inner.inner
+    return bool(port.is_open and getattr(inner, "peer_open", True))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
