@@ -159,6 +159,11 @@ class PlaneSeabed:
     def depth(self, north_m: float, east_m: float) -> float:
         return self.depth0_m + self.slope_north * north_m + self.slope_east * east_m
 
+    def depth_many(self, north_m: npt.ArrayLike, east_m: npt.ArrayLike) -> FloatArray:
+        """:meth:`depth` at many points at once (as the tiled DEM's, for a run's truth table)."""
+        n, e = np.asarray(north_m, dtype=float), np.asarray(east_m, dtype=float)
+        return _f64(self.depth0_m + self.slope_north * n + self.slope_east * e)
+
     def raycast(
         self, origin_ned_m: npt.ArrayLike, direction_ned: npt.ArrayLike, max_range_m: float
     ) -> float:

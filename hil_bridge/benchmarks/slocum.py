@@ -7,6 +7,16 @@
   kind of inputs, for comparison (both are a fraction of a 4 s cycle's model and codec work).
 * ``rtf_slocum_harness``: simulated seconds per wall second of NSB3 flown against the 6-DOF glider
   directly (no ports, no sensor models: the interpreter and the vehicle model only), 2 h (20 min quick).
+* ``rtf_slocum_nsb3_wire``: ``hil-bridge run slocum --mission nsb3.mi`` through the run loop at max speed
+  (the shipped rig: GPS, pressure, altimeter, DVL encoded onto their ptys, the extctl and console ptys),
+  2 h (20 min quick); ``rtf_loopback_builtin_wire``: the built-in mission's ``rtf_loopback_wire`` measured
+  the same way in the same process, beside it. The slocum flight computer is in process: it takes the
+  samples from the loop, not from the wire, and no process reads the instrument ptys (their bytes are
+  encoded and then dropped as "peer closed"), so its figure has no flight-computer process decoding
+  NMEA/PD0 in it; the comparison says the interpreter does not slow the loop, not that a Slocum would
+  keep up with the wire.
+* ``slocum_on_cycle_us``: the slocum peer's ``on_cycle`` (interpreter cycle, extctl and console work)
+  timed inside that run, mean per 4 s cycle; ``slocum_on_cycle_share``: its share of the run's wall time.
 """
 
 from __future__ import annotations
@@ -66,6 +76,50 @@ def _controller_us(quick: bool) -> float:
     return median_us(one, number=200 if quick else 1000, repeat=3 if quick else 7)
 
 
+def _wire(duration_s: float) -> dict[str, Any]:
+    """NSB3 through the run loop (the shipped slocum rig), the slocum peer's on_cycle timed inside it."""
+    import tempfile
+
+    from hil_bridge.rig import load_rig
+    from hil_bridge.run.build import build_run
+    from hil_bridge.run.loop import RunLoop
+    from hil_bridge.run.options import RunOptions
+    from hil_bridge.slocum.peer import SlocumFlightComputer
+    from hil_bridge.timing import Mode
+
+    with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp:
+        opts = RunOptions(mode=Mode.MAX, duration_s=duration_s, run_dir=Path(tmp), progress=False,
+                          extra={"mission": str(NSB3)}, log=lambda s: None)
+        built = build_run(load_rig("slocum"), opts)
+        peer = next(p for p in built.peers if isinstance(p, SlocumFlightComputer))
+        spent = [0.0, 0]
+        inner = peer.on_cycle
+
+        def timed(t_ns: int, state: Any) -> None:
+            t0 = time.perf_counter()
+            inner(t_ns, state)
+            spent[0] += time.perf_counter() - t0
+            spent[1] += 1
+
+        peer.on_cycle = timed  # type: ignore[method-assign]
+        s = RunLoop(built.source, built.peers, built.context, duration_s=duration_s, announce_wait=False).run()
+    return {"rtf_slocum_nsb3_wire": s["rtf"], "slocum_wire_sim_s": s["sim_seconds"],
+            "slocum_on_cycle_us": round(spent[0] / max(spent[1], 1) * 1e6, 1),
+            "slocum_on_cycle_share": round(spent[0] / s["wall_seconds"], 4) if s["wall_seconds"] else None,
+            "slocum_wire_error": s["error"]}
+
+
+def wire(quick: bool) -> dict[str, Any]:
+    """The loop figures only: NSB3 on the slocum rig beside the built-in mission on the loopback rig."""
+    from hil_bridge.benchmarks.loopback import _one
+
+    duration = 1200.0 if quick else 7200.0
+    _wire(40.0)  # numba cache loads and first-tile costs, not timed
+    out = _wire(duration)
+    out["rtf_loopback_builtin_wire"] = _one("max", duration)["rtf"]
+    return out
+
+
 def run(quick: bool) -> dict[str, Any]:
     if not NSB3.is_file():
         return {"slocum_skipped": f"the real mission files are not at {DATA}"}
@@ -83,4 +137,5 @@ def run(quick: bool) -> dict[str, Any]:
     t0 = time.perf_counter()
     f = fly(m, lat_deg=54.3, lon_deg=7.4, duration_s=duration, water_depth_m=41.0)
     out["rtf_slocum_harness"] = round(float(f.t_s[-1]) / (time.perf_counter() - t0), 1)
+    out.update(wire(quick))
     return out

@@ -24,6 +24,7 @@ import argparse
 import dataclasses
 import math
 import shutil
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -341,13 +342,21 @@ class SlocumFlightComputer(FlightComputer):
         return [fd for p in (self._ext_port, self._con_port) if p is not None and (fd := p.fileno()) is not None]
 
     def on_end(self, t_ns: int, reason: str) -> None:
+        for p in (self._ext_port, self._con_port):
+            if p is not None:
+                p.set_pacing(None)  # the run's clock stops here: what is left goes out now, unpaced
         if self.extctl is not None and self.extctl.running:
             self._send_ext(self.extctl.stop())
         if self.console is not None:
             self._send_con(f"\r\nrun ended: {reason}\r\n".encode())
-        for p in (self._ext_port, self._con_port):
-            if p is not None:
-                p.pump()
+        # let the backseat and the pilot read the goodbye ($BY) before the ports close (at most 2 s)
+        guard = time.monotonic() + 2.0
+        for p, out in ((self._ext_port, self._ext_out), (self._con_port, self._con_out)):
+            while p is not None and _listening(p) and time.monotonic() < guard:
+                self._flush(p, out)
+                if not out and p.backlog() == 0:
+                    break
+                time.sleep(0.01)
 
     def summary(self) -> dict[str, Any]:
         if self.fc is None:
