@@ -315,6 +315,9 @@ class SlocumFlightComputer(FlightComputer):
             self.ended = fc.ended
 
     def service(self, t_ns: int) -> None:
+        for p in (self._ext_port, self._con_port):
+            if p is not None:
+                p.pump()  # paced output (realtime, --speed) goes out on its schedule, not with the next write
         if self._ext_port is not None and self.extctl is not None:
             while (data := self._ext_port.recv()) is not None:
                 self._send_ext(self.extctl.feed(data))

@@ -218,5 +218,7 @@ def test_pilot_puts_a_new_yo_depth_through_hil_bridge_run(tmp_path: Path) -> Non
     first_up = s["slocum"]["surfacings"][0]["t_s"]
     before = _dive_depths([r for r in rows if r["t_s"] < first_up])
     after = _dive_depths([r for r in rows if r["t_s"] > first_up])
-    assert before and all(11.0 <= d <= 13.5 for d in before), before  # 12 m from the sensor line
-    assert after and all(19.0 <= d <= 21.5 for d in after), after  # the pilot's 20 m, from the next dive
+    # the inflection overshoots its target by up to ~2 m (the pump's travel time after the turn): the bands
+    # are 12 and 20 m, 1 m short to 2 m deep, and do not overlap
+    assert before and all(11.0 <= d <= 14.0 for d in before), before  # 12 m from the sensor line
+    assert after and all(19.0 <= d <= 22.0 for d in after), after  # the pilot's 20 m, from the next dive
