@@ -92,7 +92,7 @@ def _open_ports(rig: Any, names: list[str], args: argparse.Namespace, clock: _Cl
 
     urls = _port_urls(rig)
     args.run_dir.mkdir(parents=True, exist_ok=True)
-    ctx = RunContext(mode=Mode.MAX, speed=1.0, period_ns=0, frame=LocalFrame(rig.require_start("replay").lat_deg, rig.require_start("replay").lon_deg),
+    ctx = RunContext(mode=Mode.MAX, speed=1.0, period_ns=0, frame=LocalFrame(*_origin(rig)),
                      start_utc=datetime.now(UTC), t0_ns=0, run_dir=args.run_dir, seed=0, rig_name=rig.name,
                      sim_clock=clock, log=lambda s: print(s, file=sys.stderr))
     if mode in ("realtime", "speed"):
@@ -128,7 +128,7 @@ def _start_loopback(rig: Any, ports: dict[str, Any], run_dir: Path, overrides: l
                               "options": dict(prof.raw_options), "kind": prof.sensor_kind,
                               "baud": getattr(prof.link, "baud", 115200)})
     config = {"link": ports["flight_computer"].address, "ports": cfg_ports, "mission": mission,
-              "origin": [rig.require_start("replay").lat_deg, rig.require_start("replay").lon_deg], "status": str(run_dir / "fc_status.json"),
+              "origin": list(_origin(rig)), "status": str(run_dir / "fc_status.json"),
               "fc_profile": str(fc.profile.source), "lockstep": True, "reopen": None}
     cfg = run_dir / "fc_config.json"
     cfg.write_text(json.dumps(config, indent=1))
@@ -224,7 +224,7 @@ def _decoded(args: argparse.Namespace, rig: Any, mode: str, speed: float) -> tup
     from hil_bridge.instruments.stream import InstrumentStream
     from hil_bridge.replay.decoded import BagSampleSource, parse_map, rig_instruments
 
-    src = BagSampleSource(args.bag, rig_instruments(rig), parse_map(args.map), lat_deg=rig.require_start("replay").lat_deg)
+    src = BagSampleSource(args.bag, rig_instruments(rig), parse_map(args.map), lat_deg=_origin(rig)[0])
     names = sorted({r.instrument for r in src.routes})
     clock = _Clock()
     ports, recorder = _open_ports(rig, names, args, clock, mode=mode, speed=speed)
@@ -293,3 +293,9 @@ def run(args: argparse.Namespace) -> int:
     if summary.get("stopped"):
         print(f"hil-bridge replay: {summary['stopped']}", file=sys.stderr)
     return status
+
+
+def _origin(rig: Any) -> tuple[float, float]:
+    """The rig's start (lat, lon); a rig placed by its flight computer's mission needs one to be replayed."""
+    start = rig.require_start("replay")
+    return start.lat_deg, start.lon_deg

@@ -131,7 +131,7 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
         raise ConfigError(f"{rig.source}: start_time: expected a UTC start time in the rig, its environment "
                           "or --start-time")
     frame = env.frame()
-    seabed = open_profile_seabed(env, frame)
+    seabed: Seabed | None = open_profile_seabed(env, frame)
     if seabed is None and rig.seabed_depth_m is not None:
         seabed = FlatSeabed(rig.seabed_depth_m)
     world = World(frame, start_utc_ns=int(start.timestamp() * NS), seabed=seabed, declination=env.declination(),
@@ -177,8 +177,9 @@ def placed(rig: Rig, options: RunOptions) -> Rig:
         return rig
     place = getattr(link_module(rig.flight_computer.profile.link.value), "place", None)
     if place is None:
-        rig.require_start(f"link {rig.flight_computer.profile.link.value!r}")
-    return replace(rig, start=place(RunSpec(rig, options, dict(options.extra))))
+        return replace(rig, start=rig.require_start(f"link {rig.flight_computer.profile.link.value!r}"))
+    start: Start = place(RunSpec(rig, options, dict(options.extra)))
+    return replace(rig, start=start)
 
 
 def build_run(rig: Rig, options: RunOptions) -> BuiltRun:

@@ -79,7 +79,7 @@ def test_backseat_takes_over_the_waypoint_through_hil_bridge_run(tmp_path: Path)
         client = subprocess.run([sys.executable, str(HERE / "backseat_client.py"), str(tmp_path / "run" / "ttyEXTCTL"),
                                  f"{deg_to_ddmm(wlon):.6f}", f"{deg_to_ddmm(wlat):.6f}", str(blob)],
                                 capture_output=True, text=True, timeout=200)
-        out, err = run.communicate(timeout=200)
+        _, err = run.communicate(timeout=200)
     finally:
         if run.poll() is None:
             run.kill()
@@ -204,7 +204,7 @@ def test_pilot_puts_a_new_yo_depth_through_hil_bridge_run(tmp_path: Path) -> Non
         pilot.until("GliderDOS I -3 >", since=at)
         pilot.type("exit reset\r")
         pilot.until("Exiting GliderDOS", since=at)
-        out, err = run.communicate(timeout=120)
+        _, err = run.communicate(timeout=120)
         os.close(pilot.fd)
     finally:
         if run.poll() is None:
