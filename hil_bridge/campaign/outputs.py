@@ -105,6 +105,8 @@ def _plots(out: Path, spec: CampaignSpec, results: dict[int, dict[str, Any]]) ->
     from sim_core.environment.profile import load_environment
 
     rig = load_rig(spec.rig)
+    if rig.environment is None:  # a rig placed by its flight computer: no DEM to draw the tracks over
+        return written
     env = load_environment(rig.environment)
     frame = env.frame()
     seabed = open_profile_seabed(env, frame)

@@ -38,7 +38,6 @@ NS = 1_000_000_000
 AREA_CELL_M = 5.0
 TRACK_EVERY_S = 60.0
 _TAN30 = math.tan(math.radians(30.0))
-_EARTH_R = 6_371_000.0
 
 
 class CampaignScore(Peer):
@@ -141,6 +140,11 @@ def rig_variant(spec: CampaignSpec, rd: RunDraw) -> tuple[Any, Any]:
         from hil_bridge.errors import ConfigError
 
         raise ConfigError(f"{spec.source}: rig {spec.rig}: a campaign needs a rig with a [mission]")
+    if rig.environment is None:
+        from hil_bridge.errors import ConfigError
+
+        raise ConfigError(f"{spec.source}: rig {spec.rig}: a campaign needs a rig that names its environment")
+    start_pos = rig.require_start("a campaign")
     env = load_environment(rig.environment)
     base = rig.start_time or env.start_utc
     if base is None:
@@ -148,11 +152,13 @@ def rig_variant(spec: CampaignSpec, rd: RunDraw) -> tuple[Any, Any]:
 
         raise ConfigError(f"{spec.source}: rig {spec.rig}: a campaign needs a start time in the rig or its environment")
     start = base + timedelta(seconds=rd.start_offset_s)
-    lat = rig.start.lat_deg + math.degrees(rd.start_dn_m / _EARTH_R)
-    lon = rig.start.lon_deg + math.degrees(rd.start_de_m / (_EARTH_R * math.cos(math.radians(rig.start.lat_deg))))
+    frame = env.frame()  # the start offset on the rig's own geodesy (pyproj), not a spherical Earth
+    n0, e0, _ = frame.ned_of(start_pos.lat_deg, start_pos.lon_deg, 0.0)
+    glat, glon, _ = frame.to_geodetic(float(n0) + rd.start_dn_m, float(e0) + rd.start_de_m, 0.0)
+    lat, lon = float(glat), float(glon)
     prof = _vehicle_variant(load_vehicle_profile(spec.vehicle_profile or rig.vehicle_profile), rd.vehicle)
     mission = dataclasses.replace(rig.mission, **rd.mission) if rd.mission else rig.mission
-    rig = dataclasses.replace(rig, start=dataclasses.replace(rig.start, lat_deg=lat, lon_deg=lon),
+    rig = dataclasses.replace(rig, start=dataclasses.replace(start_pos, lat_deg=lat, lon_deg=lon),
                               vehicle_profile=prof, vehicle_model=spec.model or rig.vehicle_model, mission=mission)
     return rig, start
 
