@@ -36,3 +36,8 @@ class Mission:
     rudder_limit_rad: float = 0.45
     line_gain_per_m: float = 1.0 / 60.0
     finish_at_surface: bool = True
+    gps_timeout_s: float = 900.0
+    """At the surface, how long the flight computer waits for its ``gps_fixes_per_surfacing`` fixes (s);
+    past it, it dives on with what it has (dead reckoning), as glider software does when GPS is denied."""
+    repeat: bool = False
+    """After the last waypoint, start over at the first (for ever): a mission for a soak."""

@@ -242,6 +242,7 @@ _MISSION_RANGES: dict[str, tuple[float, float, str]] = {
     "heading_rate_gain": (0.0, 10.0, ""),
     "rudder_limit_rad": (0.0, 1.5708, "rad"),
     "line_gain_per_m": (0.0, 1.0, "per m"),
+    "gps_timeout_s": (10.0, 86400.0, "s"),
 }
 """Physical ranges of the numeric [mission] fields (hil_bridge.loopback.controller.Mission)."""
 _MISSION_COUNTS: dict[str, tuple[int, int]] = {"yos_per_surfacing": (1, 1000), "gps_fixes_per_surfacing": (1, 600)}

@@ -15,7 +15,7 @@ process (the way an operator runs it), and reports:
 
 ``--quick`` soaks one simulated day. What the run must report for the conservation figures (see
 :func:`conservation`): ``streams.<port>.bytes`` (written), ``.dropped_bytes`` and ``.bytes_read`` (what
-the flight computer read); a missing key is reported, not guessed.
+the flight computer read), ``.flushed_bytes``; a missing key is reported, not guessed.
 """
 
 from __future__ import annotations
@@ -34,6 +34,8 @@ from hil_bridge.paths import PROFILES_DIR
 __all__ = ["SOAK_FAULTS", "conservation", "run", "soak", "tree_rss_kb", "unexplained_decode_errors"]
 
 SOAK_FAULTS = PROFILES_DIR / "faults" / "soak.toml"
+SOAK_RIG = "soak"
+"""device_profiles/rigs/soak.toml: the loopback rig with its mission repeating (``repeat = true``)."""
 DAY_S = 86400.0
 
 
@@ -70,18 +72,24 @@ def tree_rss_kb(pid: int) -> int:
 
 
 def conservation(summary: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """Per port: written, read by the flight computer, dropped, and ``balance`` = written - read - dropped
-    (0 when every byte is accounted for; None with the missing keys named when the run did not report them)."""
+    """Per port: ``written`` (what the bridge put on the port: accepted + dropped at the port), ``read`` (by the
+    flight computer), ``dropped`` (refused by the port + sent and then flushed unread when a reader opened or
+    closed it) and ``balance`` = written - read - dropped: 0 when every byte is accounted for; None with the
+    missing keys named when the run did not report them. Bytes a fault added (garbage) count as written, bytes
+    it took away (a truncation) never were; a port a fault closed drops what is sent to it."""
     out: dict[str, dict[str, Any]] = {}
     for port, s in (summary.get("streams") or {}).items():
         missing = [k for k in ("bytes", "dropped_bytes", "bytes_read") if s.get(k) is None]
-        row: dict[str, Any] = {"written": s.get("bytes"), "read": s.get("bytes_read"),
-                               "dropped": s.get("dropped_bytes")}
+        flushed = int(s.get("flushed_bytes") or 0)
+        row: dict[str, Any] = {"written": None, "read": s.get("bytes_read"), "dropped": None}
         if missing:
             row["balance"] = None
             row["missing"] = missing
         else:
-            row["balance"] = int(s["bytes"]) - int(s["bytes_read"]) - int(s["dropped_bytes"])
+            dropped = int(s["dropped_bytes"])
+            row["written"] = int(s["bytes"]) + dropped
+            row["dropped"] = dropped + flushed
+            row["balance"] = row["written"] - int(s["bytes_read"]) - row["dropped"]
         out[port] = row
     return out
 
@@ -96,7 +104,7 @@ def unexplained_decode_errors(summary: dict[str, Any]) -> int:
                if port not in touched)
 
 
-def soak(days: float, *, rig: str = "loopback", faults: Path = SOAK_FAULTS, seed: int = 1,
+def soak(days: float, *, rig: str = SOAK_RIG, faults: Path = SOAK_FAULTS, seed: int = 1,
          sample_s: float = 1.0) -> dict[str, Any]:
     """Run ``hil-bridge run RIG --max-speed --duration <days>d --faults FAULTS`` and measure it."""
     with tempfile.TemporaryDirectory(prefix="hil-soak-") as tmp:
@@ -138,6 +146,13 @@ def soak(days: float, *, rig: str = "loopback", faults: Path = SOAK_FAULTS, seed
     out["soak_faults_by_kind"] = f.get("by_fault")
     out["soak_conservation"] = conservation(summary)
     out["soak_decode_errors_unexplained"] = unexplained_decode_errors(summary)
+    out["soak_conservation_ok"] = all(r["balance"] == 0 for r in out["soak_conservation"].values())
+    m = summary.get("mission") or {}
+    out["soak_mission"] = {k: m.get(k) for k in ("laps", "waypoints_reached", "surfacings", "gps_fixes",
+                                                 "gps_timeouts", "early_climbs")}
+    out["soak_fc_hangups"] = {p: st.get("fc_hangups") for p, st in (summary.get("streams") or {}).items()
+                              if st.get("fc_hangups")}
+    out["soak_error"] = summary.get("error")
     return out
 
 

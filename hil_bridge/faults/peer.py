@@ -3,8 +3,9 @@
 In :meth:`FaultPeer.open` it installs, before any port opens, a sample hook (sample-level faults) and a
 transport hook (byte- and link-level faults: one :mod:`~hil_bridge.faults.wire` wrapper per scripted fault
 around the port it names). Every injection is an event with its simulation time: in the summary
-(``faults``: per scripted window, what was injected, first and last time), and in ``faults.csv`` in the
-capture directory when the run has one. The run's seed seeds every fault's random numbers.
+(``faults``: per scripted window, what was injected, first and last time), in ``faults.csv`` in the
+capture directory when the run has one, and in a recorded bag's ``/events`` (kind ``fault``). The run's
+seed seeds every fault's random numbers.
 
 Register it in :data:`hil_bridge.run.registry.PEER_MODULES` BEFORE the instrument ports and the link (its
 hooks must be in place when they open), and after ``hil_bridge.record.capture`` if the capture's taps
@@ -18,12 +19,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from hil_bridge.errors import ConfigError
 from hil_bridge.faults.log import FaultLog
 from hil_bridge.faults.sample import SampleFaults, check_field, fault_rng
 from hil_bridge.faults.script import FaultScript, load_fault_script
 from hil_bridge.faults.wire import WIRE_FAULTS, WrongBaud
 from hil_bridge.run.peer import Peer, RunContext
 from hil_bridge.run.registry import RunSpec
+from hil_bridge.timing import Mode
 from hil_bridge.transports.base import Transport
 
 __all__ = ["FC_PORT", "FaultPeer", "add_arguments", "make_peers", "rig_ports"]
@@ -73,8 +76,21 @@ def make_peers(spec: RunSpec) -> list[Peer]:
     script.check_targets(ports)
     for f in script.faults:
         check_field(f, ports[f.on][0], script.source)
+    if spec.options.mode is Mode.LOCKSTEP:
+        _check_lockstep(script)
     capture = spec.options.capture_dir
     return [FaultPeer(script, baud=_baud_rates(spec.rig), csv_path=Path(capture) / "faults.csv" if capture else None)]
+
+
+def _check_lockstep(script: FaultScript) -> None:
+    """In lockstep the clock waits for the flight computer's command of every cycle: a command delayed or lost
+    on the link stops the run at the lockstep timeout, which tests nothing. Refused at start, in one line."""
+    for f in script.faults:
+        stalls = f.fault == "link_delay" or (f.fault == "link_drop" and f.text("direction") != "acks")
+        if stalls:
+            raise ConfigError(f"{script.source}: fault[{f.index}] ({f.fault} on {f.on}): in lockstep the clock "
+                              "waits for every actuator command, so a delayed or lost one only stops the run; "
+                              "inject it with --max-speed, --speed or realtime (link_drop of acks works in lockstep)")
 
 
 class FaultPeer(Peer):
@@ -93,6 +109,10 @@ class FaultPeer(Peer):
 
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
+        for sink in ctx.event_sinks:  # a bag being recorded: every injection in /events too
+            self.log.listeners.append(
+                lambda ev, sink=sink: sink("fault", f"{ev.on} {ev.fault} ({ev.level}, window {ev.window}) "
+                                                    f"{ev.event}: {ev.detail}", ctx.t0_ns + ev.t_ns))
         hook = SampleFaults(self.script, self.log, seed=ctx.seed, t0_ns=ctx.t0_ns)
         if hook:
             ctx.sample_hooks.append(hook)

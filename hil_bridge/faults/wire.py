@@ -244,6 +244,10 @@ class PortCycle(FaultWrapper):
         act = self.active()
         if act is not None and self._down is None:
             self._down = act[0]
+            unread = self.inner.backlog()  # what the reader had not read yet goes with the port
+            if unread:
+                self.inner.drop(unread, "fault: unread when the port closed")
+                self.log.bytes_removed[self.spec.on] += unread
             self.inner.close()
             self.record(act[0], "port closed", "start")
         elif act is None and self._down is not None:

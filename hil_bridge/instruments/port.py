@@ -138,6 +138,8 @@ class InstrumentPort(Peer):
             "messages": self.stream.messages_sent, "bytes": st.bytes_out,
             "dropped_messages": st.dropped_messages, "dropped_bytes": st.dropped_bytes,
             "drop_reasons": dict(st.drop_reasons), "port": self.port.address,
+            # sent, then flushed unread by the port (a reader opened or closed it): also lost to the reader
+            "flushed_bytes": int(self.port.status().get("flushed_bytes", 0) or 0),  # type: ignore[call-overload]
         }}}
 
     def close(self) -> None:

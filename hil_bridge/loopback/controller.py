@@ -8,7 +8,8 @@ It flies like simple glider flight software does (Slocum's ``yo``, ``goto_list``
   battery aft until the climb inflection depth; after ``yos_per_surfacing`` yos, climb to the surface.
 * **Surface**: pump full up, battery aft, thruster off; wait for ``gps_fixes_per_surfacing`` fixes,
   then reset the dead reckoning to the fix and estimate the depth-averaged current from how far the
-  dead reckoning drifted since the last fix.
+  dead reckoning drifted since the last fix. Without its fixes for ``gps_timeout_s`` (GPS denied) it
+  dives on with what it has (counted in ``gps_timeouts``).
 * **Navigation**: line following between waypoints on the flight computer's own dead reckoning
   (DVL bottom-track velocity over ground when the DVL has the bottom; otherwise speed through the
   water from the depth rate and pitch with an assumed attack angle, plus the estimated current);
@@ -90,6 +91,13 @@ class Controller:
     _fix_pos: tuple[float, float] = (0.0, 0.0)
     _prev_wp: tuple[float, float] = (0.0, 0.0)
     _awaiting_first_fix: bool = True
+    _surface_since_s: float | None = None
+    gps_timeouts: list[float] = field(default_factory=list)
+    """Times (s) it gave up waiting for its fixes at the surface and dived on (GPS denied)."""
+    early_climbs: list[tuple[float, float, float]] = field(default_factory=list)
+    """(time s, depth m, altitude m) of each climb the altimeter (bottom avoidance) started above dive depth."""
+    laps: int = 0
+    """Times a repeating mission went round its waypoints."""
 
     # ---- geometry on a local tangent plane (small areas: metres of error over tens of km)
     def to_ne(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
@@ -163,15 +171,27 @@ class Controller:
     def _advance_phase(self, nav: Nav) -> None:
         m = self.mission
         if self.phase is Phase.SURFACE:
-            if self.fixes >= m.gps_fixes_per_surfacing:
+            if self._surface_since_s is None:
+                self._surface_since_s = nav.t_s
+            timed_out = nav.t_s - self._surface_since_s >= m.gps_timeout_s
+            if self.fixes >= m.gps_fixes_per_surfacing or timed_out:
+                if timed_out and self.fixes < m.gps_fixes_per_surfacing:
+                    self.gps_timeouts.append(nav.t_s)
+                    self._awaiting_first_fix = False
+                if self.wp_index >= len(m.waypoints) and m.repeat:
+                    self.wp_index = 0
+                    self.laps += 1
                 if self.wp_index >= len(m.waypoints):
                     self.phase = Phase.DONE
                 else:
                     self.phase = Phase.DIVE
                     self.yos = 0
+                self._surface_since_s = None
         elif self.phase is Phase.DIVE:
             too_low = not math.isnan(nav.altitude_m) and nav.altitude_m < m.min_altitude_m
             if nav.depth_m >= m.dive_depth_m or too_low:
+                if too_low and nav.depth_m < m.dive_depth_m:
+                    self.early_climbs.append((nav.t_s, nav.depth_m, nav.altitude_m))
                 self.phase = Phase.CLIMB
         elif self.phase is Phase.CLIMB:
             if nav.depth_m <= m.climb_depth_m:

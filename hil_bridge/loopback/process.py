@@ -77,6 +77,9 @@ class _Port:
     last_message_t_s: float = math.nan
     after_reopen: int = 0
     errors_before_flush: int = 0
+    hangups: int = 0
+    """Times the bridge closed the port under us (EIO or end of file: a USB adapter unplugged)."""
+    hung_up: bool = False
 
     def open(self) -> None:
         fd = os.open(self.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
@@ -166,8 +169,11 @@ class FlightComputer:
         except (BlockingIOError, InterruptedError):
             return
         except OSError:
-            return
-        if not data:
+            data = b""
+        if not data:  # the far end hung up: close, and reopen the path at the next cycle (as a driver would)
+            port.close()
+            port.hangups += 1
+            port.hung_up = True
             return
         port.bytes_in += len(data)
         for msg in port.parser.feed(data):
@@ -230,6 +236,7 @@ class FlightComputer:
         t_s = tick.t_ms / 1000.0
         self.nav.t_s = t_s
         self._maybe_reopen(t_s)
+        self._reopen_hung_up()
         before = self.controller.phase
         sp = self.controller.update(self.nav)
         values = {fm.field: round(fm.to_link(getattr(sp, fm.setpoint)), 3) for fm in self.profile.mapping}
@@ -268,6 +275,17 @@ class FlightComputer:
             port.reopens += 1
             self._reopen_state = "done"
 
+    def _reopen_hung_up(self) -> None:
+        """Reopen the ports the bridge hung up on, once their paths open again."""
+        for p in self.ports.values():
+            if p.hung_up and p.fd < 0:
+                try:
+                    p.open()
+                except OSError:
+                    continue
+                p.hung_up = False
+                p.reopens += 1
+
     def _write_link(self, data: bytes) -> None:
         view = memoryview(data)
         deadline = time.monotonic() + 2.0
@@ -300,9 +318,13 @@ class FlightComputer:
             "dead_reckoning_error_at_fix_m": c.dr_error_at_fix_m,
             "dead_reckoning_before_fix": [list(x) for x in c.dr_before_fix],
             "current_estimate_ne_m_s": list(c.current_ne),
+            "laps": c.laps,
+            "gps_timeouts": len(c.gps_timeouts), "gps_timeout_t_s": c.gps_timeouts[:100],
+            "early_climbs": len(c.early_climbs), "early_climbs_t_s": [x[0] for x in c.early_climbs[:100]],
             "streams": {
                 name: {
-                    "messages": p.messages, "bytes": p.bytes_in, "decode_errors": p.decode_errors,
+                    "messages": p.messages, "bytes": p.bytes_in, "bytes_read": p.bytes_in,
+                    "decode_errors": p.decode_errors, "hangups": p.hangups,
                     "dropped_bytes": p.parser.stats.bytes_dropped, "errors": dict(p.parser.stats.errors),
                     "reopens": p.reopens, "messages_after_reopen": p.after_reopen,
                     "sync_timeouts": p.sync_timeouts,

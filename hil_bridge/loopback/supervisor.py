@@ -148,14 +148,17 @@ class LoopbackSupervisor(Peer):
             n, e = self._truth_ne(t)
             fn, fe, _ = ctx.frame.ned_of(lat, lon, 0.0)
             dr.append(math.hypot(float(fn) - n, float(fe) - e))
-        streams = {name: {"decode_errors": st.get("decode_errors"), "messages_decoded": st.get("messages")}
+        streams = {name: {"decode_errors": st.get("decode_errors"), "messages_decoded": st.get("messages"),
+                          "bytes_read": st.get("bytes_read", st.get("bytes")), "fc_hangups": st.get("hangups", 0)}
                    for name, st in fc.get("streams", {}).items()}
         return {
             "streams": streams,
             "mission": {
                 "waypoints_total": len(wps), "waypoints_reached": len(details), "waypoints": details,
                 "surfacings": fc.get("surfacings", 0), "gps_fixes": fc.get("gps_fixes", 0),
-                "done": bool(fc.get("done", False)),
+                "done": bool(fc.get("done", False)), "laps": fc.get("laps", 0),
+                "gps_timeouts": fc.get("gps_timeouts", 0), "gps_timeout_t_s": fc.get("gps_timeout_t_s", []),
+                "early_climbs": fc.get("early_climbs", 0), "early_climbs_t_s": fc.get("early_climbs_t_s", []),
             },
             "dead_reckoning_error_m": round(max(dr), 2) if dr else None,
         }

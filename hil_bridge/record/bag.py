@@ -15,7 +15,8 @@ What goes in (topics; types in :mod:`hil_bridge.record.msgs`, definitions stored
 ``/<vehicle>/setpoints``               hil_bridge_msgs/Actuators: the setpoints in force each cycle
 ``/<vehicle>/actuators``               hil_bridge_msgs/Actuators: what the actuators achieved
 ``/events``                            hil_bridge_msgs/Event: every line the run logs (watchdog,
-                                       link, run) and the end of the run
+                                       link, run), every injected fault (kind ``fault``) and the
+                                       end of the run
 =====================================  ==============================================================
 
 Timestamps: the bag time and every ``header.stamp`` are the simulation time as UTC (start UTC plus
@@ -264,6 +265,7 @@ class BagRecorder(Peer):
         self._write(RUN_INFO_TOPIC, "std_msgs/msg/String", ctx.t0_ns, self.bag.msgs.string(json.dumps(info)))
         self._flush()
         ctx.transport_hooks.append(self._hook)
+        ctx.event_sinks.append(self.event)  # e.g. every injected fault (kind "fault")
         # every line the run logs (watchdog, link events) also goes into /events
         self._log = ctx.log
         ctx.log = self._logged

@@ -5,8 +5,12 @@ The capture folder holds (``README.txt`` in it says the same):
 * ``<port>.tap``: each port's traffic (instrument ports and the flight-computer link), every item sent,
   received or dropped with its simulation and wall time (:func:`hil_bridge.transports.tap.read_tap`);
 * ``truth.csv``: the glider's true state once per control cycle (:data:`~hil_bridge.record.truth.TRUTH_COLUMNS`);
-* ``actuators.csv``: the setpoints the flight computer asked for and what the actuators achieved, per cycle;
-* ``samples_<instrument>.csv``: every sensor sample an instrument encoded, flat columns.
+* ``actuators.csv``: the setpoints the flight computer asked for and what the actuators achieved, per cycle,
+  each column named with its unit (mm, deg, %: the actuator protocol's and the plots' units);
+* ``samples_<instrument>.csv``: every sensor sample an instrument encoded, flat columns. With sample-level
+  faults these are the faulted samples (what the instrument reported, as its bytes say), on purpose: the
+  truth is ``truth.csv``, and ``faults.csv`` says where and when the two were made to differ;
+* ``faults.csv`` (a run with faults, :mod:`hil_bridge.faults.log`): every injected fault with its time.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, TextIO
 
-from hil_bridge.record.truth import ACTUATOR_COLUMNS, TRUTH_COLUMNS, TruthLog
+from hil_bridge.record.truth import ACTUATOR_COLUMNS, TRUTH_COLUMNS, TruthLog, actuator_csv_rows
 from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, Peer, RunContext
 from hil_bridge.transports.base import Transport
 from hil_bridge.transports.tap import Tap
@@ -37,10 +41,14 @@ INDEX = """hil-bridge capture folder
                             <IB identifier, extended flag, then the data). Read them with
                             hil_bridge.transports.tap.read_tap(path).
 truth.csv                   the glider's true state once per control cycle: {truth}
-actuators.csv               per cycle, the setpoints in force (cmd_*, SI units: cc, m, rad, fraction of full
-                            thrust) and what the actuators achieved (achieved_*): {act}
+actuators.csv               per cycle, the setpoints in force (cmd_*) and what the actuators achieved
+                            (achieved_*), each column named with its unit (cc, mm, deg, % of full thrust,
+                            N, W): {act}
+faults.csv                  (a run with faults) every injected fault: t_s, port, fault, level, window, event,
+                            detail; `hil-bridge faults list` says what each fault is
 samples_<instrument>.csv    every sensor sample an instrument encoded (deliver_t_s first, then the sample's
-                            fields flattened: tuples as name_0, name_1, ...)
+                            fields flattened: tuples as name_0, name_1, ...); with sample-level faults, the
+                            faulted samples (what the instrument reported; the truth is truth.csv)
 """
 
 
@@ -110,7 +118,7 @@ class CaptureWriter(Peer):
         with open(self.folder / "actuators.csv", "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(ACTUATOR_COLUMNS)
-            w.writerows(self.truth.actuator_rows)
+            w.writerows(actuator_csv_rows(self.truth.actuator_rows))
 
 
 def _flatten(v: tuple[Any, ...]) -> list[Any]:

@@ -13,13 +13,29 @@ from sim_core.fields import Seabed
 from sim_core.rotations import body_to_ned
 from sim_core.vehicles.base import ACTUATOR_FIELDS
 
-__all__ = ["ACTUATOR_COLUMNS", "TRUTH_COLUMNS", "TruthLog"]
+__all__ = ["ACTUATOR_COLUMNS", "TRUTH_COLUMNS", "TruthLog", "actuator_csv_rows"]
 
 NS = 1_000_000_000
 TRUTH_COLUMNS = ("t_s", "lat_deg", "lon_deg", "north_m", "east_m", "depth_m", "roll_deg", "pitch_deg",
                  "heading_deg", "vn_m_s", "ve_m_s", "vd_m_s", "seabed_depth_m")
-ACTUATOR_COLUMNS = ("t_s", "cmd_pump_cc", "cmd_battery_m", "cmd_rudder_rad", "cmd_thruster",
-                    *(f"achieved_{a}" for a in ACTUATOR_FIELDS))
+_ACTUATOR_CSV: tuple[tuple[str, float], ...] = (
+    # (column of actuators.csv, factor from the SI value of the run): the units the actuator protocol and the
+    # plots use (mm of battery travel, degrees of rudder, % of full thrust), named in every column
+    ("t_s", 1.0),
+    ("cmd_pump_cc", 1.0), ("cmd_battery_mm", 1000.0), ("cmd_rudder_deg", math.degrees(1.0)),
+    ("cmd_thruster_pct", 100.0),
+    ("achieved_pump_cc", 1.0), ("achieved_battery_mm", 1000.0), ("achieved_rudder_deg", math.degrees(1.0)),
+    ("achieved_thrust_n", 1.0), ("achieved_thruster_w", 1.0),
+)
+ACTUATOR_COLUMNS = tuple(name for name, _ in _ACTUATOR_CSV)
+"""actuators.csv: time, the setpoints in force (``cmd_*``) and what the actuators achieved (``achieved_*``)."""
+assert len(ACTUATOR_COLUMNS) == 1 + 4 + len(ACTUATOR_FIELDS)
+
+
+def actuator_csv_rows(rows: list[tuple[float, ...]]) -> list[list[float]]:
+    """:attr:`TruthLog.actuator_rows` (SI: m, rad, fraction) in the units of :data:`ACTUATOR_COLUMNS`."""
+    factors = [f for _, f in _ACTUATOR_CSV]
+    return [[round(v * f, 9) for v, f in zip(r, factors, strict=True)] for r in rows]
 
 
 class TruthLog:

@@ -134,6 +134,9 @@ class RunContext:
     """Wrappers applied, in order, to every transport opened through :meth:`open_port`."""
     sample_hooks: list[SampleHook] = field(default_factory=list)
     """Filters every sample passes, in order, before the instrument ports see it (sample-level faults)."""
+    event_sinks: list[Callable[[str, str, int], None]] = field(default_factory=list)
+    """Recorders of events (kind, text, simulation time ns): a peer that records (the bag's ``/events``) adds
+    itself at open; a peer that makes events (the fault injector) calls every one."""
     waypoints: tuple[tuple[float, float], ...] = ()
     """The mission's waypoints (lat, lon), where the rig has them: for plots and scoring."""
 

@@ -26,10 +26,13 @@ def test_rss_of_a_process_tree_counts_the_children() -> None:
 
 
 def test_conservation_balances_or_names_what_is_missing() -> None:
-    s = {"streams": {"gps": {"bytes": 100, "bytes_read": 90, "dropped_bytes": 10, "decode_errors": 0},
-                     "dvl": {"bytes": 100, "dropped_bytes": 0, "decode_errors": 2}}}
+    # 90 accepted by the port (10 of them flushed unread when the reader reopened it), 10 refused
+    gps = {"bytes": 90, "bytes_read": 80, "dropped_bytes": 10, "flushed_bytes": 10, "decode_errors": 0}
+    s = {"streams": {"gps": gps, "dvl": {"bytes": 100, "dropped_bytes": 0, "decode_errors": 2}}}
     c = conservation(s)
-    assert c["gps"]["balance"] == 0
+    assert c["gps"] == {"written": 100, "read": 80, "dropped": 20, "balance": 0}
+    gps["bytes_read"] = 79
+    assert conservation(s)["gps"]["balance"] == 1  # a byte lost without a count shows
     assert c["dvl"]["balance"] is None and c["dvl"]["missing"] == ["bytes_read"]
     assert unexplained_decode_errors(s) == 2
     s["faults"] = {"windows": [{"on": "dvl", "fault": "bit_flips", "injected": 3}]}

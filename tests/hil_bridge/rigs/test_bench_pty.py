@@ -198,7 +198,7 @@ def test_the_glider_obeys(bench: tuple[dict[str, Any], FlightSoftware, Path]) ->
     # cycle's service: the answer to the tick at t shows from the row at t + 2 or t + 3 (seen: 3)
     for r in act:
         if r["t_s"] >= dive + LATENCY_S:
-            assert r["cmd_pump_cc"] == DIVE_PUMP_CC and r["cmd_battery_m"] == pytest.approx(DIVE_BATTERY_MM / 1000)
+            assert r["cmd_pump_cc"] == DIVE_PUMP_CC and r["cmd_battery_mm"] == pytest.approx(DIVE_BATTERY_MM)
         elif start + LATENCY_S <= r["t_s"] < dive:
             assert r["cmd_pump_cc"] == SURFACE_PUMP_CC
     assert act[-1]["achieved_pump_cc"] == pytest.approx(DIVE_PUMP_CC, abs=1.0)  # 32 cc/s: there in ~13 s

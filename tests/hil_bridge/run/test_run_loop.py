@@ -11,6 +11,7 @@ Thresholds:
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 import os
@@ -78,8 +79,8 @@ def test_actuator_commands_move_the_glider(mission: tuple[dict[str, Any], Path])
     assert min(depth[len(depth) // 2:]) < 2.0
     east = [float(r.split(",")[4]) for r in rows]
     assert max(east) > 600.0  # the box's far side is 750 m east of the start
-    acts = (tmp / "cap" / "actuators.csv").read_text().splitlines()[1:]
-    pumps = {round(float(r.split(",")[1])) for r in acts}
+    acts = list(csv.DictReader((tmp / "cap" / "actuators.csv").open()))
+    pumps = {round(float(r["cmd_pump_cc"])) for r in acts}
     assert {-200, 200} <= pumps  # dive and climb setpoints crossed the link
 
 
@@ -148,10 +149,11 @@ def test_killing_the_flight_computer_fires_the_failsafe(tmp_path: Path) -> None:
     s = json.loads((tmp_path / "summary.json").read_text())
     ev = s["watchdog_events"]
     assert len(ev) == 1 and ev[0]["failsafe"] == "surface"
-    rows = (tmp_path / "cap" / "actuators.csv").read_text().splitlines()[1:]
+    rows = list(csv.DictReader((tmp_path / "cap" / "actuators.csv").open()))
     t_fire = ev[0]["t_s"]
-    after = [r.split(",") for r in rows if float(r.split(",")[0]) > t_fire + 1]
-    assert after and all(float(r[1]) == 300.0 and float(r[4]) == 0.0 for r in after)  # pump full up, no thrust
+    after = [r for r in rows if float(r["t_s"]) > t_fire + 1]
+    # pump full up, no thrust
+    assert after and all(float(r["cmd_pump_cc"]) == 300.0 and float(r["cmd_thruster_pct"]) == 0.0 for r in after)
     truth = (tmp_path / "cap" / "truth.csv").read_text().splitlines()[1:]
     assert float(truth[-1].split(",")[5]) < 1.5  # and the glider came up
 
