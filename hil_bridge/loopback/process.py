@@ -83,7 +83,9 @@ class _Port:
 
     def open(self) -> None:
         fd = os.open(self.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
-        tty.setraw(fd)
+        # TCSANOW, not setraw's default TCSAFLUSH: what the bridge wrote before we opened is read (or flushed
+        # by the bridge, which counts it), never silently discarded by us (byte conservation)
+        tty.setraw(fd, termios.TCSANOW)
         attrs = termios.tcgetattr(fd)
         speed = _BAUD_CONST.get(self.baud, termios.B115200)
         attrs[4] = attrs[5] = speed
