@@ -168,7 +168,7 @@ def build_run(rig: Rig, options: RunOptions) -> BuiltRun:
     ctx = RunContext(
         mode=options.mode, speed=options.speed, period_ns=round(period_s * NS), frame=source.frame, start_utc=start,
         t0_ns=source.t_ns, run_dir=options.run_dir.resolve(), seed=seed, rig_name=rig.name,
-        sim_clock=lambda: source.t_ns, seabed=source.seabed, log=options.log,
+        rig_source=rig.source, sim_clock=lambda: source.t_ns, seabed=source.seabed, log=options.log,
         waypoints=rig.mission.waypoints if rig.mission is not None else (),
     )
     return BuiltRun(source, peers, ctx, spec, start)

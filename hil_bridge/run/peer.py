@@ -38,6 +38,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from hil_bridge.errors import HilBridgeError
 from hil_bridge.timing import Mode
 from hil_bridge.transports.base import Transport
 from sim_core.environment.geodesy import LocalFrame
@@ -134,6 +135,8 @@ class RunContext:
     """Wrappers applied, in order, to every transport opened through :meth:`open_port`."""
     sample_hooks: list[SampleHook] = field(default_factory=list)
     """Filters every sample passes, in order, before the instrument ports see it (sample-level faults)."""
+    rig_source: str = ""
+    """The rig's file (or shipped name), for messages that must say where a bad setting is."""
     event_sinks: list[Callable[[str, str, int], None]] = field(default_factory=list)
     """Recorders of events (kind, text, simulation time ns): a peer that records (the bag's ``/events``) adds
     itself at open; a peer that makes events (the fault injector) calls every one."""
@@ -144,10 +147,19 @@ class RunContext:
         """Open the transport ``url`` for port ``name`` through the hooks; registered in :attr:`ports`."""
         from hil_bridge.transports import open_transport
 
-        t: Transport[Any] = open_transport(url, run_dir=self.run_dir)
-        for hook in self.transport_hooks:
-            t = hook(name, t)
-        t.open()
+        try:
+            t: Transport[Any] = open_transport(url, run_dir=self.run_dir)
+            for hook in self.transport_hooks:
+                t = hook(name, t)
+            t.open()
+        except HilBridgeError as exc:  # one line naming the rig, the port and (in the message) the URL
+            where = "[flight_computer]" if name == "flight_computer" else f"instrument {name!r}"
+            msg = f"{self.rig_source or self.rig_name}: {where}: port {exc}"
+            try:
+                err: HilBridgeError = type(exc)(msg)
+            except TypeError:
+                err = HilBridgeError(msg)
+            raise err from None
         t.set_pacing(self.pacing_clock)
         self.ports[name] = t
         return t

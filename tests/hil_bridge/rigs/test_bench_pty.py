@@ -162,6 +162,9 @@ def test_every_command_is_acked(bench: tuple[dict[str, Any], FlightSoftware, Pat
     cmds = s["actuator_commands"]
     assert cmds["received"] >= len(fs.acks) and cmds["rejected"] == 0 and cmds["clamped"] == 0, cmds
     assert s["watchdog_events"] == []
+    # no loopback flight computer here: no mission score and no decode counts in the summary (not zeros, not nulls)
+    assert "mission" not in s and "dead_reckoning_error_m" not in s
+    assert all("decode_errors" not in st for st in s["streams"].values())
 
 
 def test_polled_instruments_answer_with_the_truth(bench: tuple[dict[str, Any], FlightSoftware, Path]) -> None:

@@ -94,6 +94,12 @@ def test_capture_and_plots_written(mission: tuple[dict[str, Any], Path]) -> None
     assert b"".join(r.payload for r in sent[:20]).count(b"$GN") >= 5
     for name in ("depth.png", "track.png", "actuators.png"):
         assert (tmp / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the folder's index says what each file is and how to read a .tap; actuators.csv names its units
+    index = (tmp / "cap" / "README.txt").read_text()
+    assert "read_tap" in index and "HBTAP1" in index and "truth.csv" in index and "samples_<instrument>" in index
+    header = (tmp / "cap" / "actuators.csv").read_text().splitlines()[0].split(",")
+    assert header[:5] == ["t_s", "cmd_pump_cc", "cmd_battery_mm", "cmd_rudder_deg", "cmd_thruster_pct"]
+    assert all(h in index for h in header)
 
 
 def test_gps_port_reopen_loses_nothing_else(tmp_path: Path) -> None:

@@ -56,3 +56,32 @@ def test_a_host_name_is_resolved_once_and_used(tmp_path: Path) -> None:
             client.close()
     finally:
         server.close()
+
+
+@pytest.mark.parametrize(("url", "words"), [
+    ("udp://nohost.invalid:9999", "cannot resolve host 'nohost.invalid'"),
+    ("pty://a/b", "is a path"),
+    ("pty://ttyGPS?max_bakclog=5", "did you mean|unknown option 'max_bakclog'"),
+])
+def test_a_rig_with_a_bad_port_names_the_file_the_instrument_and_the_url(url: str, words: str,
+                                                                          tmp_path: Path) -> None:
+    """Through `hil-bridge run RIG.toml`: the loop opens the port, and its one line says where it is written."""
+    import contextlib
+    import io
+    import re
+
+    from hil_bridge.cli import main
+    from hil_bridge.paths import PROFILES_DIR
+
+    text = (PROFILES_DIR / "rigs" / "loopback.toml").read_text()
+    rig = tmp_path / "my-rig.toml"
+    rig.write_text(text.replace('"pty://ttyGPS?max_backlog=16384"', f'"{url}"'))
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        rc = main(["run", str(rig), "--duration", "1m", "--run-dir", str(tmp_path / "run"),
+                   "--summary", str(tmp_path / "s.json")])
+    assert rc != 0
+    lines = [x for x in err.getvalue().splitlines() if x.startswith("hil-bridge run:")]
+    assert len(lines) == 1, err.getvalue()
+    assert "my-rig.toml" in lines[0] and "instrument 'gps'" in lines[0] and url.split("?", maxsplit=1)[0] in lines[0]
+    assert re.search(words, lines[0]), lines[0]
