@@ -123,7 +123,8 @@ def soak(days: float, *, rig: str = SOAK_RIG, faults: Path = SOAK_FAULTS, seed: 
                     samples.append((time.monotonic() - t0, rss))
                 time.sleep(sample_s)
             wall = time.monotonic() - t0
-        if proc.returncode != 0 or not summary_path.exists():
+        interrupted = proc.returncode == 130 and summary_path.exists()  # Ctrl-C: the figures so far
+        if (proc.returncode != 0 and not interrupted) or not summary_path.exists():
             tail = err_path.read_text()[-400:].strip().splitlines()
             return {"soak_error": f"hil-bridge run exited {proc.returncode}: {tail[-1] if tail else ''}"}
         summary = json.loads(summary_path.read_text())
@@ -152,7 +153,7 @@ def soak(days: float, *, rig: str = SOAK_RIG, faults: Path = SOAK_FAULTS, seed: 
                                                  "gps_timeouts", "early_climbs")}
     out["soak_fc_hangups"] = {p: st.get("fc_hangups") for p, st in (summary.get("streams") or {}).items()
                               if st.get("fc_hangups")}
-    out["soak_error"] = summary.get("error")
+    out["soak_error"] = summary.get("error") or ("interrupted (SIGINT): the figures so far" if interrupted else None)
     return out
 
 
