@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from hil_bridge.errors import ConfigError
-from hil_bridge.faults.log import FaultLog
+from hil_bridge.faults.log import FaultEvent, FaultLog
 from hil_bridge.faults.sample import SampleFaults, check_field, fault_rng
 from hil_bridge.faults.script import FaultScript, load_fault_script
 from hil_bridge.faults.wire import WIRE_FAULTS, WrongBaud
@@ -109,15 +109,19 @@ class FaultPeer(Peer):
 
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
-        for sink in ctx.event_sinks:  # a bag being recorded: every injection in /events too
-            self.log.listeners.append(
-                lambda ev, sink=sink: sink("fault", f"{ev.on} {ev.fault} ({ev.level}, window {ev.window}) "
-                                                    f"{ev.event}: {ev.detail}", ctx.t0_ns + ev.t_ns))
+        if ctx.event_sinks:  # a bag being recorded: every injection in /events too
+            self.log.listeners.append(self._to_sinks)
         hook = SampleFaults(self.script, self.log, seed=ctx.seed, t0_ns=ctx.t0_ns)
         if hook:
             ctx.sample_hooks.append(hook)
         if any(f.level in ("byte", "link") for f in self.script.faults):
             ctx.transport_hooks.append(self.wrap)
+
+    def _to_sinks(self, ev: FaultEvent) -> None:
+        ctx = self.context
+        text = f"{ev.on} {ev.fault} ({ev.level}, window {ev.window}) {ev.event}: {ev.detail}"
+        for sink in ctx.event_sinks:
+            sink("fault", text, ctx.t0_ns + ev.t_ns)
 
     def wrap(self, name: str, t: Transport[Any]) -> Transport[Any]:
         """The transport hook: ``t`` inside one wrapper per byte/link fault scripted on port ``name``."""
