@@ -1,6 +1,7 @@
 """The soak: ``hil-bridge bench --only soak`` flies the loopback mission for a simulated week at max speed
-with a fault cycle repeating (``device_profiles/faults/soak.toml``), as a separate ``hil-bridge run``
-process (the way an operator runs it), and reports:
+with a fault cycle repeating (``device_profiles/faults/soak.toml``), as a separate ``hil-bridge run soak``
+process (the way an operator runs it; rig ``soak`` is the loopback rig with its mission repeating), and
+reports (Ctrl-C: the figures so far, ``soak_complete`` false):
 
 * ``soak_sim_days``, ``soak_wall_s``, ``soak_rtf``: how far it got and how fast;
 * ``soak_rss_mb_first_hour``, ``soak_rss_mb_end``, ``soak_rss_growth_pct``: resident memory of the run's

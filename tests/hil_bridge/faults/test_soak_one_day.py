@@ -5,10 +5,16 @@ flight computer flying its box mission round and round.
 What must hold: the run completes the day without an error; every fault kind of the cycle is injected; every port
 balances (bytes written = read by the flight computer + dropped); decode errors only on ports that had byte faults;
 the flight computer reopened the port the fault unplugged and kept flying (laps, surfacings, fixes).
-Cost: one run of 86 400 simulated seconds, about 1.5-5 min here depending on the machine's load (rtf 300-950).
+Cost: one run of 86 400 simulated seconds: about 1.5 min on an idle 2-core machine (the loopback rig runs at
+rtf 600-950 at max speed), 5-15 min when the machine is shared (rtf 100-250 measured here); hence its own timeout.
+Set HIL_SOAK_JSON=PATH to keep its figures.
 """
 
 from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
 
 import pytest
 
@@ -17,8 +23,11 @@ from hil_bridge.faults.script import load_fault_script
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)
 def test_one_simulated_day_of_faults_balances_and_the_flight_computer_flies_on() -> None:
     r = soak(1.0, sample_s=2.0)
+    if out := os.environ.get("HIL_SOAK_JSON"):
+        Path(out).write_text(json.dumps(r, indent=1))
     assert r.get("soak_error") is None, r
     assert r["soak_complete"] and r["soak_ended_by"] == "duration"
     kinds = {f.fault for f in load_fault_script(SOAK_FAULTS).faults}
