@@ -23,6 +23,7 @@ import signal
 import subprocess
 import sys
 import time
+from array import array
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, ClassVar
 
@@ -58,8 +59,11 @@ class LoopbackSupervisor(Peer):
         self._log: IO[bytes] | None = None
         self._deadline = 0.0
         self._gone_logged = False
-        self._t: list[float] = []
-        self._ne: list[tuple[float, float]] = []
+        # the true track, one entry per cycle for scoring: flat arrays of doubles (24 bytes a cycle, 3.6 MB for a
+        # simulated week of 4 s cycles; lists of tuples cost about six times that, visible in the soak's RSS)
+        self._t = array("d")
+        self._n = array("d")
+        self._e = array("d")
 
     @property
     def status_path(self) -> Path:
@@ -117,7 +121,8 @@ class LoopbackSupervisor(Peer):
 
     def on_cycle(self, t_ns: int, state: CycleState) -> None:
         self._t.append(t_ns / NS)
-        self._ne.append((float(state.eta[0]), float(state.eta[1])))
+        self._n.append(float(state.eta[0]))
+        self._e.append(float(state.eta[1]))
 
     def _status(self) -> dict[str, Any]:
         try:
@@ -129,7 +134,7 @@ class LoopbackSupervisor(Peer):
         if not self._t:
             return (math.nan, math.nan)
         k = min(bisect.bisect_left(self._t, t_s), len(self._t) - 1)
-        return self._ne[k]
+        return self._n[k], self._e[k]
 
     def summary(self) -> dict[str, Any]:
         ctx = self.context
