@@ -7,7 +7,8 @@ reports (Ctrl-C: the figures so far, ``soak_complete`` false):
 * ``soak_rss_mb_first_hour``, ``soak_rss_mb_end``, ``soak_rss_growth_pct``: resident memory of the run's
   process tree (the bridge and the loopback flight computer) after the first simulated hour against the
   end (goal: growth under 10 %). The first hour's sample is the one taken when the run had spent
-  1/168 of its wall time (its rate is steady at max speed), read from ``/proc``;
+  1/168 of its wall time (its rate is steady at max speed), the end's the last before the final simulated
+  hour (not one taken while the run closes), read from ``/proc``;
 * ``soak_faults_injected`` (and per fault): what the fault peer reported;
 * ``soak_conservation``: per port, bytes written = bytes the flight computer read + bytes counted as
   dropped (``balance`` 0), from the summary's ``streams``;
@@ -140,7 +141,9 @@ def soak(days: float, *, rig: str = SOAK_RIG, faults: Path = SOAK_FAULTS, seed: 
     if samples and sim_s > 3600.0:
         first_hour_wall = wall * 3600.0 / sim_s
         first = next((r for t, r in samples if t >= first_hour_wall), samples[0][1])
-        end = samples[-1][1]
+        # the end: the last sample before the final simulated hour (the very last ones may be taken while the run
+        # closes, after the flight computer exited, which would understate the end)
+        end = next((r for t, r in reversed(samples) if t <= wall - first_hour_wall), samples[-1][1])
         out.update(soak_rss_mb_first_hour=round(first / 1024, 1), soak_rss_mb_end=round(end / 1024, 1),
                    soak_rss_growth_pct=round(100.0 * (end - first) / first, 2))
     f = summary.get("faults") or {}
