@@ -11,6 +11,7 @@ Thresholds:
 
 from __future__ import annotations
 
+import csv
 import itertools
 import json
 import os
@@ -83,8 +84,8 @@ def test_actuator_commands_move_the_glider(mission: tuple[dict[str, Any], Path])
     assert min(depth[len(depth) // 2:]) < 2.0
     east = [float(r.split(",")[4]) for r in rows]
     assert max(east) > 600.0  # the box's far side is 750 m east of the start
-    acts = (tmp / "cap" / "actuators.csv").read_text().splitlines()[1:]
-    pumps = {round(float(r.split(",")[1])) for r in acts}
+    acts = list(csv.DictReader((tmp / "cap" / "actuators.csv").open()))
+    pumps = {round(float(r["cmd_pump_cc"])) for r in acts}
     m = load_rig("loopback").mission
     assert m is not None
     assert {round(m.dive_pump_cc), round(m.climb_pump_cc)} <= pumps  # dive and climb setpoints crossed the link
@@ -100,6 +101,12 @@ def test_capture_and_plots_written(mission: tuple[dict[str, Any], Path]) -> None
     assert b"".join(r.payload for r in sent[:20]).count(b"$GN") >= 5
     for name in ("depth.png", "track.png", "actuators.png"):
         assert (tmp / "plots" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the folder's index says what each file is and how to read a .tap; actuators.csv names its units
+    index = (tmp / "cap" / "README.txt").read_text()
+    assert "read_tap" in index and "HBTAP1" in index and "truth.csv" in index and "samples_<instrument>" in index
+    header = (tmp / "cap" / "actuators.csv").read_text().splitlines()[0].split(",")
+    assert header[:5] == ["t_s", "cmd_pump_cc", "cmd_battery_mm", "cmd_rudder_deg", "cmd_thruster_pct"]
+    assert all(h in index for h in header)
 
 
 def test_gps_port_reopen_loses_nothing_else(tmp_path: Path) -> None:
@@ -155,10 +162,11 @@ def test_killing_the_flight_computer_fires_the_failsafe(tmp_path: Path) -> None:
     s = json.loads((tmp_path / "summary.json").read_text())
     ev = s["watchdog_events"]
     assert len(ev) == 1 and ev[0]["failsafe"] == "surface"
-    rows = (tmp_path / "cap" / "actuators.csv").read_text().splitlines()[1:]
+    rows = list(csv.DictReader((tmp_path / "cap" / "actuators.csv").open()))
     t_fire = ev[0]["t_s"]
-    after = [r.split(",") for r in rows if float(r.split(",")[0]) > t_fire + 1]
-    assert after and all(float(r[1]) == 300.0 and float(r[4]) == 0.0 for r in after)  # pump full up, no thrust
+    after = [r for r in rows if float(r["t_s"]) > t_fire + 1]
+    # pump full up, no thrust
+    assert after and all(float(r["cmd_pump_cc"]) == 300.0 and float(r["cmd_thruster_pct"]) == 0.0 for r in after)
     truth = (tmp_path / "cap" / "truth.csv").read_text().splitlines()[1:]
     assert float(truth[-1].split(",")[5]) < 1.5  # and the glider came up
 
