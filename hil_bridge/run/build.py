@@ -171,12 +171,12 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
                   water=env.water_column(), block_s=period_s, seed=seed)
     n, e, _ = frame.ned_of(start_pos.lat_deg, start_pos.lon_deg, 0.0)
     kwargs: dict[str, Any] = {} if rig.vehicle_dt_s is None else {"dt_s": rig.vehicle_dt_s}
-    # a bench rig's glider waits at the surface with its pump already full up (antenna out, GPS
-    # acquiring) until the flight software takes over; the loopback flies from neutral at once
+    # a bench rig whose glider starts at the surface (depth_m = 0) has it waiting there, settled, with
+    # its pump already full up (antenna out, GPS acquiring) until the flight software takes over; a
+    # start below the surface, and the loopback's, are flown from there with the pump at zero
     depth, pitch, pump = start_pos.depth_m, 0.0, 0.0
-    if rig.has_external_hardware:
-        pump = _surface_pump_cc(rig)
-        depth, pitch, pump = _floating(rig, start_pos.depth_m, pump, kwargs)
+    if rig.has_external_hardware and start_pos.depth_m == 0.0:
+        depth, pitch, pump = _floating(rig, start_pos.depth_m, _surface_pump_cc(rig), kwargs)
     glider = build_vehicle(rig.vehicle_profile, mode=rig.vehicle_model,  # type: ignore[arg-type]
                            initial=InitialState(north_m=float(n), east_m=float(e), depth_m=depth, pitch_rad=pitch,
                                                 heading_rad=math.radians(start_pos.heading_deg), pump_cc=pump),
