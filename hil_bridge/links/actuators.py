@@ -142,9 +142,10 @@ class ActuatorInput:
         self.setpoints = self.failsafe_setpoints()
         ev = WatchdogEvent(t_sim_ns, silent, self.profile.failsafe, self.setpoints)
         self.events.append(ev)
-        # the run loop reports the event to the operator in a sentence; this is for the debug log
-        log.debug("flight computer %s: no valid command for %.1f s at t=%.3f s: failsafe %s",
-                  self.profile.name, silent / 1e9, t_sim_ns / 1e9, self.profile.failsafe.value)
+        sp = self.setpoints
+        log.warning("flight computer %s: no valid command for %.1f s at t=%.3f s: failsafe %s (pump %+.0f cc, "
+                    "thruster %+.2f)", self.profile.name, silent / 1e9, t_sim_ns / 1e9, self.profile.failsafe.value,
+                    sp.pump_cc, sp.thruster)
         return ev
 
     def failsafe_setpoints(self) -> ActuatorSetpoints:

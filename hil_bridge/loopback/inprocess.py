@@ -198,6 +198,10 @@ def _format_carries_depth(spec: Any) -> bool:
     return False
 
 
+IN_PROCESS = True
+"""This flight computer runs inside the bridge (no flight software outside waits for the glider)."""
+
+
 def make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer:
     """The in-process loopback flight computer of a run (the rig's [mission] is its mission)."""
     from hil_bridge.run.build import initial_setpoints

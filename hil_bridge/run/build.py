@@ -114,6 +114,19 @@ def _sensor_config(rig: Rig, spec: InstrumentSpec) -> Any:
     return cls.from_dict(body, f"{rig.source}: instrument {spec.name}")
 
 
+def _waits_for_flight_software(rig: Rig) -> bool:
+    """Whether the glider waits for flight software outside the bridge (a bench rig), not a flight computer
+    that runs inside it (the loopback process, an in-process link such as the Slocum interpreter)."""
+    fc = rig.flight_computer
+    if fc is None:
+        return True
+    if fc.loopback:
+        return False
+    from hil_bridge.run.registry import link_module
+
+    return not getattr(link_module(str(fc.profile.link)), "IN_PROCESS", False)
+
+
 SETTLE_S = 300.0
 """How long a bench rig's glider floats before the run (in a throwaway copy) to find where it rests."""
 
@@ -175,7 +188,7 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
     # its pump already full up (antenna out, GPS acquiring) until the flight software takes over; a
     # start below the surface, and the loopback's, are flown from there with the pump at zero
     depth, pitch, pump = start_pos.depth_m, 0.0, 0.0
-    if rig.has_external_hardware and start_pos.depth_m == 0.0:
+    if _waits_for_flight_software(rig) and start_pos.depth_m == 0.0:
         depth, pitch, pump = _floating(rig, start_pos.depth_m, _surface_pump_cc(rig), kwargs)
     glider = build_vehicle(rig.vehicle_profile, mode=rig.vehicle_model,  # type: ignore[arg-type]
                            initial=InitialState(north_m=float(n), east_m=float(e), depth_m=depth, pitch_rad=pitch,

@@ -426,6 +426,10 @@ def _settings(spec: RunSpec, fc: FlightComputerSpec) -> SlocumSettings:
     return settings
 
 
+IN_PROCESS = True
+"""This flight computer runs inside the bridge (no flight software outside waits for the glider)."""
+
+
 def make_link(spec: RunSpec, fc: FlightComputerSpec) -> FlightComputer:
     """The slocum flight computer of a run: the profile's [slocum] table plus --mission and --set."""
     return SlocumFlightComputer("slocum", _settings(spec, fc), fc.profile)
