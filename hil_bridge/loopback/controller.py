@@ -13,7 +13,8 @@ It flies like simple glider flight software does (Slocum's ``yo``, ``goto_list``
 * **Navigation**: line following between waypoints on the flight computer's own dead reckoning
   (DVL bottom-track velocity over ground when the DVL has the bottom; otherwise speed through the
   water from the depth rate and pitch with an assumed attack angle, plus the estimated current);
-  a waypoint is reached when the dead-reckoned position comes within ``waypoint_radius_m``.
+  a waypoint is reached when the dead-reckoned position comes within ``waypoint_radius_m``; a glider
+  carried past a waypoint outside that radius heads straight back to it.
 * **Heading**: a PD rudder law on the heading error towards the line-following course. Its gains
   are low enough to stay stable with the commands two 4 s control cycles late (max mode lets the
   flight computer trail by that much): 1.2 and 3.0 flew the box in lockstep but zig-zagged with one
@@ -225,6 +226,11 @@ class Controller:
         # cross-track error, positive to the right of the line
         dn, de = self.dr_north_m - pn, self.dr_east_m - pe
         xte = -dn * math.sin(line) + de * math.cos(line)
+        along = dn * math.cos(line) + de * math.sin(line)
+        if along > math.hypot(wn - pn, we - pe):
+            # past the waypoint without coming within its radius (a current, a late fix): head back to
+            # it, as Slocum's goto_wpt does, rather than following the line on for ever
+            return math.atan2(we - self.dr_east_m, wn - self.dr_north_m)
         return line - math.atan(m.line_gain_per_m * xte)
 
     def _setpoints(self, nav: Nav, heading_rate: float) -> ActuatorSetpoints:
