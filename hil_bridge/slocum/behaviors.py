@@ -46,7 +46,7 @@ class Commands:
     pitch: tuple[str, float] | None = None
     """("battpos", in), ("servo", rad), ("once", rad) or ("nop", 0)."""
     heading: tuple[str, float, float] | None = None
-    """("heading", rad, 0), ("fin", rad, 0), ("wpt", lat_deg, lon_deg) or ("nop", 0, 0)."""
+    """("heading", rad, 0), ("fin", rad, 0), ("roll", rad, 0), ("wpt", lat_deg, lon_deg) or ("nop", 0, 0)."""
     thruster_w: float | None = None
     keep_busy: bool = False
     owner: dict[str, str] | None = None
@@ -209,13 +209,27 @@ class Abend(Behavior):
 class SurfacePhase(enum.Enum):
     CLIMB = "climb"
     GPS = "waiting for gps"
+    POSTFIX = "after the first fix"
     DIALOG = "surface dialog"
+    FINAL_GPS = "waiting for the final gps fix"
 
 
 class Surface(Behavior):
-    """Climb (c_use_bpump/c_bpump_value, c_use_pitch/c_pitch_value), then at the surface: hold full
-    buoyancy with the battery forward (antenna up), wait for a GPS fix (gps_wait_time), print the surface
-    dialog and act on end_action (quit, wait keystroke_wait_time for ^C then resume, resume)."""
+    """Climb (c_use_bpump/c_bpump_value, c_use_pitch/c_pitch_value), then at the surface hold full
+    buoyancy with the battery forward (antenna up) through the phases masterdata's surface b_args and
+    Comet's records (x_surface_initial_gps_is_valid, x_in_surface_dialog, x_surface_final_gps_is_valid)
+    show:
+
+    1. wait for a GPS fix (at most gps_wait_time);
+    2. gps_postfix_wait_time (masterdata 60 s: "how long to wait after initial gps fix before turning the
+       iridium on"; Comet's dialog began 64 s after its initial fix at all three surfacings);
+    3. the surface dialog, printed again every printout_cycle_time (masterdata 60 s), then end_action:
+       0 quit, 1 wait keystroke_wait_time for ^C (quit) or ^R / the timeout (resume), 2 resume,
+       3 drift at the surface until m_dist_to_wpt > end_wpt_dist (masterdata: "end_action == 3 ==> stop
+       when m_dist_to_wpt > this arg"; ^R resumes earlier), 4 as 1 but once, 5 as 1 but quit on timeout;
+    4. on resuming, a final GPS fix newer than the dialog (at most gps_wait_time; Comet's GPS was off
+       during the Iridium call and its final fix came 100 s after the dialog), then dive.
+    """
 
     name = "surface"
     default_start = 12
@@ -227,13 +241,21 @@ class Surface(Behavior):
         self.because = ""
         self._t_phase = fc.t_s
         self._hold_until = math.nan
+        self._next_print = math.inf
+        self.times: dict[str, float] = {}
 
     def on_activate(self) -> None:
         self.phase = SurfacePhase.CLIMB
         self._t_phase = self.fc.t_s
         self.because = self.start_when.value if self.start_when else ""
+        self.times = {"active": self.fc.t_s}
         self.fc.surface_starts.append((self.fc.t_s, self.index))
+        self.fc.surface_phases.append(self.times)
         self.fc.log_event("surface", f"{self.label} climbing: {self.because}")
+
+    def _to(self, phase: SurfacePhase, key: str) -> None:
+        self.phase, self._t_phase = phase, self.fc.t_s
+        self.times[key] = self.fc.t_s
 
     def act(self, cmd: Commands) -> None:
         fc = self.fc
@@ -243,22 +265,45 @@ class Surface(Behavior):
             # the climb is a climb_to: pump and pitch only, the goto below keeps steering
             cmd.want(self.label, bpump=bp, pitch=pr, thruster=0.0)
             if fc.vars.get("m_depth", 0.0) <= fc.vars.get("u_reqd_depth_at_surface", 1.0):
-                self.phase, self._t_phase = SurfacePhase.GPS, fc.t_s
+                self._to(SurfacePhase.GPS, "surface")
                 fc.reached_surface(self)
             return
         cmd.want(self.label, bpump=1000.0, pitch=("battpos", fc.config.surface_battpos_in),
                  heading=("fin", 0.0, 0.0), thruster=0.0)
+        gps_wait = self.arg("gps_wait_time", 300.0)
         if self.phase is SurfacePhase.GPS:
-            if fc.fix_since(self._t_phase) or fc.t_s - self._t_phase >= self.arg("gps_wait_time", 300.0):
-                self.phase, self._t_phase = SurfacePhase.DIALOG, fc.t_s
-                end = int(self.arg("end_action", 1))
-                wait = self.arg("keystroke_wait_time", 300.0) if end in (1, 4, 5) else 0.0
-                self._hold_until = fc.t_s + wait
-                fc.surface_dialog(self, wait)
+            if fc.fix_since(self._t_phase) or fc.t_s - self._t_phase >= gps_wait:
+                self._to(SurfacePhase.POSTFIX, "initial_fix")
+                fc.vars.set("x_surface_initial_gps_is_valid", 1.0 if fc.fix_since(self.times["surface"]) else 0.0)
+            else:
+                return
+        if self.phase is SurfacePhase.POSTFIX:
+            if fc.t_s - self._t_phase < self.arg("gps_postfix_wait_time", 60.0):
+                return
+            self._to(SurfacePhase.DIALOG, "dialog")
+            end = int(self.arg("end_action", 1))
+            wait = self.arg("keystroke_wait_time", 300.0) if end in (1, 4, 5) else 0.0
+            self._hold_until = fc.t_s + wait
+            self._next_print = fc.t_s + max(self.arg("printout_cycle_time", 60.0), fc.cycle_s)
+            fc.surface_dialog(self, wait)
             return
-        # DIALOG: the pilot's keys arrive through fc.pilot_* (^C, ^R, callback)
-        if fc.t_s >= self._hold_until:
-            self.dialog_timeout()
+        if self.phase is SurfacePhase.DIALOG:
+            # the pilot's keys arrive through fc.pilot_* (^C, ^R, callback)
+            if int(self.arg("end_action", 1)) == 3:
+                if fc.vars.get("m_dist_to_wpt", 0.0) > self.arg("end_wpt_dist", 0.0):
+                    fc.log_event("surface", f"{self.label} drifted past end_wpt_dist: resume")
+                    self.resume()
+            elif fc.t_s >= self._hold_until:
+                self.dialog_timeout()
+            if self.phase is SurfacePhase.DIALOG and fc.t_s >= self._next_print:
+                self._next_print = fc.t_s + max(self.arg("printout_cycle_time", 60.0), fc.cycle_s)
+                fc.surface_dialog(self, max(self._hold_until - fc.t_s, 0.0), again=True)
+            return
+        # FINAL_GPS
+        if fc.fix_since(self._t_phase + 1e-9) or fc.t_s - self._t_phase >= gps_wait:
+            self.times["final_fix"] = fc.t_s
+            fc.vars.set("x_surface_final_gps_is_valid", 1.0 if fc.fix_since(self._t_phase + 1e-9) else 0.0)
+            self._done()
 
     def extend(self, seconds: float) -> None:
         """``callback N``: stay at the surface ``seconds`` longer before the dialog times out."""
@@ -272,7 +317,14 @@ class Surface(Behavior):
             self.resume()
 
     def resume(self) -> None:
+        """Leave the dialog (timeout, ^R, drifted far enough): the final fix, then dive."""
+        if self.phase is not SurfacePhase.DIALOG:
+            return
         self.fc.log_event("surface", f"{self.label} resume")
+        self._to(SurfacePhase.FINAL_GPS, "dialog_end")
+        self.fc.dialog_over(self)
+
+    def _done(self) -> None:
         if int(self.arg("end_action", 1)) == 4:
             self.set_state(State.COMPLETE)  # wait for ^C once
         else:
@@ -375,9 +427,14 @@ class ClimbTo(DiveTo):
 
 class GotoList(Behavior):
     """Fly to each waypoint of the list in turn (``.ma`` waypoints lon/lat DDMM, or inline
-    wpt_units_N/wpt_x_N/wpt_y_N: units 0 LMC metres x east y north, 2 DDMM); list_stop_when 7 (within
-    list_when_wpt_dist), num_legs_to_run (-1 loop, -2 once through, N legs), initial_wpt (N, -1 the one
-    after the last achieved, -2 the closest)."""
+    wpt_units_N/wpt_x_N/wpt_y_N: units 0 LMC metres x east y north, 1 UTM, 2 DDMM), num_legs_to_run (-1
+    loop, -2 once through, N legs), initial_wpt (N, -1 the one after the last achieved, -2 the closest).
+
+    A leg ends on list_stop_when (masterdata's choices 1, 2, 5, 7, 15; any code of the table is read as
+    stop_when reads it): 7 within list_when_wpt_dist, 15 further than list_when_wpt_dist, 8 (hit) within
+    list_when_wpt_dist or past the line through the waypoint square to the leg, 5 never, 1/2/... the
+    stack conditions. primary_wpt 1 makes the last waypoint the primary one (m_dist_to_primary_wpt,
+    start_when 17/18 elsewhere) whose leg ends on primary_stop_when (default 15) / primary_when_wpt_dist."""
 
     name = "goto_list"
 
@@ -392,15 +449,52 @@ class GotoList(Behavior):
                 if f"wpt_x_{k}" not in spec.args:
                     break
                 self.wpts.append(fc.waypoint(int(spec.get(f"wpt_units_{k}", 0)), spec.get(f"wpt_x_{k}", 0.0),
-                                             spec.get(f"wpt_y_{k}", 0.0), spec.where))
+                                             spec.get(f"wpt_y_{k}", 0.0), spec.where,
+                                             utm_zd=spec.get("utm_zd", math.nan), utm_zc=spec.get("utm_zc", math.nan)))
         if not self.wpts:
             raise MissionError(f"{spec.where}: goto_list has no waypoints")
-        lsw = int(spec.get("list_stop_when", 7))
-        if lsw != 7:
-            raise MissionError(f"{spec.where}: goto_list list_stop_when {lsw}: only 7 (waypoint distance) is "
-                               "implemented")
+        self.list_stop = self._leg_when("list_stop_when", 7)
+        self.primary = bool(spec.get("primary_wpt", 0))
+        self.primary_stop = self._leg_when("primary_stop_when", 15) if self.primary else self.list_stop
         self.current = -1
         self.legs_done = 0
+        self._leg_from: tuple[float, float] | None = None
+
+    def _leg_when(self, key: str, default: int) -> When:
+        code = int(self.spec.get(key, default))
+        w = self.fc.when_table.get(code)
+        if w is None or code == 0:
+            a = self.spec.args.get(key)
+            raise MissionError(f"{a.where if a else self.spec.where}: goto_list {key} {code} is not a stop "
+                               f"condition of the {self.fc.firmware!r} table")
+        return w
+
+    def _leg_done(self, dist: float) -> bool:
+        last = self.current == len(self.wpts) - 1
+        w, lim = ((self.primary_stop, self.arg("primary_when_wpt_dist", 10.0)) if self.primary and last
+                  else (self.list_stop, self.arg("list_when_wpt_dist", 10.0)))
+        if w is When.WHEN_WPT_DIST:
+            return dist < lim
+        if w is When.WPT_EXCEEDS_DIST:
+            return dist > lim
+        if w is When.WHEN_HIT_WAYPOINT:
+            return dist < lim or self._passed()
+        if w is When.NEVER:
+            return False
+        return self.condition(w)
+
+    def _passed(self) -> bool:
+        """Past the line through the waypoint square to the leg (from where the leg began)."""
+        if self._leg_from is None:
+            return False
+        lat, lon = self.wpts[self.current]
+        an, ae = self.fc.ne_between(self._leg_from, (lat, lon))
+        gn, ge = self.fc.ne_between(self._leg_from, (self.fc.lat, self.fc.lon))
+        leg2 = an * an + ae * ae
+        return leg2 > 0 and (gn * an + ge * ae) / leg2 > 1.0
+
+    def _begin_leg(self) -> None:
+        self._leg_from = (self.fc.lat, self.fc.lon)
 
     def on_activate(self) -> None:
         init = int(self.arg("initial_wpt", -2))
@@ -411,12 +505,16 @@ class GotoList(Behavior):
         else:
             d = [self.fc.distance_to(*w) for w in self.wpts]
             self.current = d.index(min(d))
+        self._begin_leg()
+        if self.primary:
+            self.fc.primary_wpt = self.wpts[-1]
+            self.fc.vars.set("m_dist_to_primary_wpt", self.fc.distance_to(*self.wpts[-1]))
 
     def act(self, cmd: Commands) -> None:
         lat, lon = self.wpts[self.current]
         dist = self.fc.distance_to(lat, lon)
         self.fc.set_waypoint(lat, lon, dist)
-        if dist <= self.arg("list_when_wpt_dist", 10.0):
+        if self._leg_done(dist):
             self.fc.waypoint_reached(self, self.current)
             self.fc.last_wpt_achieved[self.label] = self.current
             self.legs_done += 1
@@ -426,6 +524,7 @@ class GotoList(Behavior):
                 self.finish()
                 return
             self.current = (self.current + 1) % len(self.wpts)
+            self._begin_leg()
             lat, lon = self.wpts[self.current]
             self.fc.set_waypoint(lat, lon, self.fc.distance_to(lat, lon))
         cmd.want(self.label, heading=("wpt", lat, lon))
@@ -435,14 +534,14 @@ class GotoList(Behavior):
 
 
 class GotoWpt(Behavior):
-    """One waypoint, re-read each cycle (wpt_units 0 LMC m, 2 DDMM; wpt_x/wpt_y may be
+    """One waypoint, re-read each cycle (wpt_units 0 LMC m, 1 UTM (utm_zd/utm_zc), 2 DDMM; wpt_x/wpt_y may be
     ``1000000+k`` references, so a backseat moves it); completes within when_wpt_dist (stop_when 7)."""
 
     name = "goto_wpt"
 
     def act(self, cmd: Commands) -> None:
         lat, lon = self.fc.waypoint(int(self.arg("wpt_units", 0)), self.arg("wpt_x", 0.0), self.arg("wpt_y", 0.0),
-                                    self.spec.where)
+                                    self.spec.where, utm_zd=self.arg("utm_zd"), utm_zc=self.arg("utm_zc"))
         dist = self.fc.distance_to(lat, lon)
         self.fc.set_waypoint(lat, lon, dist)
         if self.stop_when is When.WHEN_WPT_DIST and dist <= self.arg("when_wpt_dist", 10.0):
@@ -453,8 +552,13 @@ class GotoWpt(Behavior):
 
 
 class SetHeading(Behavior):
-    """use_heading 1: hold heading_value (rad true); 4: hold the fin at heading_value (rad); stop_when 6
-    after when_secs."""
+    """use_heading (masterdata's set_heading; spiral.mi's own comment block): 1 HM_HEADING hold
+    heading_value (rad true); 2 HM_ROLL hold the roll c_roll = heading_value (rad, > 0 bank right);
+    3 HM_BATTROLL the roll battery at heading_value (rad, > 0 starboard wing down); 4 HM_FIN hold the fin
+    at heading_value (rad, > 0 turns to starboard); 5 HM_CURRENT heading = heading_value + the direction
+    the water flows to (m_water_vx/vy). This glider has no roll battery: 2 and 3 roll it with the fin
+    (:meth:`Interpreter._roll_by_fin`), 3 through the roll the battery would give at equilibrium
+    (:attr:`SlocumConfig.battroll_roll_ratio`). stop_when 6 after when_secs."""
 
     name = "set_heading"
     default_stop = 5
@@ -462,13 +566,29 @@ class SetHeading(Behavior):
     def __init__(self, spec: BehaviorSpec, index: int, fc: Interpreter) -> None:
         super().__init__(spec, index, fc)
         self.mode = int(spec.get("use_heading", 1))
-        if self.mode not in (1, 4):
-            raise MissionError(f"{spec.where}: set_heading use_heading {self.mode} (roll/battroll) needs a roll "
-                               "actuator this glider has not got (1 heading and 4 fin are implemented)")
+        if self.mode not in (1, 2, 3, 4, 5):
+            a = spec.args.get("use_heading")
+            raise MissionError(f"{a.where if a else spec.where}: set_heading use_heading {self.mode}: expected "
+                               "1 heading, 2 roll, 3 battroll, 4 fin or 5 relative to the current")
 
     def act(self, cmd: Commands) -> None:
         v = self.arg("heading_value", 0.0)
-        cmd.want(self.label, heading=("heading" if self.mode == 1 else "fin", v, 0.0))
+        fc = self.fc
+        if self.mode == 1:
+            cmd.want(self.label, heading=("heading", v, 0.0))
+        elif self.mode == 2:
+            cmd.want(self.label, heading=("roll", v, 0.0))
+        elif self.mode == 3:
+            fc.vars.set("c_battroll", v)
+            roll = math.atan(fc.config.battroll_roll_ratio * math.sin(v))
+            cmd.want(self.label, heading=("roll", roll, 0.0))
+        elif self.mode == 4:
+            cmd.want(self.label, heading=("fin", v, 0.0))
+        else:
+            vx, vy = fc.vars.get("m_water_vx", 0.0), fc.vars.get("m_water_vy", 0.0)
+            water = math.atan2(vx, vy) if math.isfinite(vx + vy) and (vx or vy) else 0.0
+            fc.vars.set("m_water_vel_dir", water % (2 * math.pi))
+            cmd.want(self.label, heading=("heading", v + water, 0.0))
 
 
 class PrepareToDive(Behavior):

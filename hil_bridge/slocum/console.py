@@ -5,7 +5,9 @@ gets (CR LF line ends, typed characters echoed). The link only works at the surf
 where the glider sits at the surface): keys sent while the glider is under water are lost (counted),
 as are the reports it would have printed.
 
-At each surface dialog it prints the vehicle name, time, dead-reckoned and GPS position, why it
+At each surface dialog (and again every printout_cycle_time while the glider waits in it, as GliderDOS
+does: masterdata's surface b_arg "How often to print dialog", 60 s) it prints the vehicle name, time,
+dead-reckoned and GPS position, why it
 surfaced, the mission name, the waypoint and the sensors of interest, then waits as the surface
 behaviour's ``end_action`` says: ``^R`` resumes now, ``^C`` ends the mission (GliderDOS), no key until
 ``keystroke_wait_time`` resumes (end_action 1). Commands (at the dialog or the GliderDOS prompt):

@@ -28,7 +28,7 @@ __all__ = ["Flight", "fly"]
 @dataclass
 class Flight:
     """What a harness flight recorded, one row per control cycle (t s, depth m, pitch rad, heading rad,
-    lat/lon deg, pump cc and battery m achieved, fin rad achieved)."""
+    lat/lon deg, pump cc and battery m achieved, fin rad achieved, roll rad)."""
 
     interpreter: Interpreter
     t_s: npt.NDArray[np.float64]
@@ -39,6 +39,7 @@ class Flight:
     lon_deg: npt.NDArray[np.float64]
     actuators: npt.NDArray[np.float64]
     ended: str | None
+    roll_rad: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     wpt_latlon: list[tuple[float, float]] = field(default_factory=list)
 
 
@@ -94,7 +95,7 @@ def fly(
         )
         sp = fc.cycle(inp)
         act = veh.actuators
-        rows[k] = (inp.t_s, depth, eta[4], eta[5], lat, lon, act[0], act[1], act[2], 0.0)
+        rows[k] = (inp.t_s, depth, eta[4], eta[5], lat, lon, act[0], act[1], act[2], eta[3])
         if fc.ended is not None:
             break
         veh.set_setpoints(sp)
@@ -102,4 +103,4 @@ def fly(
         veh.advance(steps, out)
     rows = rows[: k + 1]
     return Flight(fc, rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5], rows[:, 6:9],
-                  fc.ended)
+                  fc.ended, rows[:, 9])

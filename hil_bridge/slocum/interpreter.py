@@ -71,6 +71,16 @@ class SlocumConfig:
     which its authors matched to their glider: inibox02 surfaces when its goto_list completes while the
     yo goes on); "pump_and_pitch": both uncommanded (glidersim)."""
     vehicle_name: str = "sim"
+    hover_for_s: float = 20.0
+    """How long the depth must hold (|rate| < u_hover_rate, under water) for ``x_hover_active`` (start_when 14)."""
+    roll_fin_gain: float = 1.0
+    """use_heading 2/3 on a finned glider: fin rad per rad of roll error (the fin's sign by dive/climb)..."""
+    roll_fin_igain: float = 0.1
+    """... and per rad s of its integral."""
+    battroll_roll_ratio: float = 0.46
+    """Roll (rad) per rad of battery roll at equilibrium, for use_heading 3 on a glider with no roll battery:
+    tan(roll) = m_batt e sin(battroll) / (m g GM), with a 9 kg battery 2 cm off the axis, 65 kg and
+    z_cg 6 mm (slocum-hybrid): 9 * 0.02 / (65 * 0.006) = 0.46."""
 
 
 @dataclass
@@ -140,12 +150,23 @@ class Interpreter:
         self.surface_starts: list[tuple[float, int]] = []
         """(t s, behaviour index) as each surface behaviour became active (Slocum's x_surface_active)."""
         self.dialogs: list[float] = []
+        self.dialog_prints: list[float] = []
+        """Every time a dialog was printed (the first and each printout_cycle_time after)."""
+        self.surface_phases: list[dict[str, float]] = []
+        """Per surface activation, when each phase began (s): active, surface, initial_fix, dialog,
+        dialog_end, final_fix."""
         self.inflections: list[tuple[float, float, bool]] = []
         """(t s, depth m, True at the bottom of a dive / False at the top of a climb)."""
         self.waypoints_hit: list[tuple[float, float, float]] = []
         self.science_log: list[tuple[float, int, bool]] = []
         self.fixes: list[tuple[float, float, float]] = []
         self.last_wpt_achieved: dict[str, int] = {}
+        self.primary_wpt: tuple[float, float] | None = None
+        """(lat, lon) of a goto_list's primary waypoint (primary_wpt 1: its last), for start_when 17/18."""
+        self._utm: dict[tuple[int, bool], Any] = {}
+        self._roll_fin: dict[float, float] | None = None
+        """The roll loop's integrals of its error (rad s) diving (-1) and climbing (+1); None: no roll asked."""
+        self._t_hover = math.inf
         self.dialog: Surface | None = None
         self.cur = Commands()
         self.at_surface = True
@@ -203,6 +224,8 @@ class Interpreter:
         if any(math.isnan(x) for x in self.water_ne):
             self.water_ne = (0.0, 0.0)
         self.last_wpt_achieved.clear()
+        self.primary_wpt = None
+        self.vars.set("m_num_dc_in_segment", 0.0)
         self.mode = Mode.RUNNING
         self.dialog = None
         self.cur = Commands()
@@ -289,6 +312,18 @@ class Interpreter:
                     b.arg("when_utc_month", -1))
             have = (now.minute, now.hour, now.day, now.month)
             return all(x < 0 or int(x) == y for x, y in zip(want, have, strict=True))
+        if w is When.HOVER_ACTIVE:
+            return v.get("x_hover_active", 0.0) != 0
+        if w is When.NUM_INFLECTIONS:
+            # masterdata: M_NUM_DC_IN_SEGMENT > when_num_inflections (its default -1: not armed)
+            n = b.arg("when_num_inflections", -1.0)
+            return n >= 0 and v.get("m_num_dc_in_segment", 0.0) > n
+        if w in (When.PRIMARY_WPT_DIST, When.PRIMARY_WPT_EXCEEDS_DIST):
+            if self.primary_wpt is None:
+                return False  # no goto_list named a primary waypoint (primary_wpt 1)
+            d = v.get("m_dist_to_primary_wpt", math.nan)
+            lim = b.arg("when_wpt_dist", 10.0)
+            return d < lim if w is When.PRIMARY_WPT_DIST else d > lim
         if w is When.MISSION_MODE:
             hit = (int(v.get("u_mission_mode", 0.0)) & int(b.arg("when_secs", 0.0))) != 0
             return hit if b.state.value != "active" else not hit
@@ -305,36 +340,74 @@ class Interpreter:
         self.surfacings.append((self.t_s, b.because))
         self.log_event("surface", f"{b.label} at the surface: {b.because}", because=b.because)
 
-    def surface_dialog(self, b: Surface, wait_s: float) -> None:
+    def surface_dialog(self, b: Surface, wait_s: float, *, again: bool = False) -> None:
+        """The dialog is printed (``again``: its reprint every printout_cycle_time)."""
         self.dialog = b
         self.t_last_comms = self.t_s
-        self.dialogs.append(self.t_s)
+        if not again:
+            self.dialogs.append(self.t_s)
+        self.dialog_prints.append(self.t_s)
         self.log_event("dialog", "surface dialog", because=b.because, wait_s=wait_s,
-                       end_action=int(b.arg("end_action", 1)))
+                       end_action=int(b.arg("end_action", 1)), again=again)
+
+    def dialog_over(self, b: Surface) -> None:
+        """The dialog ended (resume): no more keys for it; the final GPS fix comes before the dive."""
+        self.dialog = None
+        self.t_last_comms = self.t_s
 
     def resumed_from_surface(self, b: Surface) -> None:
         self.dialog = None
         self.t_segment_start = self.t_s
+        self.vars.set("m_num_dc_in_segment", 0.0)
         for other in self.behaviors:
             other.after_surfacing()
 
     def inflection(self, b: Behavior, diving: bool) -> None:
         d = self.vars.get("m_depth", 0.0)
         self.inflections.append((self.t_s, d, diving))
+        self.vars.set("m_num_dc_in_segment", self.vars.get("m_num_dc_in_segment", 0.0) + 1)
         self.log_event("inflection", f"{b.label} {'dive' if diving else 'climb'} done at {d:.1f} m")
 
-    def waypoint(self, units: int, x: float, y: float, where: str) -> tuple[float, float]:
-        """(lat, lon) of a waypoint: units 0 LMC (x east, y north, m from the mission start), 2 DDMM."""
+    def waypoint(self, units: int, x: float, y: float, where: str, *, utm_zd: float = math.nan,
+                 utm_zc: float = math.nan) -> tuple[float, float]:
+        """(lat, lon) of a waypoint: units 0 LMC (x east, y north, m from the mission start), 1 UTM (x
+        easting, y northing m; zone ``utm_zd`` and band ``utm_zc`` as goto_wpt's b_args, 0 = A ... 19 = T,
+        else the zone and hemisphere of the mission's start), 2 DDMM (masterdata's ``wpt_units``)."""
         if units == 0:
             lat0, lon0 = self._origin
             return (lat0 + math.degrees(y / _R), lon0 + math.degrees(x / (_R * math.cos(math.radians(lat0)))))
+        if units == 1:
+            return self._utm_to_latlon(x, y, utm_zd, utm_zc, where)
         if units == 2:
             return ddmm_to_deg(y), ddmm_to_deg(x)
-        raise MissionError(f"{where}: waypoint units {units}: only 0 (LMC) and 2 (lat/lon DDMM) are implemented")
+        raise MissionError(f"{where}: waypoint units {units}: expected 0 (LMC), 1 (UTM) or 2 (lat/lon DDMM)")
+
+    def _utm_to_latlon(self, easting: float, northing: float, zd: float, zc: float, where: str) -> tuple[float, float]:
+        lat0, lon0 = self._origin
+        zone = int(zd) if math.isfinite(zd) and zd > 0 else int((lon0 + 180.0) // 6.0) % 60 + 1
+        # bands C..X (index 2..23 with A = 0) : N (13) and after are north of the equator
+        north = int(zc) >= 13 if math.isfinite(zc) and zc > 0 else lat0 >= 0
+        if not 1 <= zone <= 60:
+            raise MissionError(f"{where}: UTM zone {zone}: expected 1-60")
+        key = (zone, north)
+        tr = self._utm.get(key)
+        if tr is None:
+            from pyproj import CRS, Transformer
+
+            utm = CRS.from_dict({"proj": "utm", "zone": zone, "south": not north, "ellps": "WGS84"})
+            tr = self._utm[key] = Transformer.from_crs(utm, "EPSG:4326", always_xy=True)
+        lon, lat = tr.transform(easting, northing)
+        if not (math.isfinite(lat) and math.isfinite(lon)):
+            raise MissionError(f"{where}: UTM waypoint {easting:g} E {northing:g} N (zone {zone}) is not on Earth")
+        return float(lat), float(lon)
 
     def _ne(self, lat: float, lon: float) -> tuple[float, float]:
         return (math.radians(lat - self.lat) * _R,
                 math.radians(lon - self.lon) * _R * math.cos(math.radians(self.lat)))
+
+    def ne_between(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+        """North, east metres from (lat, lon) ``a`` to ``b`` (flat Earth about ``a``)."""
+        return (math.radians(b[0] - a[0]) * _R, math.radians(b[1] - a[1]) * _R * math.cos(math.radians(a[0])))
 
     def distance_to(self, lat: float, lon: float) -> float:
         return math.hypot(*self._ne(lat, lon))
@@ -405,6 +478,15 @@ class Interpreter:
         self.at_surface = inp.depth_m <= v.get("u_reqd_depth_at_surface", 1.0)
         if was_surface and not self.at_surface:
             self._t_dived = self.t_s
+        # x_hover_active: masterdata sets it while drift_at_depth hovers; here, while the glider has held
+        # its depth (|rate| < u_hover_rate) under water for u_hover_for_s, whichever behaviour holds it
+        if self.at_surface or abs(self.depth_rate) >= v.get("u_hover_rate", 0.05):
+            self._t_hover = math.inf
+        elif not math.isfinite(self._t_hover):
+            self._t_hover = self.t_s
+        v.set("x_hover_active", 1.0 if self.t_s - self._t_hover >= self.config.hover_for_s else 0.0)
+        if self.primary_wpt is not None:
+            v.set("m_dist_to_primary_wpt", self.distance_to(*self.primary_wpt))
         self._dead_reckon(inp, dt)
         if inp.gps is not None:
             self._fix(*inp.gps)
@@ -476,7 +558,7 @@ class Interpreter:
         pump = max(-c.pump_limit_cc, min(c.pump_limit_cc, pump))
         v.set("c_de_oil_vol", pump)
         self._pitch(cmd.pitch, dt)
-        rudder = self._heading(cmd.heading)
+        rudder = self._heading(cmd.heading, dt)
         v.set("c_fin", rudder)
         thr = 0.0 if cmd.thruster_w is None else max(-1.0, min(1.0, cmd.thruster_w / c.thruster_full_w))
         v.set("c_thruster_on", thr)
@@ -509,13 +591,17 @@ class Interpreter:
         v.set("c_battpos", self._battpos)
         v.set("m_battpos", self._battpos)
 
-    def _heading(self, req: tuple[str, float, float] | None) -> float:
+    def _heading(self, req: tuple[str, float, float] | None, dt: float) -> float:
         c, v = self.config, self.vars
         lim = min(c.rudder_limit_rad, v.get("u_max_fin", 0.45))
+        if req is None or req[0] != "roll":
+            self._roll_fin = None
         if req is None or req[0] == "nop":
             return 0.0
         if req[0] == "fin":
             return max(-lim, min(lim, req[1]))
+        if req[0] == "roll":
+            return self._roll_by_fin(req[1], lim, dt)
         if req[0] == "wpt":
             target = self._course_to(req[1], req[2])
         else:
@@ -523,6 +609,26 @@ class Interpreter:
         v.set("c_heading", target % (2 * math.pi))
         err = _wrap(target - v.get("m_heading", 0.0))
         fin = v.get("u_heading_ap_gain", 0.4) * err - v.get("u_heading_ap_dgain", 1.0) * self._heading_rate
+        return max(-lim, min(lim, fin))
+
+    def _roll_by_fin(self, c_roll: float, lim: float, dt: float) -> float:
+        """Hold ``c_roll`` (rad, > 0 starboard wing down). Slocum's firmware rolls the battery for this
+        (dc_c_battroll, with f_battroll_offset); this glider has a fin and no roll battery, so an integral
+        loop on the fin holds the bank a steady turn gives: in the 6-DOF model a starboard fin banks the
+        glider to port while it dives and to starboard while it climbs (slocum-g2: -5.6 / +4.9 deg at
+        0.2 rad), hence the sign by the direction of flight. A roll beyond what the fin gives saturates it."""
+        v, c = self.vars, self.config
+        v.set("c_roll", c_roll)
+        sign = 1.0 if v.get("m_pitch", 0.0) > 0 else -1.0
+        err = c_roll - v.get("m_roll", 0.0)
+        if self._roll_fin is None:
+            self._roll_fin = {}
+        # one integral for the dives and one for the climbs (the fin banks them differently), as the
+        # pitch servo keeps c_dive_battpos and c_climb_battpos
+        integ = self._roll_fin.get(sign, 0.0)
+        fin = sign * (c.roll_fin_gain * err + c.roll_fin_igain * (integ + err * max(dt, 0.0)))
+        if abs(fin) < lim:  # no wind-up against the fin's limit
+            self._roll_fin[sign] = integ + err * max(dt, 0.0)
         return max(-lim, min(lim, fin))
 
     def _course_to(self, lat: float, lon: float) -> float:
