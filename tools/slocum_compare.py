@@ -94,8 +94,17 @@ def main(argv: list[str] | None = None) -> int:
               f"current N {c.record.current_ne[0]:+.3f} E {c.record.current_ne[1]:+.3f} m/s")
         for k, (r, s) in c.table().items():
             print(f"  {k:38s} record {r:9.2f}   sim {s:9.2f}")
-        print("  surfacings (start s, duration s): record", [(round(t), round(d)) for t, d in c.rec_surfacings])
+        print("  surfacings (start s, duration s): record", [(round(t), round(d)) for t, d in c.rec_surfacings],
+              "" if c.rec_open_surfacing is None else
+              f"+ ({c.rec_open_surfacing[0]:.0f}, >= {c.rec_open_surfacing[1]:.0f}: the record ends at the surface)")
         print("                                    sim   ", [(round(t), round(d)) for t, d in c.sim_surfacings])
+        for k, row in enumerate(c.surface_phase_table()):
+            print(f"  surfacing {k + 1} phases (s, record/sim):",
+                  ", ".join(f"{n} {r:.0f}/{s_:.0f}" for n, (r, s_) in row.items()))
+        fmt = lambda a: "[" + " ".join(f"{x:.2f}" for x in a) + "]"  # noqa: E731
+        if c.rec_turn_by_heading is not None and c.sim_turn_by_heading is not None:
+            print("  turn rate by heading sector (deg/s, 0-45 ... 315-360): record", fmt(c.rec_turn_by_heading),
+                  "sim", fmt(c.sim_turn_by_heading))
         print("  mean heading per dive segment (deg): record", [round(x) for x in c.rec_segment_headings],
               "sim", [round(x) for x in c.sim_segment_headings])
         print("  surface behaviour active at (s): record", [round(t) for t in c.record.surface_active_t_s],

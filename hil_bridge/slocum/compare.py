@@ -5,7 +5,11 @@ Slocum mission with a real glider's flight record (pure: arrays in, numbers out)
   between them), their depths and the durations of the dives and climbs between them;
 * :func:`surfacings`: when the glider came within ``surface_m`` of the surface and stayed at least
   ``min_s`` (a surfacing, not the top of a yo);
-* :func:`heading_stats`: the circular mean heading, and the turn rate (deg/s) for spirals.
+* :func:`heading_stats`: the circular mean heading, and the turn rate (deg/s) for spirals;
+  :func:`resultant_length`: how much of a mean direction there is (1 straight, 0 a uniform turn: a
+  spiral's circular mean is then an accident of where its turns start and stop);
+  :func:`turn_rate_by_heading`: the median turn rate in each heading sector (uniform for a glider turning
+  at a fixed fin; a compass deviation makes the measured rate vary with the heading).
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["YoStats", "heading_stats", "surfacings", "yo_stats"]
+__all__ = ["YoStats", "heading_stats", "resultant_length", "surfacings", "turn_rate_by_heading", "yo_stats"]
 
 F = npt.NDArray[np.float64]
 
@@ -97,3 +101,31 @@ def heading_stats(t_s: F, heading_rad: F) -> tuple[float, float]:
     good = dt > 0
     rate = float(np.median(np.degrees(dh[good] / dt[good]))) if good.any() else math.nan
     return mean, rate
+
+
+def resultant_length(heading_rad: F) -> float:
+    """Mean resultant length of the headings in [0, 1]."""
+    h = heading_rad[np.isfinite(heading_rad)]
+    if len(h) == 0:
+        return math.nan
+    return float(math.hypot(float(np.mean(np.sin(h))), float(np.mean(np.cos(h)))))
+
+
+def turn_rate_by_heading(t_s: F, heading_rad: F, *, sectors: int = 8, max_dt_s: float = 10.0) -> F:
+    """Median turn rate (deg/s) in each of ``sectors`` equal heading sectors from north (NaN if empty),
+    from consecutive samples at most ``max_dt_s`` apart."""
+    ok = np.isfinite(heading_rad)
+    t, h = t_s[ok], heading_rad[ok]
+    out = np.full(sectors, np.nan)
+    if len(h) < 2:
+        return out
+    dh = (np.diff(h) + math.pi) % (2 * math.pi) - math.pi
+    dt = np.diff(t)
+    good = (dt > 0) & (dt <= max_dt_s)
+    rate = np.degrees(dh[good] / dt[good])
+    sector = ((np.degrees(h[1:][good]) % 360.0) // (360.0 / sectors)).astype(int)
+    for k in range(sectors):
+        sel = sector == k
+        if sel.any():
+            out[k] = float(np.median(rate[sel]))
+    return out

@@ -55,7 +55,7 @@ def fly(
     current_ne: tuple[float, float] = (0.0, 0.0),
     config: SlocumConfig | None = None,
     overrides: dict[str, float] | None = None,
-    vehicle: str | Path = "slocum-hybrid",
+    vehicle: str | Path = "slocum-g2",
     model: str = "6dof",
     dt_s: float = 0.2,
     altimeter_range_m: float = 60.0,

@@ -71,6 +71,11 @@ class SlocumConfig:
     which its authors matched to their glider: inibox02 surfaces when its goto_list completes while the
     yo goes on); "pump_and_pitch": both uncommanded (glidersim)."""
     vehicle_name: str = "sim"
+    pitch_settle_s: float = 8.0
+    """How long the pitch servo waits after the battery has made a correction before it looks again: the
+    glider's pitch follows a battery step with a time constant of 6-8 s (slocum-g2, 6-DOF). Slocum's
+    servo waits a computed x_pitch_ap_period (u_min/max_pitch_ap_period 2/60 s, u_pitch_correction_time_mult);
+    without the wait it corrects again while the pitch is still coming and hunts (+-10 deg)."""
     hover_for_s: float = 20.0
     """How long the depth must hold (|rate| < u_hover_rate, under water) for ``x_hover_active`` (start_when 14)."""
     roll_fin_gain: float = 1.0
@@ -182,8 +187,11 @@ class Interpreter:
         self._need_current_fix = False
         self.water_ne = (0.0, 0.0)
         self._battpos = 0.0
-        self._pitch_i = 0.0
         self._pitch_mode: tuple[str, float] | None = None
+        self._pitch_avg: list[float] = []
+        self._pitch_last_err = 0.0
+        self._pitch_next_run = -math.inf
+        self._pitch_period = 0.0
         self._once_done = False
         self._pilot_present = False
         self.cycles = 0
@@ -567,6 +575,17 @@ class Interpreter:
         return ActuatorSetpoints(pump_cc=pump, battery_m=battery, rudder_rad=rudder, thruster=thr)
 
     def _pitch(self, req: tuple[str, float] | None, dt: float) -> None:
+        """Battery position for the pitch request: ("battpos", in) directly; ("servo", rad) and ("once",
+        rad) by Slocum's pitch servo (masterdata.mi, MIT repo c50e32c): at the start of each dive or climb
+        the battery goes at once to the battpos that last held that pitch (pitch servo memory:
+        c_dive_battpos / c_climb_battpos, the running mean of battpos over u_battpos_avg_num_min cycles
+        within the deadband; 0 in at first), then each cycle outside u_pitch_ap_deadband it moves by
+        -u_pitch_ap_gain * m_pitch_error + u_pitch_ap_dgain * m_pitch_derror (m_pitch_error = m_pitch -
+        c_pitch), at most u_pitch_max_delta_battpos, and waits for the motor and the pitch to follow
+        before it looks again. "once" (use_pitch 2, "set once from curve") stops correcting once the
+        pitch has settled inside the deadband: the start from the memory plays the curve (this glider's
+        pitch per battpos depends on its pump, which one curve cannot give). The battery range here is
+        +-1 in, so masterdata's "percent delta C_BATTPOS" (of the operational range) is inches."""
         v = self.vars
         lo, hi = v.get("f_battpos_safety_min", -1.4), v.get("f_battpos_safety_max", 1.4)
         if req is None or req[0] == "nop":
@@ -575,18 +594,38 @@ class Interpreter:
             self._battpos = req[1]
             self._pitch_mode = None
         else:
+            err = v.get("m_pitch", 0.0) - req[1]
+            memory = "c_dive_battpos" if req[1] < 0 else "c_climb_battpos"
             if self._pitch_mode != req:
-                self._pitch_mode, self._pitch_i, self._once_done = req, 0.0, False
-                self._pitch_base = self._battpos
-            err = req[1] - v.get("m_pitch", 0.0)
-            if not (req[0] == "once" and self._once_done):
-                if abs(err) > v.get("u_pitch_deadband", 0.0349):
-                    self._pitch_i += err * dt
-                elif req[0] == "once":
-                    self._once_done = True
-                # battery forward (+in) puts the nose down: more nose-up error -> battery aft
-                self._battpos = self._pitch_base - (v.get("u_pitch_ap_gain", 1.0) * err
-                                                    + v.get("u_pitch_ap_igain", 0.02) * self._pitch_i)
+                self._pitch_mode, self._once_done = req, False
+                self._pitch_next_run = self.t_s + self.config.pitch_settle_s  # after the jump to the memory
+                self._pitch_avg = []
+                self._pitch_last_err = err
+                if v.get("u_use_pitch_servo_memory", 1.0):
+                    self._battpos = v.get(memory, 0.0)
+            derr = (err - self._pitch_last_err) / dt if dt > 0 else 0.0
+            self._pitch_last_err = err
+            v.set("m_pitch_error", err)
+            v.set("m_pitch_derror", derr)
+            if abs(err) > v.get("u_pitch_ap_deadband", 0.0524):
+                if not (req[0] == "once" and self._once_done) and self.t_s >= self._pitch_next_run:
+                    step = -v.get("u_pitch_ap_gain", -3.0) * err + v.get("u_pitch_ap_dgain", 1.0) * derr
+                    lim = v.get("u_pitch_max_delta_battpos", 0.2)
+                    step = max(-lim, min(lim, step))
+                    self._battpos += step
+                    # run again once the motor has made the correction and the pitch has followed
+                    travel = abs(step) / max(v.get("f_battpos_nominal_vel", 0.1), 1e-3)
+                    self._pitch_period = max(v.get("u_min_pitch_ap_period", 2.0),
+                                             travel + self.config.pitch_settle_s)
+                    self._pitch_next_run = self.t_s + self._pitch_period
+                self._pitch_avg.clear()
+            else:
+                self._pitch_avg.append(self._battpos)
+                db = v.get("u_pitch_ap_deadband", 0.0524)
+                if self.t_s >= self._pitch_next_run and abs(derr) * self.config.pitch_settle_s < db:
+                    self._once_done = True  # settled inside the deadband, not passing through it
+                if len(self._pitch_avg) >= v.get("u_battpos_avg_num_min", 5.0):
+                    v.set(memory, sum(self._pitch_avg) / len(self._pitch_avg))
         self._battpos = max(lo, min(hi, self._battpos))
         v.set("c_battpos", self._battpos)
         v.set("m_battpos", self._battpos)

@@ -32,10 +32,18 @@ DEFAULTS: Mapping[str, float] = {
     "u_mission_mode_clear": 0.0,
     "u_hover_rate": 0.05,      # m/s: slower than this counts as hovering (d/c_stop_when_hover_for)
     "u_stall_speed": 0.05,     # m/s: the same test for stalled_for (no speed-through-water sensor here)
-    "u_pitch_ap_gain": 1.0,    # battpos pitch servo: in per rad (proportional)
-    "u_pitch_ap_igain": 0.02,  # in per rad s
-    "u_pitch_ap_dgain": 0.5,   # in per rad/s
-    "u_pitch_deadband": 0.0349,  # rad: 2 deg, no correction inside
+    # the pitch servo (masterdata.mi of 2019 in the MIT repo, c50e32c): delta battpos (in) per cycle =
+    # -u_pitch_ap_gain * m_pitch_error + u_pitch_ap_dgain * m_pitch_derror, outside the deadband
+    "u_pitch_ap_gain": -3.0,          # 1/rad
+    "u_pitch_ap_dgain": 1.0,          # s/rad
+    "u_pitch_ap_deadband": 0.0524,    # rad: 3 deg
+    "u_pitch_max_delta_battpos": 0.2,  # in per autopilot run
+    "u_use_pitch_servo_memory": 1.0,  # start each dive/climb at c_dive_battpos / c_climb_battpos
+    "u_battpos_avg_num_min": 5.0,     # samples within the deadband before the memory is written
+    "u_min_pitch_ap_period": 2.0,     # s: the servo runs no more often than this
+    "f_battpos_nominal_vel": 0.1,     # in/s: the battery motor (masterdata 0.16; the vehicle profiles' 2.54 mm/s)
+    "c_dive_battpos": 0.0,
+    "c_climb_battpos": 0.0,
     "u_heading_ap_gain": 0.4,    # fin rad per rad of heading error
     "u_heading_ap_igain": 0.0,
     "u_heading_ap_dgain": 1.0,   # fin rad per rad/s

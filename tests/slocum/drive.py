@@ -24,7 +24,7 @@ NS = 1_000_000_000
 
 class Driver:
     def __init__(self, peer: FlightComputer, run_dir: Path, *, lat: float, lon: float, water_depth_m: float = 60.0,
-                 period_s: float = 4.0, vehicle: str = "slocum-hybrid") -> None:
+                 period_s: float = 4.0, vehicle: str = "slocum-g2") -> None:
         self.peer = peer
         self.frame = LocalFrame(lat, lon)
         self.t_ns = 0

@@ -19,8 +19,22 @@ else is predicted. Tolerances and why (figures measured by ``python tools/slocum
   record's climb/dive ratio is 1.2 on NSB3 and 0.8 on SPIRAL); over a whole yo it largely cancels.
 * surface behaviour (start_when 9, every 10800 s) activations within 20 s of the record's
   x_surface_active: the timer's semantics (periodic from the last activation) and the 4 s cycle.
-* arrival at the surface within 300 s: where in its yo the glider is when the timer fires (a climb lasts
-  about that long).
+* arrival at the surface within 150 s (was 300 s; measured 13, 121 and 40 s): where in its yo the glider
+  is when the timer fires decides how long its last climb is; the sim's yo phase drifts from the
+  record's by the dive/climb duration errors above over 10-18 yos.
+* the surface's phases (record: x_surface_initial_gps_is_valid, x_in_surface_dialog,
+  x_surface_final_gps_is_valid): the wait between the first fix and the dialog (masterdata's
+  gps_postfix_wait_time, 60 s) within 8 s of Comet's 64 s (the 4 s cycle rounds it up), the final fix to
+  the dive within 15 s. The phases the interpreter cannot know (the GPS's time to a fix, 65-91 s in the
+  records and one cycle in this harness; how long the person or dockserver on the Iridium line kept the
+  dialog, 476 s where keystroke_wait_time is 300 s; the Iridium hang-up and GPS re-acquisition before the
+  final fix, 100 s) are taken out of the record's 748 s, and what is left is the sim's 392 s within 20 s.
+  The record's last surfacing in each file is cut by the record's end (208 and 362 s are not durations).
+* SPIRAL's heading has no mean: it turns all the way round (resultant length 0.01 in the sim); the
+  record's 0.18, and its "mean" of 169 deg, come from a turn rate that varies 2.7x with the heading
+  (0.54 deg/s at 135-180 deg, 1.44 at 270-315), which a glider turning at a fixed fin in the water does
+  not do: the compass's deviation (heading-dependent error) does. So spiral's mean heading is not
+  compared; its turn rate is, and the sim's rate is uniform within 25% across the heading sectors.
 * mean heading under water per dive segment within 25 deg of Comet's (NSB3: one waypoint 27 km NNW in a
   cross current stronger than the glider, so the heading is the crab law's answer): a 0.05 m/s error of
   the current estimate is 11 deg of crab at 0.27 m/s, the compass and the fin loop add their wander.
@@ -100,11 +114,36 @@ def test_surfacing_times_and_intervals(cmp):
     assert all(i + 1 == 4 for _, i in c.flight.interpreter.surface_starts)
     if len(rec_on) > 1:
         assert abs(np.diff(sim_on)[0] - np.diff(rec_on)[0]) <= 20.0
-    rec_arr = [t for t, _ in c.rec_surfacings if t > 60]
+    assert c.rec_open_surfacing is not None
+    rec_arr = [t for t, _ in c.rec_surfacings if t > 60] + [c.rec_open_surfacing[0]]
     sim_arr = [t for t, _ in c.sim_surfacings]
     assert rec_arr and len(sim_arr) >= len(rec_arr)
     for r, s in zip(rec_arr, sim_arr, strict=False):
-        assert abs(s - r) <= 300.0, (name, r, s)
+        assert abs(s - r) <= 150.0, (name, r, s)
+
+
+def test_surface_phases(cmp):
+    name, c = cmp
+    rows = c.surface_phase_table()
+    assert len(rows) == len(c.record.surface_phases) >= 1
+    for row in rows:
+        rec, sim = row["postfix"]
+        assert abs(sim - rec) <= 8.0, (name, row)
+        rec, sim = row["to_dive"]
+        if math.isfinite(rec):
+            assert abs(sim - rec) <= 15.0, (name, row)
+    done = [r for r in rows if all(math.isfinite(a) for a, _ in r.values())]
+    if name == "nsb3":
+        assert len(done) == 1  # the first; the second is cut by the record's end
+    for row in done:
+        rec_total = sum(a for a, _ in row.values())
+        sim_total = sum(b for _, b in row.values())
+        # what only the GPS, the Iridium line and its user decide, out of the record's duration
+        unknown = (row["to_fix"][0] - row["to_fix"][1]) + (row["dialog"][0] - row["dialog"][1]) \
+            + (row["to_final_fix"][0] - row["to_final_fix"][1])
+        assert abs((rec_total - unknown) - sim_total) <= 20.0, (name, row)
+        surf = [d for t, d in c.rec_surfacings if t > 60]
+        assert abs(surf[0] - rec_total) <= 10.0  # the phases add up to the record's surfacing
 
 
 def test_heading_toward_the_waypoint(cmp):
@@ -113,6 +152,12 @@ def test_heading_toward_the_waypoint(cmp):
         rr, sr = c.rec_heading[1], c.sim_heading[1]
         assert rr > 0.3 and sr > 0.3  # both turn to starboard (c_fin +0.2 rad)
         assert abs(sr / rr - 1) <= 0.15, (rr, sr)
+        # no mean heading to compare: the sim turns uniformly, the record's rate depends on the heading
+        assert c.sim_heading_r < 0.05 and c.rec_heading_r < 0.3
+        sim_by, rec_by = c.sim_turn_by_heading, c.rec_turn_by_heading
+        assert sim_by is not None and rec_by is not None
+        assert np.nanmax(sim_by) / np.nanmin(sim_by) < 1.25
+        assert np.nanmax(rec_by) / np.nanmin(rec_by) > 2.0
         return
     assert len(c.rec_segment_headings) == len(c.sim_segment_headings) == 2
     for r, s in zip(c.rec_segment_headings, c.sim_segment_headings, strict=True):
