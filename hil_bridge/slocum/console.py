@@ -121,6 +121,10 @@ class Console:
         if ev.data.get("end_action") in (1, 4, 5):
             text += (f"Hit Control-R to RESUME the mission, or Control-C to END the mission "
                      f"(resumes by itself in {wait:.0f} secs)\n")
+        elif ev.data.get("end_action") == 3:
+            text += (f"Drifting until {ev.data.get('end_wpt_dist', 0.0):.0f} m from the waypoint "
+                     f"(now {fc.vars.get('m_dist_to_wpt', math.nan):.0f} m). "
+                     "Hit Control-R to RESUME the mission now, or Control-C to END the mission\n")
         self._say(text)
 
     # ------------------------------------------------------------------ keys

@@ -356,7 +356,7 @@ class Interpreter:
             self.dialogs.append(self.t_s)
         self.dialog_prints.append(self.t_s)
         self.log_event("dialog", "surface dialog", because=b.because, wait_s=wait_s,
-                       end_action=int(b.arg("end_action", 1)), again=again)
+                       end_action=int(b.arg("end_action", 1)), again=again, end_wpt_dist=b.arg("end_wpt_dist", 0.0))
 
     def dialog_over(self, b: Surface) -> None:
         """The dialog ended (resume): no more keys for it; the final GPS fix comes before the dive."""

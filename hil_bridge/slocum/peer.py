@@ -53,7 +53,8 @@ __all__ = ["SlocumFlightComputer", "SlocumSettings", "add_arguments", "make_link
 NS = 1_000_000_000
 
 _FLOATS = {"battpos_trim_in", "surface_battpos_in", "battery_m_per_in", "battery_limit_m", "pump_limit_cc",
-           "thruster_full_w", "attack_deg", "rudder_limit_rad"}
+           "thruster_full_w", "attack_deg", "rudder_limit_rad", "pitch_settle_s", "hover_for_s", "roll_fin_gain",
+           "roll_fin_igain", "battroll_roll_ratio"}
 _STRS = {"mission", "firmware", "extctl_port", "extctl_ini", "extctl_flow", "console_port", "vehicle_name",
          "stack_idle"}
 _BOOLS = {"stay_in_gliderdos", "ma_wins"}

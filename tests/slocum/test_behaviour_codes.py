@@ -285,8 +285,13 @@ def test_end_action_3_drifts_until_end_wpt_dist(tmp_path: Path) -> None:
     # masterdata: "end_action == 3 ==> stop when m_dist_to_wpt > end_wpt_dist": the glider stays at the
     # surface, drifting, until the current has carried it end_wpt_dist from its waypoint
     fc = Interpreter(parse_mission(_mission(tmp_path, DRIFT)), lat0_deg=54.0, lon0_deg=7.0)
-    _at_surface(fc, None, 0.0, 2000.0, 0.1)
+    con = Console(fc, tmp_path, vehicle="unit_test")
+    _, screen = _at_surface(fc, con, 0.0, 2000.0, 0.1)
     ph = fc.surface_phases[0]
+    # the pilot sees why the glider stays up, and how far it has drifted at each reprint
+    assert "Drifting until 100 m from the waypoint (now 6 m)" in screen  # 64 s at 0.1 m/s
+    assert "Drifting until 100 m from the waypoint (now 96 m)" in screen
+    assert "resumes by itself" not in screen
     # 100 m at 0.1 m/s: 1000 s from the start (dialog from ~64 s, the 60 s postfix wait)
     assert ph["dialog"] == pytest.approx(64.0, abs=8)
     assert ph["dialog_end"] == pytest.approx(1000.0, abs=8)
