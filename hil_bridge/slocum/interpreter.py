@@ -82,10 +82,10 @@ class SlocumConfig:
     """use_heading 2/3 on a finned glider: fin rad per rad of roll error (the fin's sign by dive/climb)..."""
     roll_fin_igain: float = 0.1
     """... and per rad s of its integral."""
-    battroll_roll_ratio: float = 0.46
+    battroll_roll_ratio: float = 0.63
     """Roll (rad) per rad of battery roll at equilibrium, for use_heading 3 on a glider with no roll battery:
-    tan(roll) = m_batt e sin(battroll) / (m g GM), with a 9 kg battery 2 cm off the axis, 65 kg and
-    z_cg 6 mm (slocum-hybrid): 9 * 0.02 / (65 * 0.006) = 0.46."""
+    tan(roll) = m_batt e sin(battroll) / (m z_cg), with a 9 kg battery 2 cm off the axis (an estimate),
+    65 kg and slocum-g2's fitted z_cg 4.4 mm: 9 * 0.02 / (65 * 0.00438) = 0.63."""
 
 
 @dataclass

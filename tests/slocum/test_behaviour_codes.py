@@ -139,7 +139,7 @@ def _roll_by_phase(f, lo: float, hi: float) -> tuple[float, float]:
 
 # within what the fin can bank a yo-ing slocum-g2 (about 3.5 deg at the fin's 0.45 rad on a 26 deg dive)
 @pytest.mark.parametrize(("mode", "value", "want"), [(2, 0.04, 0.04), (2, -0.05, -0.05),
-                                                      (3, 0.1, math.atan(0.46 * math.sin(0.1)))])
+                                                      (3, 0.07, math.atan(0.63 * math.sin(0.07)))])
 def test_use_heading_roll_and_battroll(tmp_path: Path, mode: int, value: float, want: float) -> None:
     p = _mission(tmp_path, f"""
 behavior: set_heading
