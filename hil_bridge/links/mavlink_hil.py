@@ -26,6 +26,7 @@ simulation's typed values; :class:`MavlinkCodec` owns the sequence numbers and t
 from __future__ import annotations
 
 import math
+import re
 import struct
 from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
@@ -33,10 +34,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import numba
+import numpy as np
+import numpy.typing as npt
 from fastcrc.crc16 import mcrf4xx as _mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hil_bridge.links.frames import Kinematics
+from hil_bridge.links.frames import Kinematics, KinematicsBatch
 from hil_bridge.links.profile import FieldMap, FlightComputerProfile, OutOfRange
 from sim_core.samples import AltimeterSample, DvlSample, GpsSample
 from sim_core.vehicles.base import ActuatorSetpoints
@@ -46,6 +50,10 @@ __all__ = [
     "FIELDS_BARO",
     "FIELDS_GYRO",
     "FIELDS_MAG",
+    "HIL_GPS",
+    "HIL_SENSOR",
+    "HIL_STATE_QUATERNION",
+    "SENSOR_HEAD_BYTES",
     "ActuatorDecode",
     "ChannelMap",
     "EarthField",
@@ -56,11 +64,15 @@ __all__ = [
     "hil_gps",
     "hil_gps_args",
     "hil_sensor",
+    "hil_sensor_heads",
+    "hil_sensor_payload",
     "hil_state_quaternion",
     "hil_state_quaternion_args",
+    "hil_state_quaternion_rows",
     "odometry_from_dvl",
     "pack_hil_sensor",
     "read_tlog",
+    "wire_dtype",
 ]
 
 FIELDS_ACCEL = 0x007
@@ -124,6 +136,24 @@ class EarthField:
         z = (cy * sp * cr + sy * sr) * n + (sy * sp * cr - cy * sr) * e + cp * cr * dn
         return x, y, z
 
+    def body_many(self, k: KinematicsBatch) -> npt.NDArray[np.float64]:
+        """:meth:`body` at every frame of ``k``: (n, 3), the same formulas (compiled)."""
+        return _mag_body_kernel(k.rows, self.north_g, self.east_g, self.down_g)
+
+
+@numba.njit(cache=True)
+def _mag_body_kernel(rows: npt.NDArray[np.float64], n: float, e: float, dn: float) -> npt.NDArray[np.float64]:
+    """R_nb^T B_ned per row of a :class:`KinematicsBatch` (roll, pitch, yaw in columns 9:12)."""
+    out = np.empty((rows.shape[0], 3))  # pragma: no cover (compiled)
+    for i in range(rows.shape[0]):
+        roll, pitch, yaw = rows[i, 9], rows[i, 10], rows[i, 11]
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        out[i, 0] = cy * cp * n + sy * cp * e - sp * dn
+        out[i, 1] = (cy * sp * sr - sy * cr) * n + (sy * sp * sr + cy * cr) * e + cp * sr * dn
+        out[i, 2] = (cy * sp * cr + sy * sr) * n + (sy * sp * cr - cy * sr) * e + cp * cr * dn
+    return out
+
 
 # ---------------------------------------------------------------------------------------------- encoders
 def heartbeat() -> MAVLinkMessage:
@@ -179,6 +209,7 @@ def _clip_i16(x: float) -> int:
 _FIX_TYPE = {1: 3, 2: 4, 4: 6, 5: 5}
 _MG = 1000 / 9.80665
 HIL_GPS = mavlink2.MAVLink_hil_gps_message
+HIL_SENSOR = mavlink2.MAVLink_hil_sensor_message
 HIL_STATE_QUATERNION = mavlink2.MAVLink_hil_state_quaternion_message
 
 
@@ -226,6 +257,90 @@ def hil_state_quaternion_args(time_usec: int, k: Kinematics, lat_deg: float, lon
     return (time_usec, k.quaternion, w[0], w[1], w[2], round(lat_deg * 1e7), round(lon_deg * 1e7),
             round(-k.position_ned_m[2] * 1000), _clip_i16(v[0] * 100), _clip_i16(v[1] * 100), _clip_i16(v[2] * 100),
             0, 0, _clip_i16(a[0] * _MG), _clip_i16(a[1] * _MG), _clip_i16(a[2] * _MG))
+
+
+# ----------------------------------------------------------------------------------- per-cycle tables
+_NP_CODE = {"Q": "<u8", "q": "<i8", "I": "<u4", "i": "<i4", "H": "<u2", "h": "<i2", "B": "u1", "b": "i1",
+            "f": "<f4", "d": "<f8"}
+
+
+def wire_dtype(cls: type) -> np.dtype[Any]:
+    """A message's MAVLink payload (wire order, untruncated) as a numpy structured dtype, read from
+    pymavlink's own layout of the message (``unpacker.format``, ``ordered_fieldnames``, ``array_lengths``):
+    one table, shared with pymavlink's encoder and decoder. Numeric fields only."""
+    c: Any = cls
+    tokens = re.findall(r"(\d*)([a-zA-Z])", c.unpacker.format.lstrip("<"))
+    fields: list[Any] = []
+    for name, n, (count, code) in zip(c.ordered_fieldnames, c.array_lengths, tokens, strict=True):
+        if code not in _NP_CODE or int(count or 1) != max(1, n):
+            raise TypeError(f"{c.__name__}.{name}: {count}{code} is not a numeric field")
+        fields.append((name, _NP_CODE[code], (n,)) if n else (name, _NP_CODE[code]))
+    dt = np.dtype(fields)
+    if dt.itemsize != c.unpacker.size:
+        raise TypeError(f"{c.__name__}: the wire layout is {c.unpacker.size} bytes, not {dt.itemsize}")
+    return dt
+
+
+_HIL_SENSOR_DT = wire_dtype(mavlink2.MAVLink_hil_sensor_message)
+_STATE_DT = wire_dtype(mavlink2.MAVLink_hil_state_quaternion_message)
+SENSOR_HEAD_BYTES = _HIL_SENSOR_DT.fields["abs_pressure"][1]  # type: ignore[index]
+"""HIL_SENSOR's wire bytes before the baro group: time_usec, accel, gyro, mag (44)."""
+_SENSOR_TAIL = struct.Struct("<ffffIB")
+"""The rest of HIL_SENSOR's wire layout: abs_pressure, diff_pressure, pressure_alt, temperature,
+fields_updated, id (from the same table: checked at import below)."""
+assert SENSOR_HEAD_BYTES + _SENSOR_TAIL.size == _HIL_SENSOR_DT.itemsize
+
+
+def _clip_i16_many(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """:func:`_clip_i16` elementwise (round half to even as ``round``; non-finite to 0)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isfinite(x), np.clip(np.rint(x), -32768, 32767), 0.0)
+
+
+def hil_sensor_heads(usec: Sequence[int], k: KinematicsBatch, mag_body: npt.NDArray[np.float64]) -> bytes:
+    """The first :data:`SENSOR_HEAD_BYTES` of HIL_SENSOR's payload for each frame of ``k``, back to back:
+    time_usec, the specific force, the body rates and ``mag_body`` (n, 3) as :func:`hil_sensor` packs them
+    (float32 by the IEEE cast, as ``struct``)."""
+    n = len(usec)
+    a = np.empty(n, _HIL_SENSOR_DT)
+    a["time_usec"] = usec
+    f, w = k.specific_force_body_m_s2, k.rates_body_rad_s
+    for i, name in enumerate(("xacc", "yacc", "zacc")):
+        a[name] = f[:, i]
+    for i, name in enumerate(("xgyro", "ygyro", "zgyro")):
+        a[name] = w[:, i]
+    for i, name in enumerate(("xmag", "ymag", "zmag")):
+        a[name] = mag_body[:, i]
+    return np.ascontiguousarray(a.view(np.uint8).reshape(n, -1)[:, :SENSOR_HEAD_BYTES]).tobytes()
+
+
+def hil_sensor_payload(head: bytes, *, abs_pressure_hpa: float | None, temperature_c: float, depth_m: float,
+                       sensor_id: int = 0) -> bytes:
+    """One HIL_SENSOR payload (untruncated) from its head (:func:`hil_sensor_heads`) and the baro group."""
+    fields = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG
+    if abs_pressure_hpa is None:
+        return head + _SENSOR_TAIL.pack(0.0, 0.0, 0.0, temperature_c, fields, sensor_id)
+    return head + _SENSOR_TAIL.pack(abs_pressure_hpa, 0.0, -depth_m, temperature_c, fields | FIELDS_BARO, sensor_id)
+
+
+def hil_state_quaternion_rows(usec: Sequence[int], k: KinematicsBatch, lat_deg: npt.NDArray[np.float64],
+                              lon_deg: npt.NDArray[np.float64]) -> bytes:
+    """HIL_STATE_QUATERNION payloads (untruncated, back to back) for each frame of ``k``: the fields of
+    :func:`hil_state_quaternion_args`, vectorised (the same rounding: half to even; int16 clipped)."""
+    n = len(usec)
+    a = np.zeros(n, _STATE_DT)
+    a["time_usec"] = usec
+    a["attitude_quaternion"] = k.quaternion
+    w = k.rates_body_rad_s
+    a["rollspeed"], a["pitchspeed"], a["yawspeed"] = w[:, 0], w[:, 1], w[:, 2]
+    a["lat"] = np.rint(lat_deg * 1e7)
+    a["lon"] = np.rint(lon_deg * 1e7)
+    a["alt"] = np.rint(-k.position_ned_m[:, 2] * 1000)
+    v, acc = k.velocity_ned_m_s, k.accel_ned_m_s2
+    for i, (vn, an) in enumerate((("vx", "xacc"), ("vy", "yacc"), ("vz", "zacc"))):
+        a[vn] = _clip_i16_many(v[:, i] * 100)
+        a[an] = _clip_i16_many(acc[:, i] * _MG)
+    return a.tobytes()
 
 
 def hil_state_quaternion(time_usec: int, k: Kinematics, lat_deg: float, lon_deg: float) -> MAVLinkMessage:
@@ -280,6 +395,17 @@ class ChannelMap:
             else:
                 maps.append((m, int(m.field.removeprefix("control"))))
         self._maps = tuple(maps)
+        self._last: tuple[tuple[float, ...], tuple[ActuatorSetpoints | None, tuple[str, ...], str]] | None = None
+
+    def apply_cached(self, values: tuple[float, ...]) -> tuple[ActuatorSetpoints | None, tuple[str, ...], str]:
+        """:meth:`apply`, reusing the last result when the values are the same (an autopilot's outputs
+        often hold still for many steps: saturated, disarmed, at rest)."""
+        last = self._last
+        if last is not None and last[0] == values:
+            return last[1]
+        out = self.apply(values)
+        self._last = (values, out)
+        return out
 
     def apply(self, values: Sequence[float]) -> tuple[ActuatorSetpoints | None, tuple[str, ...], str]:
         """Setpoints from the channel values; (setpoints or None, names clamped, why rejected)."""
@@ -300,8 +426,12 @@ class ChannelMap:
 
 
 # ---------------------------------------------------------------------------------------------- the codec
-_HDR2 = struct.Struct("<BBBBBBBHB")
 _FAST_IN = {mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS}
+_HAC: struct.Struct = mavlink2.MAVLink_hil_actuator_controls_message.unpacker
+_HAC_FRAME = 12 + _HAC.size
+_HAC_LEN_FLAGS = bytes((_HAC.size, 0))
+_HAC_ID = mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS.to_bytes(3, "little")
+_HAC_EXTRA = bytes([mavlink2.MAVLink_hil_actuator_controls_message.crc_extra])
 
 
 def _crc16(data: bytes) -> int:
@@ -315,7 +445,7 @@ class FastMessage:
 
     __slots__ = ("_buf", "_type", "controls", "flags", "mode", "time_usec")
 
-    def __init__(self, kind: str, buf: bytes, time_usec: int, flags: int, controls: list[float],  # noqa: PLR0917
+    def __init__(self, kind: str, buf: bytes, time_usec: int, flags: int, controls: tuple[float, ...],  # noqa: PLR0917
                  mode: int) -> None:
         self._type, self._buf = kind, buf
         self.time_usec, self.flags, self.controls, self.mode = time_usec, flags, controls, mode
@@ -345,7 +475,7 @@ class MavlinkCodec:
         self.counts: Counter[str] = Counter()
         self._buf = bytearray()
         self._in_garbage = False
-        self._packers: dict[type, tuple[struct.Struct, bytes, int, int]] = {}
+        self._specs: dict[type, tuple[bytes, bytes]] = {}
         self._plans: dict[type, tuple[tuple[int, int], ...]] = {}
 
     def pack(self, msg: MAVLinkMessage) -> bytes:
@@ -384,23 +514,39 @@ class MavlinkCodec:
     def pack_fields(self, cls: type, *wire_values: Any) -> bytes:
         """A frame of message class ``cls`` from its fields in WIRE order (``cls.ordered_fieldnames``,
         arrays flattened): the same bytes as ``pack(cls(...))`` in a few microseconds."""
-        entry = self._packers.get(cls)
-        if entry is None:
+        c: Any = cls
+        return self.frame(cls, c.unpacker.pack(*wire_values))
+
+    def frame(self, cls: type, payload: bytes) -> bytes:
+        """A MAVLink 2 frame of ``cls`` around its untruncated wire ``payload`` (pymavlink's framing:
+        trailing zero bytes cut, at least one kept; header; CRC-16/MCRF4XX over header, payload and
+        the message's CRC extra), with the next sequence number."""
+        spec = self._specs.get(cls)
+        if spec is None:
             c: Any = cls
-            entry = (c.unpacker, bytes([c.crc_extra]), c.id & 0xFFFF, c.id >> 16)
-            self._packers[cls] = entry
-        st, extra, lo, hi = entry
-        payload = st.pack(*wire_values).rstrip(b"\0") or b"\0"
+            spec = (bytes([c.crc_extra]), bytes([self.mav.srcSystem, self.mav.srcComponent, c.id & 0xFF,
+                                                 (c.id >> 8) & 0xFF, c.id >> 16]))
+            self._specs[cls] = spec
+        p = payload.rstrip(b"\0") or b"\0"
         mav = self.mav
-        body = _HDR2.pack(0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, lo, hi) + payload
-        mav.seq = (mav.seq + 1) % 256
-        return body + _crc16(body[1:] + extra).to_bytes(2, "little")
+        seq = mav.seq
+        mav.seq = (seq + 1) % 256
+        body = bytes((len(p), 0, 0, seq)) + spec[1] + p
+        return b"\xfd" + body + _mcrf4xx(body + spec[0]).to_bytes(2, "little")
 
     def parse(self, data: bytes) -> Iterator[Any]:
         """The good messages in ``data`` (any chunking); bad input is counted and skipped."""
         buf = self._buf
-        buf += data
         counts = self.counts
+        if not buf and len(data) == _HAC_FRAME and data[:1] == b"\xfd" and data[1:3] == _HAC_LEN_FLAGS \
+                and data[7:10] == _HAC_ID and _crc16(data[1:-2] + _HAC_EXTRA) == data[-2] | data[-1] << 8:
+            # the common case: exactly one whole untruncated HIL_ACTUATOR_CONTROLS (every step's answer)
+            v = _HAC.unpack_from(data, 10)
+            counts["frames_in"] += 1
+            counts["in_HIL_ACTUATOR_CONTROLS"] += 1
+            yield FastMessage("HIL_ACTUATOR_CONTROLS", bytes(data), v[0], v[1], v[2:18], v[18])
+            return
+        buf += data
         while buf:
             if buf[0] not in (0xFD, 0xFE):
                 i1, i2 = buf.find(0xFD), buf.find(0xFE)
@@ -442,7 +588,7 @@ class MavlinkCodec:
                 v = cls.unpacker.unpack(payload)
                 counts["frames_in"] += 1
                 counts["in_HIL_ACTUATOR_CONTROLS"] += 1
-                yield FastMessage("HIL_ACTUATOR_CONTROLS", frame, v[0], v[1], list(v[2:18]), v[18])
+                yield FastMessage("HIL_ACTUATOR_CONTROLS", frame, v[0], v[1], v[2:18], v[18])
                 continue
             yield from self._pymavlink(frame)
 
@@ -468,7 +614,7 @@ class MavlinkCodec:
 
 def decode_actuators(msg: Any, channels: ChannelMap) -> ActuatorDecode:
     """HIL_ACTUATOR_CONTROLS through the channel map."""
-    sp, clamped, why = channels.apply(list(msg.controls))
+    sp, clamped, why = channels.apply_cached(tuple(msg.controls))
     return ActuatorDecode(int(msg.time_usec), bool(msg.mode & MODE_ARMED), bool(msg.flags & FLAG_LOCKSTEP),
                           sp, clamped, why)
 
@@ -478,25 +624,43 @@ class TlogWriter:
     """A ``.tlog``: each record ``struct.pack('>Q', usec) + msgbuf`` (what mavutil replays).
 
     ``usec`` is the simulation time (UTC of the run's start plus simulation time): two runs with one
-    seed write the same bytes.
+    seed write the same bytes. Records are gathered in memory and written ``flush_bytes`` at a time
+    (one write per few hundred autopilot steps, not one per message); :meth:`flush` and
+    :meth:`close` write the rest.
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, flush_bytes: int = 1 << 16) -> None:
         self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
         self._f: BinaryIO | None = path.open("wb")
+        self._buf = bytearray()
+        self._flush_bytes = flush_bytes
         self.records = 0
 
     def write(self, usec: int, msgbuf: bytes) -> None:
         if self._f is None:
             return
-        self._f.write(struct.pack(">Q", usec) + msgbuf)
+        buf = self._buf
+        buf += _TLOG_STAMP.pack(usec)
+        buf += msgbuf
         self.records += 1
+        if len(buf) >= self._flush_bytes:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write what is gathered."""
+        if self._f is not None and self._buf:
+            self._f.write(self._buf)
+            self._buf.clear()
 
     def close(self) -> None:
         if self._f is not None:
+            self.flush()
             self._f.close()
             self._f = None
+
+
+_TLOG_STAMP = struct.Struct(">Q")
 
 
 def read_tlog(path: Path) -> list[Any]:

@@ -38,11 +38,15 @@ from pathlib import Path
 from typing import Any, ClassVar
 from urllib.parse import urlsplit, urlunsplit
 
+import numpy as np
+
 from hil_bridge.links.autopilot import AutopilotLink, Settings
-from hil_bridge.links.frames import FrameClock, Kinematics
+from hil_bridge.links.frames import FrameClock, KinematicsBatch
 from hil_bridge.links.mavlink_hil import (
     HIL_GPS,
+    HIL_SENSOR,
     HIL_STATE_QUATERNION,
+    SENSOR_HEAD_BYTES,
     ChannelMap,
     EarthField,
     MavlinkCodec,
@@ -50,9 +54,10 @@ from hil_bridge.links.mavlink_hil import (
     decode_actuators,
     distance_sensor,
     hil_gps_args,
-    hil_state_quaternion_args,
+    hil_sensor_heads,
+    hil_sensor_payload,
+    hil_state_quaternion_rows,
     odometry_from_dvl,
-    pack_hil_sensor,
 )
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
@@ -67,6 +72,25 @@ MSG_HIL_GPS = 113
 MSG_DISTANCE_SENSOR = 132
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED = 0, 3
+_STATE_BYTES = HIL_STATE_QUATERNION.unpacker.size
+
+
+class _Steps:
+    """The steps ``j0..j1`` of the cycle just simulated, worked out at once when the cycle is ready:
+    the interpolated states (:meth:`~hil_bridge.links.frames.CycleInterpolator.at_frames`), the
+    magnetometer, HIL_SENSOR's payload heads and, once PX4 asks for ground truth, the
+    HIL_STATE_QUATERNION payloads. Playing step j is then slicing these (the baro group, the
+    schedules and the framing stay per step)."""
+
+    __slots__ = ("depth", "gen", "heads", "j0", "j1", "k", "state", "t_ns", "us")
+
+    def __init__(self, j0: int, gen: int, k: KinematicsBatch, heads: bytes) -> None:
+        self.j0, self.j1, self.gen, self.k = j0, j0 + len(k) - 1, gen, k
+        self.t_ns = k.t_ns
+        self.us = [t // 1000 for t in k.t_ns]
+        self.depth: list[float] = k.rows[:, 2].tolist()
+        self.heads = heads
+        self.state: bytes | None = None
 
 
 class Px4Settings:
@@ -152,6 +176,13 @@ class Px4Link(AutopilotLink):
         self._out: list[bytes] = []
         self._geo0: tuple[int, float, float] | None = None
         self._geo1: tuple[int, float, float] | None = None
+        self._steps: _Steps | None = None
+        self._gen = 0
+        """Bumped when the step clock is rebased (a new HIL_SENSOR interval): the table is stale."""
+        self._due_last = -1
+        """The last step due at the simulated time (``clock.last_due(world_ns)``)."""
+        self._frame_ns = 0
+        """The time of the last step played (``clock.time_ns(clock.index)``)."""
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -163,6 +194,7 @@ class Px4Link(AutopilotLink):
             self.tlog = TlogWriter(Path(ctx.run_dir) / f"{self.name}.tlog")
         self.clock = FrameClock(ctx.t0_ns)
         self.clock.set_period(self.interval_us * 1000)
+        self._frame_ns = ctx.t0_ns
         self._tlog_base_us, self._t0_ns = ctx.start_utc_ns // 1000, ctx.t0_ns
         # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
         self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
@@ -220,6 +252,8 @@ class Px4Link(AutopilotLink):
         lat, lon, _ = self.context.frame.to_geodetic(k1.position_ned_m[0], k1.position_ned_m[1], 0.0)
         self._geo0 = self._geo1 if self._geo1 is not None else (t_ns, float(lat), float(lon))
         self._geo1 = (t_ns, float(lat), float(lon))
+        self._steps = None  # a new cycle: new states
+        self._set_due()
         if not self.profile.lockstep:  # HITL: PX4 runs on its own clock, every due step goes out now
             while self._frame_due():
                 self._play_frame()
@@ -229,63 +263,93 @@ class Px4Link(AutopilotLink):
     def _lockstep_wanted(self) -> bool:
         return self.profile.lockstep and self._answered_first and self._lockstep_peer
 
+    def _set_due(self) -> None:
+        c = self.clock
+        self._due_last = c.last_due(self._world_ns) if c is not None and self._world_ns is not None else -1
+
     def _frame_due(self) -> bool:
         c = self.clock
-        return c is not None and self._world_ns is not None and c.due(c.index + 1, self._world_ns)
+        return c is not None and c.index < self._due_last
+
+    def _table(self, j: int) -> _Steps:
+        """The steps from ``j`` to the last one due, computed at once (see :class:`_Steps`)."""
+        c = self.clock
+        assert c is not None and self.earth is not None
+        n0, step, den = c.times(j)
+        k = self.interp.at_frames(n0, step, self._due_last - j + 1, den)
+        tab = _Steps(j, self._gen, k, b"")
+        tab.heads = hil_sensor_heads(tab.us, k, self.earth.body_many(k))
+        self._steps = tab
+        return tab
+
+    def _state_rows(self, tab: _Steps) -> bytes:
+        """The table's HIL_STATE_QUATERNION payloads (lat/lon linear between the cycle ends' geodesy)."""
+        g0, g1 = self._geo0, self._geo1
+        assert g0 is not None and g1 is not None
+        if g1[0] == g0[0]:
+            a = np.ones(len(tab.t_ns))
+        else:  # exact integer offsets, one correctly rounded division each (as int / int)
+            a = np.array([t - g0[0] for t in tab.t_ns], dtype=np.float64) / float(g1[0] - g0[0])
+        lat, lon = g0[1] + (g1[1] - g0[1]) * a, g0[2] + (g1[2] - g0[2]) * a
+        tab.state = hil_state_quaternion_rows(tab.us, tab.k, lat, lon)
+        return tab.state
 
     def _play_frame(self) -> None:
         """Send the next step's messages (HIL_SENSOR last: it is what PX4 steps on)."""
         c = self.clock
-        assert c is not None and self.earth is not None
+        assert c is not None
         j = c.index + 1
-        num, den = c.time(j)
-        k = self.interp.at(num, den)
+        tab = self._steps
+        if tab is None or tab.gen != self._gen or not tab.j0 <= j <= tab.j1:
+            tab = self._table(j)
+        i = j - tab.j0
         c.index = j
-        t_ns = k.t_ns
-        us = self._usec(t_ns)
-        depth = k.position_ned_m[2]
+        t_ns = tab.t_ns[i]
+        self._frame_ns = t_ns
+        us = tab.us[i]
+        depth = tab.depth[i]
+        codec = self.codec
         if self.state_interval_us and us >= self._next_state_us:
-            lat, lon = self._latlon(t_ns)
-            self._queue(self.codec.pack_args(HIL_STATE_QUATERNION, *hil_state_quaternion_args(us, k, lat, lon)), t_ns)
+            rows = tab.state if tab.state is not None else self._state_rows(tab)
+            self._queue(codec.frame(HIL_STATE_QUATERNION, rows[i * _STATE_BYTES:(i + 1) * _STATE_BYTES]), t_ns)
             self._next_state_us = _next_tick(self._next_state_us, self.state_interval_us, us)
-        self._gps_messages(us, t_ns, k)
-        for a in self._take(self.alt_new, t_ns):
-            self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
-                                       max_m=self.cfg.rangefinder_max_m), t_ns, flush=False)
-        for d in self._take(self.dvl_new, t_ns):
-            m = odometry_from_dvl(us, d, std_m_s=self.cfg.dvl_std_m_s)
-            if m is not None:
-                self._send(m, t_ns, flush=False)
-            else:
-                self.counts["dvl_without_bottom"] += 1
+        if self.gps is not None:
+            self._gps_messages(us, t_ns, tab, i)
+        if self.alt_new and self.alt_new[0].t_ns <= t_ns:
+            for a in self._take(self.alt_new, t_ns):
+                self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
+                                           max_m=self.cfg.rangefinder_max_m), t_ns, flush=False)
+        if self.dvl_new and self.dvl_new[0].t_ns <= t_ns:
+            for d in self._take(self.dvl_new, t_ns):
+                m = odometry_from_dvl(us, d, std_m_s=self.cfg.dvl_std_m_s)
+                if m is not None:
+                    self._send(m, t_ns, flush=False)
+                else:
+                    self.counts["dvl_without_bottom"] += 1
         baro = None
         if us >= self._next_baro_us:
             baro = self.abs_pressure_hpa(depth)
             self._next_baro_us = _next_tick(self._next_baro_us, self.cfg.baro_interval_us, us)
-        self._queue(pack_hil_sensor(self.codec, us, k, self.earth.body(k), abs_pressure_hpa=baro,
-                                    temperature_c=self.temperature_c, depth_m=depth), t_ns)
+        head = tab.heads[i * SENSOR_HEAD_BYTES:(i + 1) * SENSOR_HEAD_BYTES]
+        self._queue(codec.frame(HIL_SENSOR, hil_sensor_payload(head, abs_pressure_hpa=baro,
+                                                               temperature_c=self.temperature_c, depth_m=depth)), t_ns)
         self._flush()
         self.counts["steps"] += 1
         self._awaiting = True
         self._sent_wall_ns = self.wall_ns()
-
-    def _latlon(self, t_ns: int) -> tuple[float, float]:
-        g0, g1 = self._geo0, self._geo1
-        assert g0 is not None and g1 is not None
-        a = 1.0 if g1[0] == g0[0] else (t_ns - g0[0]) / (g1[0] - g0[0])
-        return g0[1] + (g1[1] - g0[1]) * a, g0[2] + (g1[2] - g0[2]) * a
 
     @staticmethod
     def _take(queue: list[Any], t_ns: int) -> Iterator[Any]:
         while queue and queue[0].t_ns <= t_ns:
             yield queue.pop(0)
 
-    def _gps_messages(self, us: int, t_ns: int, k: Kinematics) -> None:
-        fresh = list(self._take(self.gps_new, t_ns))
+    def _gps_messages(self, us: int, t_ns: int, tab: _Steps, i: int) -> None:
+        fresh = list(self._take(self.gps_new, t_ns)) if self.gps_new else []
         if self.gps is None or self.gps.t_ns > t_ns:
             return
         if fresh or us >= self._next_gps_us:
-            args = hil_gps_args(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s)
+            vn, ve, vd = tab.k.velocity_ned_m_s[i].tolist()
+            args = hil_gps_args(us, fresh[-1] if fresh else self.gps, (vn, ve, vd))
             self._queue(self.codec.pack_args(HIL_GPS, *args), t_ns)
             self._next_gps_us = _next_tick(self._next_gps_us, self.cfg.gps_interval_us, us)
 
@@ -369,7 +433,7 @@ class Px4Link(AutopilotLink):
 
     def _handle(self, msg: Any, t_ns: int) -> None:
         if self.tlog is not None:
-            self.tlog.write(self._tlog_usec(self._last_frame_ns()), bytes(msg.get_msgbuf()))
+            self.tlog.write(self._tlog_usec(self._frame_ns), bytes(msg.get_msgbuf()))
         t = msg.get_type()
         if t == "HEARTBEAT":
             self._heartbeats += 1
@@ -398,8 +462,7 @@ class Px4Link(AutopilotLink):
             self.counts["ignored"] += 1
 
     def _last_frame_ns(self) -> int:
-        c = self.clock
-        return c.time_ns(c.index) if c is not None else 0
+        return self._frame_ns
 
     def _command_long(self, msg: Any) -> None:
         from pymavlink.dialects.v20 import common as mavlink2
@@ -414,7 +477,9 @@ class Px4Link(AutopilotLink):
                     result = MAV_RESULT_ACCEPTED
                 elif mid == MSG_HIL_SENSOR and us > 0 and self.clock is not None:
                     self.interval_us = us
-                    self.clock.set_period(us * 1000)
+                    if self.clock.set_period(us * 1000):
+                        self._gen += 1
+                        self._set_due()
                     result = MAV_RESULT_ACCEPTED
             self.counts["set_message_interval"] += 1
         ack = mavlink2.MAVLink_command_ack_message(msg.command, result, 0, 0, msg.get_srcSystem(),

@@ -29,6 +29,8 @@ from hil_bridge.transports.base import Option, ParsedUrl, Transport, parse_bool
 __all__ = ["TcpTransport", "UdpTransport", "resolve", "split_host_port"]
 
 LOOPBACK = "127.0.0.1"
+ACCEPT_EVERY_NS = 20_000_000
+"""How often a TCP server's send() looks for new clients (pump() looks every time)."""
 
 
 def split_host_port(url: str, location: str, *, default_host: str = LOOPBACK) -> tuple[str, int]:
@@ -200,6 +202,7 @@ class TcpTransport(Transport[bytes]):
         self._connecting: socket.socket | None = None
         self._target: tuple[str, int] = (host, port)
         self._next_try_ns = 0
+        self._next_accept_ns = 0
         self._rr = 0
         self.connects = 0
         self.disconnects = 0
@@ -280,17 +283,22 @@ class TcpTransport(Transport[bytes]):
         else:
             s.close()
 
+    def _accept(self) -> None:
+        assert self._server is not None
+        while True:
+            try:
+                s, _ = self._server.accept()
+            except (BlockingIOError, InterruptedError):
+                break
+            s.setblocking(False)
+            s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._conns.append(_Conn(s))
+            self.connects += 1
+        self._next_accept_ns = time.monotonic_ns() + ACCEPT_EVERY_NS
+
     def _pump(self) -> None:
         if self._server is not None:
-            while True:
-                try:
-                    s, _ = self._server.accept()
-                except (BlockingIOError, InterruptedError):
-                    break
-                s.setblocking(False)
-                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-                self._conns.append(_Conn(s))
-                self.connects += 1
+            self._accept()
         elif not self._conns:
             if self._connecting is not None:
                 self._check_connecting()
@@ -319,15 +327,32 @@ class TcpTransport(Transport[bytes]):
             c.sock.close()
 
     def _send(self, item: bytes) -> str | None:
-        self._pump()
+        # a server looks for new clients at most every ACCEPT_EVERY_NS from here (pump() always does):
+        # an accept() per send was one more system call per message of a lockstep link
+        if self._server is not None:
+            if not self._conns or time.monotonic_ns() >= self._next_accept_ns:
+                self._accept()
+        elif not self._conns:
+            self._pump()
         if not self._conns:
             return "not connected"
         taken = 0
-        for c in self._conns:
-            if len(c.out) + len(item) > self.max_backlog:
-                continue
-            c.out += item
-            self._flush(c)
+        for c in tuple(self._conns):  # (a failed send drops its connection from the list)
+            if c.out:
+                if len(c.out) + len(item) > self.max_backlog:
+                    continue
+                c.out += item
+                self._flush(c)
+            else:  # nothing queued: straight to the socket, the rest (if any) queued
+                try:
+                    n = c.sock.send(item)
+                except (BlockingIOError, InterruptedError):
+                    n = 0
+                except OSError:
+                    self._drop_conn(c)
+                    continue
+                if n < len(item):
+                    c.out += item[n:]
             taken += 1
         return None if taken else "peer not reading"
 
