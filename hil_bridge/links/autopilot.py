@@ -16,6 +16,9 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any, ClassVar
 
+import numpy as np
+import numpy.typing as npt
+
 from hil_bridge.errors import ConfigError
 from hil_bridge.links.frames import CycleInterpolator
 from hil_bridge.links.profile import Failsafe, FlightComputerProfile
@@ -187,6 +190,13 @@ class AutopilotLink(FlightComputer):
         if p is not None and math.isfinite(p.pressure_dbar):
             return p.absolute_dbar * 100.0
         return ATMOSPHERE_HPA + WATER_DENSITY_KG_M3 * 9.80665 * max(0.0, depth_m) / 100.0
+
+    def abs_pressure_hpa_many(self, depth_m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """:meth:`abs_pressure_hpa` at many depths (the same arithmetic, elementwise)."""
+        p = self.pressure
+        if p is not None and math.isfinite(p.pressure_dbar):
+            return np.full(len(depth_m), p.absolute_dbar * 100.0)
+        return ATMOSPHERE_HPA + WATER_DENSITY_KG_M3 * 9.80665 * np.fmax(0.0, depth_m) / 100.0
 
     def base_summary(self) -> dict[str, Any]:
         return {"counts": dict(sorted(self.counts.items())), "events": self.events[-20:],

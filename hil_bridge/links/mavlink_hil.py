@@ -53,7 +53,6 @@ __all__ = [
     "HIL_GPS",
     "HIL_SENSOR",
     "HIL_STATE_QUATERNION",
-    "SENSOR_HEAD_BYTES",
     "ActuatorDecode",
     "ChannelMap",
     "EarthField",
@@ -64,8 +63,8 @@ __all__ = [
     "hil_gps",
     "hil_gps_args",
     "hil_sensor",
-    "hil_sensor_heads",
-    "hil_sensor_payload",
+    "frame_px4_steps",
+    "hil_sensor_rows",
     "hil_state_quaternion",
     "hil_state_quaternion_args",
     "hil_state_quaternion_rows",
@@ -283,12 +282,6 @@ def wire_dtype(cls: type) -> np.dtype[Any]:
 
 _HIL_SENSOR_DT = wire_dtype(mavlink2.MAVLink_hil_sensor_message)
 _STATE_DT = wire_dtype(mavlink2.MAVLink_hil_state_quaternion_message)
-SENSOR_HEAD_BYTES = _HIL_SENSOR_DT.fields["abs_pressure"][1]  # type: ignore[index]
-"""HIL_SENSOR's wire bytes before the baro group: time_usec, accel, gyro, mag (44)."""
-_SENSOR_TAIL = struct.Struct("<ffffIB")
-"""The rest of HIL_SENSOR's wire layout: abs_pressure, diff_pressure, pressure_alt, temperature,
-fields_updated, id (from the same table: checked at import below)."""
-assert SENSOR_HEAD_BYTES + _SENSOR_TAIL.size == _HIL_SENSOR_DT.itemsize
 
 
 def _clip_i16_many(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -297,50 +290,161 @@ def _clip_i16_many(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         return np.where(np.isfinite(x), np.clip(np.rint(x), -32768, 32767), 0.0)
 
 
-def hil_sensor_heads(usec: Sequence[int], k: KinematicsBatch, mag_body: npt.NDArray[np.float64]) -> bytes:
-    """The first :data:`SENSOR_HEAD_BYTES` of HIL_SENSOR's payload for each frame of ``k``, back to back:
-    time_usec, the specific force, the body rates and ``mag_body`` (n, 3) as :func:`hil_sensor` packs them
-    (float32 by the IEEE cast, as ``struct``)."""
+# the same layouts seen as blocks of one type (checked against pymavlink's at import: same offsets)
+_SENSOR_BLOCKS = np.dtype([("time_usec", "<u8"), ("f", "<f4", (13,)), ("fields_updated", "<u4"), ("id", "u1")])
+_STATE_BLOCKS = np.dtype([("time_usec", "<u8"), ("f", "<f4", (7,)), ("i", "<i4", (3,)), ("v", "<i2", (3,)),
+                          ("airspeed", "<u2", (2,)), ("acc", "<i2", (3,))])
+assert _SENSOR_BLOCKS.itemsize == _HIL_SENSOR_DT.itemsize and _STATE_BLOCKS.itemsize == _STATE_DT.itemsize
+assert _HIL_SENSOR_DT.fields["fields_updated"][1] == _SENSOR_BLOCKS.fields["fields_updated"][1]  # type: ignore[index]
+assert _STATE_DT.fields["lat"][1] == _STATE_BLOCKS.fields["i"][1]  # type: ignore[index]
+assert _STATE_DT.fields["vx"][1] == _STATE_BLOCKS.fields["v"][1]  # type: ignore[index]
+assert _STATE_DT.fields["xacc"][1] == _STATE_BLOCKS.fields["acc"][1]  # type: ignore[index]
+_FORCE_RATES = [19, 20, 21, 16, 17, 18]
+"""KinematicsBatch columns of xacc..zacc, xgyro..zgyro in HIL_SENSOR's order."""
+
+
+def hil_sensor_rows(usec: Sequence[int], k: KinematicsBatch, mag_body: npt.NDArray[np.float64], *,
+                    abs_pressure_hpa: npt.NDArray[np.float64], temperature_c: float,
+                    sensor_id: int = 0) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+    """HIL_SENSOR payloads (untruncated wire layout, one row of bytes per frame of ``k``) without and with
+    the baro group: the fields :func:`hil_sensor` gives, vectorised (float32 by the IEEE cast, as
+    ``struct``); ``abs_pressure_hpa`` per frame, pressure_alt = -depth."""
     n = len(usec)
-    a = np.empty(n, _HIL_SENSOR_DT)
+    a = np.zeros(n, _SENSOR_BLOCKS)
     a["time_usec"] = usec
-    f, w = k.specific_force_body_m_s2, k.rates_body_rad_s
-    for i, name in enumerate(("xacc", "yacc", "zacc")):
-        a[name] = f[:, i]
-    for i, name in enumerate(("xgyro", "ygyro", "zgyro")):
-        a[name] = w[:, i]
-    for i, name in enumerate(("xmag", "ymag", "zmag")):
-        a[name] = mag_body[:, i]
-    return np.ascontiguousarray(a.view(np.uint8).reshape(n, -1)[:, :SENSOR_HEAD_BYTES]).tobytes()
-
-
-def hil_sensor_payload(head: bytes, *, abs_pressure_hpa: float | None, temperature_c: float, depth_m: float,
-                       sensor_id: int = 0) -> bytes:
-    """One HIL_SENSOR payload (untruncated) from its head (:func:`hil_sensor_heads`) and the baro group."""
-    fields = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG
-    if abs_pressure_hpa is None:
-        return head + _SENSOR_TAIL.pack(0.0, 0.0, 0.0, temperature_c, fields, sensor_id)
-    return head + _SENSOR_TAIL.pack(abs_pressure_hpa, 0.0, -depth_m, temperature_c, fields | FIELDS_BARO, sensor_id)
+    f = a["f"]
+    f[:, 0:6] = k.rows[:, _FORCE_RATES]
+    f[:, 6:9] = mag_body
+    f[:, 12] = temperature_c
+    a["fields_updated"] = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG
+    a["id"] = sensor_id
+    b = a.copy()
+    b["f"][:, 9] = abs_pressure_hpa
+    b["f"][:, 11] = -k.rows[:, 2]
+    b["fields_updated"] = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG | FIELDS_BARO
+    return a.view(np.uint8).reshape(n, -1), b.view(np.uint8).reshape(n, -1)
 
 
 def hil_state_quaternion_rows(usec: Sequence[int], k: KinematicsBatch, lat_deg: npt.NDArray[np.float64],
-                              lon_deg: npt.NDArray[np.float64]) -> bytes:
-    """HIL_STATE_QUATERNION payloads (untruncated, back to back) for each frame of ``k``: the fields of
-    :func:`hil_state_quaternion_args`, vectorised (the same rounding: half to even; int16 clipped)."""
+                              lon_deg: npt.NDArray[np.float64]) -> npt.NDArray[np.uint8]:
+    """HIL_STATE_QUATERNION payloads (untruncated wire layout, one row of bytes per frame of ``k``): the
+    fields of :func:`hil_state_quaternion_args`, vectorised (the same rounding: half to even; int16 clipped)."""
     n = len(usec)
-    a = np.zeros(n, _STATE_DT)
+    a = np.zeros(n, _STATE_BLOCKS)
     a["time_usec"] = usec
-    a["attitude_quaternion"] = k.quaternion
-    w = k.rates_body_rad_s
-    a["rollspeed"], a["pitchspeed"], a["yawspeed"] = w[:, 0], w[:, 1], w[:, 2]
-    a["lat"] = np.rint(lat_deg * 1e7)
-    a["lon"] = np.rint(lon_deg * 1e7)
-    a["alt"] = np.rint(-k.position_ned_m[:, 2] * 1000)
-    v, acc = k.velocity_ned_m_s, k.accel_ned_m_s2
-    for i, (vn, an) in enumerate((("vx", "xacc"), ("vy", "yacc"), ("vz", "zacc"))):
-        a[vn] = _clip_i16_many(v[:, i] * 100)
-        a[an] = _clip_i16_many(acc[:, i] * _MG)
-    return a.tobytes()
+    a["f"] = k.rows[:, 12:19]  # quaternion, then roll/pitch/yaw speed
+    i = a["i"]
+    i[:, 0] = np.rint(lat_deg * 1e7)
+    i[:, 1] = np.rint(lon_deg * 1e7)
+    i[:, 2] = np.rint(-k.rows[:, 2] * 1000)
+    a["v"] = _clip_i16_many(k.rows[:, 3:6] * 100)
+    a["acc"] = _clip_i16_many(k.rows[:, 22:25] * _MG)
+    return a.view(np.uint8).reshape(n, -1)
+
+
+def frame_px4_steps(codec: MavlinkCodec, i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0913, PLR0917
+                    state_rows: npt.NDArray[np.uint8], plain_rows: npt.NDArray[np.uint8],
+                    baro_rows: npt.NDArray[np.uint8], schedules: tuple[int, int, int, int],
+                    wire: npt.NDArray[np.uint8], tlog: npt.NDArray[np.uint8], out: npt.NDArray[np.int64]) -> None:
+    """Frame PX4 steps ``i0..`` (HIL_STATE_QUATERNION when its schedule is due, then HIL_SENSOR with the
+    baro group when due) with ``codec``'s next sequence numbers, by one compiled call
+    (:func:`_px4_steps_kernel`: the bytes of :meth:`MavlinkCodec.frame`, see the tests). ``schedules``:
+    next state tick, state interval (0: none), next baro tick, baro interval (us). ``codec``'s own
+    sequence number is not moved: the caller sets it from ``out`` as it plays the steps."""
+    se, sids = codec.frame_spec(HIL_STATE_QUATERNION)
+    xe, xids = codec.frame_spec(HIL_SENSOR)
+    sched = np.array((codec.mav.seq, *schedules), dtype=np.int64)
+    _px4_steps_kernel(i0, us, tlog_us, state_rows, plain_rows, baro_rows, sids, xids, np.array((se, xe), np.int64),
+                      sched, wire, tlog, out)
+
+
+@numba.njit(cache=True)
+def _x25(buf: npt.NDArray[np.uint8], start: int, end: int, extra: int) -> int:  # pragma: no cover (compiled)
+    """CRC-16/MCRF4XX (MAVLink's X.25) of ``buf[start:end]`` then the CRC extra byte (pymavlink's
+    ``x25crc.accumulate``)."""
+    crc = 0xFFFF
+    for k in range(start, end + 1):
+        b = buf[k] if k < end else extra
+        tmp = (b ^ (crc & 0xFF)) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
+
+
+@numba.njit(cache=True)
+def _frame_into(out: npt.NDArray[np.uint8], pos: int, payload: npt.NDArray[np.uint8], seq: int,  # noqa: PLR0917
+                ids: npt.NDArray[np.uint8], extra: int) -> int:  # pragma: no cover (compiled)
+    """One MAVLink 2 frame written at ``out[pos:]`` (as :meth:`MavlinkCodec.frame`); returns the end."""
+    n = payload.shape[0]
+    while n > 1 and payload[n - 1] == 0:
+        n -= 1
+    out[pos] = 0xFD
+    out[pos + 1] = n
+    out[pos + 2] = 0
+    out[pos + 3] = 0
+    out[pos + 4] = seq
+    for c in range(5):
+        out[pos + 5 + c] = ids[c]
+    for c in range(n):
+        out[pos + 10 + c] = payload[c]
+    crc = _x25(out, pos + 1, pos + 10 + n, extra)
+    out[pos + 10 + n] = crc & 0xFF
+    out[pos + 11 + n] = crc >> 8
+    return pos + 12 + n
+
+
+@numba.njit(cache=True)
+def _next_tick_c(tick: int, interval: int, now: int) -> int:  # pragma: no cover (compiled)
+    tick += interval
+    return tick if tick > now else now - now % interval + interval
+
+
+@numba.njit(cache=True)
+def _px4_steps_kernel(i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0913, PLR0917
+                      state_rows: npt.NDArray[np.uint8], plain_rows: npt.NDArray[np.uint8],
+                      baro_rows: npt.NDArray[np.uint8], state_ids: npt.NDArray[np.uint8],
+                      sensor_ids: npt.NDArray[np.uint8], extras: npt.NDArray[np.int64], sched: npt.NDArray[np.int64],
+                      wire: npt.NDArray[np.uint8], tlog: npt.NDArray[np.uint8],
+                      out: npt.NDArray[np.int64]) -> None:  # pragma: no cover (compiled)
+    """Frames steps ``i0..n-1``: per step HIL_STATE_QUATERNION when its schedule is due, then HIL_SENSOR
+    (with the baro group when due), into ``wire``, and each frame as a tlog record (big-endian usec
+    stamp, then the frame) into ``tlog``.
+
+    ``sched`` = seq, next state tick, state interval (0: none), next baro tick, baro interval (us);
+    ``extras`` = CRC extras of the two messages. Row i of ``out``: wire end, tlog end, records, seq,
+    next state tick, next baro tick after step i (the starts are the previous row's ends).
+    """
+    seq, next_state, state_int, next_baro, baro_int = sched[0], sched[1], sched[2], sched[3], sched[4]
+    wpos = 0 if i0 == 0 else out[i0 - 1, 0]
+    tpos = 0 if i0 == 0 else out[i0 - 1, 1]
+    for i in range(i0, us.shape[0]):
+        u = us[i]
+        recs = 0
+        for m in range(2):
+            if m == 0:
+                if state_int <= 0 or u < next_state:
+                    continue
+                start = wpos
+                wpos = _frame_into(wire, wpos, state_rows[i], seq, state_ids, extras[0])
+                next_state = _next_tick_c(next_state, state_int, u)
+            else:
+                start = wpos
+                if u >= next_baro:
+                    wpos = _frame_into(wire, wpos, baro_rows[i], seq, sensor_ids, extras[1])
+                    next_baro = _next_tick_c(next_baro, baro_int, u)
+                else:
+                    wpos = _frame_into(wire, wpos, plain_rows[i], seq, sensor_ids, extras[1])
+            seq = (seq + 1) & 0xFF
+            stamp = tlog_us[i]
+            for c in range(8):
+                tlog[tpos + c] = (stamp >> (56 - 8 * c)) & 0xFF
+            tpos += 8
+            for c in range(start, wpos):
+                tlog[tpos] = wire[c]
+                tpos += 1
+            recs += 1
+        out[i, 0], out[i, 1], out[i, 2] = wpos, tpos, recs
+        out[i, 3], out[i, 4], out[i, 5] = seq, next_state, next_baro
 
 
 def hil_state_quaternion(time_usec: int, k: Kinematics, lat_deg: float, lon_deg: float) -> MAVLinkMessage:
@@ -476,6 +580,7 @@ class MavlinkCodec:
         self._buf = bytearray()
         self._in_garbage = False
         self._specs: dict[type, tuple[bytes, bytes]] = {}
+        self._spec_arrays: dict[type, tuple[int, npt.NDArray[np.uint8]]] = {}
         self._plans: dict[type, tuple[tuple[int, int], ...]] = {}
 
     def pack(self, msg: MAVLinkMessage) -> bytes:
@@ -517,16 +622,30 @@ class MavlinkCodec:
         c: Any = cls
         return self.frame(cls, c.unpacker.pack(*wire_values))
 
-    def frame(self, cls: type, payload: bytes) -> bytes:
-        """A MAVLink 2 frame of ``cls`` around its untruncated wire ``payload`` (pymavlink's framing:
-        trailing zero bytes cut, at least one kept; header; CRC-16/MCRF4XX over header, payload and
-        the message's CRC extra), with the next sequence number."""
+    def frame_spec(self, cls: type) -> tuple[int, npt.NDArray[np.uint8]]:
+        """``cls``'s CRC extra and the five header bytes after the sequence number (system, component,
+        message id) as an array: what the compiled framer (:class:`Px4Steps`) needs."""
+        got = self._spec_arrays.get(cls)
+        if got is None:
+            c: Any = cls
+            got = (int(c.crc_extra), np.frombuffer(self._spec(cls)[1], dtype=np.uint8).copy())
+            self._spec_arrays[cls] = got
+        return got
+
+    def _spec(self, cls: type) -> tuple[bytes, bytes]:
         spec = self._specs.get(cls)
         if spec is None:
             c: Any = cls
             spec = (bytes([c.crc_extra]), bytes([self.mav.srcSystem, self.mav.srcComponent, c.id & 0xFF,
                                                  (c.id >> 8) & 0xFF, c.id >> 16]))
             self._specs[cls] = spec
+        return spec
+
+    def frame(self, cls: type, payload: bytes) -> bytes:
+        """A MAVLink 2 frame of ``cls`` around its untruncated wire ``payload`` (pymavlink's framing:
+        trailing zero bytes cut, at least one kept; header; CRC-16/MCRF4XX over header, payload and
+        the message's CRC extra), with the next sequence number."""
+        spec = self._specs.get(cls) or self._spec(cls)
         p = payload.rstrip(b"\0") or b"\0"
         mav = self.mav
         seq = mav.seq
@@ -534,16 +653,24 @@ class MavlinkCodec:
         body = bytes((len(p), 0, 0, seq)) + spec[1] + p
         return b"\xfd" + body + _mcrf4xx(body + spec[0]).to_bytes(2, "little")
 
+    def actuator_controls(self, data: bytes) -> tuple[Any, ...] | None:
+        """When ``data`` is exactly one whole HIL_ACTUATOR_CONTROLS frame (PX4's every-step answer, read
+        on its own) and nothing is buffered: its wire fields (time_usec, flags, controls x16, mode),
+        counted as :meth:`parse` counts it; None otherwise (then :meth:`parse` it)."""
+        if (self._buf or len(data) != _HAC_FRAME or data[0] != 0xFD or data[1:3] != _HAC_LEN_FLAGS
+                or data[7:10] != _HAC_ID or _crc16(data[1:-2] + _HAC_EXTRA) != data[-2] | data[-1] << 8):
+            return None
+        counts = self.counts
+        counts["frames_in"] += 1
+        counts["in_HIL_ACTUATOR_CONTROLS"] += 1
+        return _HAC.unpack_from(data, 10)
+
     def parse(self, data: bytes) -> Iterator[Any]:
         """The good messages in ``data`` (any chunking); bad input is counted and skipped."""
         buf = self._buf
         counts = self.counts
-        if not buf and len(data) == _HAC_FRAME and data[:1] == b"\xfd" and data[1:3] == _HAC_LEN_FLAGS \
-                and data[7:10] == _HAC_ID and _crc16(data[1:-2] + _HAC_EXTRA) == data[-2] | data[-1] << 8:
-            # the common case: exactly one whole untruncated HIL_ACTUATOR_CONTROLS (every step's answer)
-            v = _HAC.unpack_from(data, 10)
-            counts["frames_in"] += 1
-            counts["in_HIL_ACTUATOR_CONTROLS"] += 1
+        v = self.actuator_controls(data)
+        if v is not None:
             yield FastMessage("HIL_ACTUATOR_CONTROLS", bytes(data), v[0], v[1], v[2:18], v[18])
             return
         buf += data
@@ -645,6 +772,15 @@ class TlogWriter:
         buf += msgbuf
         self.records += 1
         if len(buf) >= self._flush_bytes:
+            self.flush()
+
+    def write_records(self, records: bytes, n: int) -> None:
+        """``n`` whole records already in the tlog layout (stamp + frame each), back to back."""
+        if self._f is None:
+            return
+        self._buf += records
+        self.records += n
+        if len(self._buf) >= self._flush_bytes:
             self.flush()
 
     def flush(self) -> None:

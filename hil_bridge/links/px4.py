@@ -39,6 +39,7 @@ from typing import Any, ClassVar
 from urllib.parse import urlsplit, urlunsplit
 
 import numpy as np
+import numpy.typing as npt
 
 from hil_bridge.links.autopilot import AutopilotLink, Settings
 from hil_bridge.links.frames import FrameClock, KinematicsBatch
@@ -46,16 +47,16 @@ from hil_bridge.links.mavlink_hil import (
     HIL_GPS,
     HIL_SENSOR,
     HIL_STATE_QUATERNION,
-    SENSOR_HEAD_BYTES,
     ChannelMap,
     EarthField,
     MavlinkCodec,
+    FLAG_LOCKSTEP,
+    MODE_ARMED,
     TlogWriter,
-    decode_actuators,
     distance_sensor,
     hil_gps_args,
-    hil_sensor_heads,
-    hil_sensor_payload,
+    frame_px4_steps,
+    hil_sensor_rows,
     hil_state_quaternion_rows,
     odometry_from_dvl,
 )
@@ -78,19 +79,33 @@ _STATE_BYTES = HIL_STATE_QUATERNION.unpacker.size
 class _Steps:
     """The steps ``j0..j1`` of the cycle just simulated, worked out at once when the cycle is ready:
     the interpolated states (:meth:`~hil_bridge.links.frames.CycleInterpolator.at_frames`), the
-    magnetometer, HIL_SENSOR's payload heads and, once PX4 asks for ground truth, the
-    HIL_STATE_QUATERNION payloads. Playing step j is then slicing these (the baro group, the
-    schedules and the framing stay per step)."""
+    magnetometer, the HIL_SENSOR (with and without the baro group) and HIL_STATE_QUATERNION payloads,
+    then every step's frames and tlog records by one compiled call (:func:`frame_px4_steps`, with the
+    sequence numbers and the state/baro schedules as they will run). Playing a step is then slicing
+    two byte strings. Anything else the link sends (GPS, rangefinder, DVL, an ack) moves the sequence
+    number: the steps from there are framed again (``valid_next``)."""
 
-    __slots__ = ("depth", "gen", "heads", "j0", "j1", "k", "state", "t_ns", "us")
+    __slots__ = ("baro", "depth", "ends", "gen", "j0", "j1", "k", "out", "plain", "state", "t_ns", "tlog",
+                 "tlog_b", "tlog_us", "us", "us_arr", "valid_next", "wire", "wire_b")
 
-    def __init__(self, j0: int, gen: int, k: KinematicsBatch, heads: bytes) -> None:
+    def __init__(self, j0: int, gen: int, k: KinematicsBatch, tlog_base_us: int, t0_ns: int) -> None:
         self.j0, self.j1, self.gen, self.k = j0, j0 + len(k) - 1, gen, k
         self.t_ns = k.t_ns
         self.us = [t // 1000 for t in k.t_ns]
+        self.us_arr = np.array(self.us, dtype=np.int64)
+        self.tlog_us = np.array([tlog_base_us + (t - t0_ns) // 1000 for t in k.t_ns], dtype=np.int64)
         self.depth: list[float] = k.rows[:, 2].tolist()
-        self.heads = heads
-        self.state: bytes | None = None
+        self.plain = self.baro = np.zeros((0, 0), np.uint8)
+        self.state: npt.NDArray[np.uint8] | None = None
+        n = len(k)
+        self.wire = np.zeros(n * 2 * 80, np.uint8)
+        self.tlog = np.zeros(n * 2 * 88, np.uint8)
+        self.out = np.zeros((n, 6), np.int64)
+        self.ends: list[list[int]] = []
+        self.wire_b = self.tlog_b = b""
+        self.valid_next = -1
+        """The step whose frames are valid now (the link's sequence number and schedules are what the
+        framing assumed), -1 for none."""
 
 
 class Px4Settings:
@@ -235,6 +250,8 @@ class Px4Link(AutopilotLink):
         if self.tlog is not None:
             self.tlog.write(self._tlog_usec(t_ns), buf)
         self._out.append(buf)
+        if self._steps is not None:
+            self._steps.valid_next = -1  # the sequence number moved: the table's framing is stale
 
     def _flush(self) -> None:
         """One write per step: the step's messages leave together (one segment, one wake-up of PX4)."""
@@ -260,6 +277,10 @@ class Px4Link(AutopilotLink):
         elif self._lockstep_wanted() and not self._awaiting and self._frame_due():
             self._play_frame()  # the cycle's first step at once; the rest as PX4 answers
 
+    def on_samples(self, t_ns: int, items: Any) -> None:
+        super().on_samples(t_ns, items)
+        self._steps = None  # the baro group is made from the latest pressure and temperature
+
     def _lockstep_wanted(self) -> bool:
         return self.profile.lockstep and self._answered_first and self._lockstep_peer
 
@@ -272,17 +293,19 @@ class Px4Link(AutopilotLink):
         return c is not None and c.index < self._due_last
 
     def _table(self, j: int) -> _Steps:
-        """The steps from ``j`` to the last one due, computed at once (see :class:`_Steps`)."""
+        """The steps from ``j`` to the last one due, worked out at once (see :class:`_Steps`)."""
         c = self.clock
         assert c is not None and self.earth is not None
         n0, step, den = c.times(j)
         k = self.interp.at_frames(n0, step, self._due_last - j + 1, den)
-        tab = _Steps(j, self._gen, k, b"")
-        tab.heads = hil_sensor_heads(tab.us, k, self.earth.body_many(k))
+        tab = _Steps(j, self._gen, k, self._tlog_base_us, self._t0_ns)
+        tab.plain, tab.baro = hil_sensor_rows(tab.us, k, self.earth.body_many(k),
+                                              abs_pressure_hpa=self.abs_pressure_hpa_many(k.rows[:, 2]),
+                                              temperature_c=self.temperature_c)
         self._steps = tab
         return tab
 
-    def _state_rows(self, tab: _Steps) -> bytes:
+    def _state_rows(self, tab: _Steps) -> npt.NDArray[np.uint8]:
         """The table's HIL_STATE_QUATERNION payloads (lat/lon linear between the cycle ends' geodesy)."""
         g0, g1 = self._geo0, self._geo1
         assert g0 is not None and g1 is not None
@@ -294,8 +317,21 @@ class Px4Link(AutopilotLink):
         tab.state = hil_state_quaternion_rows(tab.us, tab.k, lat, lon)
         return tab.state
 
+    def _frame_from(self, tab: _Steps, i: int) -> None:
+        """Frame the table's steps from ``i`` with the sequence number and schedules as they are now."""
+        state = tab.state
+        if state is None:
+            state = self._state_rows(tab) if self.state_interval_us else np.zeros((len(tab.us), 1), np.uint8)
+        frame_px4_steps(self.codec, i, tab.us_arr, tab.tlog_us, state, tab.plain, tab.baro,
+                        (self._next_state_us, self.state_interval_us, self._next_baro_us, self.cfg.baro_interval_us),
+                        tab.wire, tab.tlog, tab.out)
+        tab.wire_b, tab.tlog_b = tab.wire.tobytes(), tab.tlog.tobytes()
+        tab.ends = tab.out.tolist()
+        tab.valid_next = i
+
     def _play_frame(self) -> None:
-        """Send the next step's messages (HIL_SENSOR last: it is what PX4 steps on)."""
+        """Send the next step's messages (GPS, rangefinder and DVL when due, HIL_STATE_QUATERNION when
+        due, HIL_SENSOR last: it is what PX4 steps on) in one write."""
         c = self.clock
         assert c is not None
         j = c.index + 1
@@ -307,36 +343,41 @@ class Px4Link(AutopilotLink):
         t_ns = tab.t_ns[i]
         self._frame_ns = t_ns
         us = tab.us[i]
-        depth = tab.depth[i]
-        codec = self.codec
-        if self.state_interval_us and us >= self._next_state_us:
-            rows = tab.state if tab.state is not None else self._state_rows(tab)
-            self._queue(codec.frame(HIL_STATE_QUATERNION, rows[i * _STATE_BYTES:(i + 1) * _STATE_BYTES]), t_ns)
-            self._next_state_us = _next_tick(self._next_state_us, self.state_interval_us, us)
-        if self.gps is not None:
-            self._gps_messages(us, t_ns, tab, i)
-        if self.alt_new and self.alt_new[0].t_ns <= t_ns:
-            for a in self._take(self.alt_new, t_ns):
-                self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
-                                           max_m=self.cfg.rangefinder_max_m), t_ns, flush=False)
-        if self.dvl_new and self.dvl_new[0].t_ns <= t_ns:
-            for d in self._take(self.dvl_new, t_ns):
-                m = odometry_from_dvl(us, d, std_m_s=self.cfg.dvl_std_m_s)
-                if m is not None:
-                    self._send(m, t_ns, flush=False)
-                else:
-                    self.counts["dvl_without_bottom"] += 1
-        baro = None
-        if us >= self._next_baro_us:
-            baro = self.abs_pressure_hpa(depth)
-            self._next_baro_us = _next_tick(self._next_baro_us, self.cfg.baro_interval_us, us)
-        head = tab.heads[i * SENSOR_HEAD_BYTES:(i + 1) * SENSOR_HEAD_BYTES]
-        self._queue(codec.frame(HIL_SENSOR, hil_sensor_payload(head, abs_pressure_hpa=baro,
-                                                               temperature_c=self.temperature_c, depth_m=depth)), t_ns)
-        self._flush()
+        if ((self.gps is not None and (self.gps_new or us >= self._next_gps_us))
+                or (self.alt_new and self.alt_new[0].t_ns <= t_ns) or (self.dvl_new and self.dvl_new[0].t_ns <= t_ns)):
+            self._extras(us, t_ns, tab, i)
+        if tab.valid_next != i:
+            self._frame_from(tab, i)
+        end = tab.ends[i]
+        start = tab.ends[i - 1] if i else (0, 0)  # (the framer writes step i after step i - 1's end)
+        wire = tab.wire_b[start[0]:end[0]]
+        if self.tlog is not None:
+            self.tlog.write_records(tab.tlog_b[start[1]:end[1]], end[2])
+        self.codec.mav.seq, self._next_state_us, self._next_baro_us = end[3], end[4], end[5]
+        tab.valid_next = i + 1
+        out = self._out
+        if out:
+            out.append(wire)
+            self._flush()
+        elif self.port is not None and not self.port.send(wire):
+            self.counts["dropped_out"] += 1
         self.counts["steps"] += 1
         self._awaiting = True
         self._sent_wall_ns = self.wall_ns()
+
+    def _extras(self, us: int, t_ns: int, tab: _Steps, i: int) -> None:
+        """The step's GPS, rangefinder and DVL messages (queued before the step's own frames)."""
+        if self.gps is not None:
+            self._gps_messages(us, t_ns, tab, i)
+        for a in self._take(self.alt_new, t_ns):
+            self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
+                                       max_m=self.cfg.rangefinder_max_m), t_ns, flush=False)
+        for d in self._take(self.dvl_new, t_ns):
+            m = odometry_from_dvl(us, d, std_m_s=self.cfg.dvl_std_m_s)
+            if m is not None:
+                self._send(m, t_ns, flush=False)
+            else:
+                self.counts["dvl_without_bottom"] += 1
 
     @staticmethod
     def _take(queue: list[Any], t_ns: int) -> Iterator[Any]:
@@ -409,12 +450,19 @@ class Px4Link(AutopilotLink):
 
     def _read(self, p: Transport[Any], t_ns: int) -> None:
         """Everything PX4 has sent (bounded: a flood cannot starve the loop); notices a disconnect."""
+        codec = self.codec
         for _ in range(64):
             data = p.recv()
             if data is None:
                 break
-            for msg in self.codec.parse(data):
-                self._handle(msg, t_ns)
+            v = codec.actuator_controls(data)
+            if v is not None:  # the usual read: exactly one step's answer
+                if self.tlog is not None:
+                    self.tlog.write(self._tlog_usec(self._frame_ns), data)
+                self._controls(v[1], v[2:18], v[18])
+            else:
+                for msg in codec.parse(data):
+                    self._handle(msg, t_ns)
             if not self._awaiting and self._lockstep_wanted():
                 break  # the answer is in: the next step goes out now (the next read would find EAGAIN)
         fd = p.fileno()
@@ -439,27 +487,32 @@ class Px4Link(AutopilotLink):
             self._heartbeats += 1
             self.armed = bool(msg.base_mode & 128)
         elif t == "HIL_ACTUATOR_CONTROLS":
-            dec = decode_actuators(msg, self.channels)
-            self._lockstep_peer = dec.lockstep
-            self.armed = dec.armed
-            if dec.setpoints is None:
-                self.counts["commands_rejected"] += 1
-            else:
-                if dec.clamped:
-                    self.counts["commands_clamped"] += 1
-                self.counts["commands"] += 1
-                self.command(self._last_frame_ns(), dec.setpoints)
-            if not self._answered_first:
-                self._answered_first = True
-                self.events.append(f"t={self._last_frame_ns() / 1e9:.3f}s: first HIL_ACTUATOR_CONTROLS "
-                                   f"(lockstep {'on' if dec.lockstep else 'off'})")
-            if self._awaiting:
-                self._awaiting = False
-                self._acked_ns = self._last_frame_ns()
+            self._controls(int(msg.flags), tuple(msg.controls), int(msg.mode))
         elif t == "COMMAND_LONG":
             self._command_long(msg)
         else:
             self.counts["ignored"] += 1
+
+    def _controls(self, flags: int, controls: tuple[float, ...], mode: int) -> None:
+        """One HIL_ACTUATOR_CONTROLS (as :func:`~hil_bridge.links.mavlink_hil.decode_actuators`)."""
+        sp, clamped, _why = self.channels.apply_cached(controls)
+        lockstep = bool(flags & FLAG_LOCKSTEP)
+        self._lockstep_peer = lockstep
+        self.armed = bool(mode & MODE_ARMED)
+        t = self._frame_ns
+        if sp is None:
+            self.counts["commands_rejected"] += 1
+        else:
+            if clamped:
+                self.counts["commands_clamped"] += 1
+            self.counts["commands"] += 1
+            self.command(t, sp)
+        if not self._answered_first:
+            self._answered_first = True
+            self.events.append(f"t={t / 1e9:.3f}s: first HIL_ACTUATOR_CONTROLS (lockstep {'on' if lockstep else 'off'})")
+        if self._awaiting:
+            self._awaiting = False
+            self._acked_ns = t
 
     def _last_frame_ns(self) -> int:
         return self._frame_ns
@@ -474,6 +527,8 @@ class Px4Link(AutopilotLink):
                 us = 0 if interval < 0 else int(interval)
                 if mid == MSG_HIL_STATE_QUATERNION:
                     self.state_interval_us = us
+                    if self._steps is not None:
+                        self._steps.valid_next = -1
                     result = MAV_RESULT_ACCEPTED
                 elif mid == MSG_HIL_SENSOR and us > 0 and self.clock is not None:
                     self.interval_us = us
