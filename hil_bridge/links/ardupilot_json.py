@@ -39,9 +39,11 @@ import select
 import struct
 from typing import Any, ClassVar
 
+import numpy as np
+
 from hil_bridge.errors import ConfigError
 from hil_bridge.links.autopilot import AutopilotLink, Settings
-from hil_bridge.links.frames import FrameClock, Kinematics
+from hil_bridge.links.frames import NS, FrameClock, Kinematics, KinematicsBatch
 from hil_bridge.links.mavlink_hil import ChannelMap
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
@@ -55,6 +57,7 @@ __all__ = [
     "JsonSettings",
     "ServoPacket",
     "encode_state",
+    "encode_states",
     "make_link",
     "parse_servo_packet",
 ]
@@ -118,6 +121,32 @@ def encode_state(timestamp_s: float, k: Kinematics, home_ne: tuple[float, float]
     if rng_m is not None:
         text += f',"rng_1":{fin(rng_m)!r}'
     return (text + "}\n").encode("ascii")
+
+
+_REPLY_COLUMNS = [16, 17, 18, 19, 20, 21, 0, 1, 2, 3, 4, 5, 9, 10, 11]
+"""The :class:`~hil_bridge.links.frames.KinematicsBatch` columns of the reply's vectors, in its order:
+gyro, accel_body, position, velocity, attitude."""
+
+
+def encode_states(timestamps_s: list[float], k: KinematicsBatch, home_ne: tuple[float, float]) -> list[str]:
+    """:func:`encode_state`'s text for many frames at once, without ``rng_1`` and the closing ``}\n``
+    (added per frame): the same values (non-finite as 0.0, position from home) through one numpy pass,
+    then the same ``%r`` formatting (the tests compare the bytes)."""
+    v = k.rows[:, _REPLY_COLUMNS]
+    v[:, 6] -= home_ne[0]
+    v[:, 7] -= home_ne[1]
+    v = np.where(np.isfinite(v), v, 0.0)
+    return [_STATE % (ts, *row) for ts, row in zip(timestamps_s, v.tolist(), strict=True)]
+
+
+class _Frames:
+    """Frames ``j0..j1`` of the cycle just simulated: their times and reply texts, worked out at once
+    (one interpolation call, one formatting pass) when the first of them is answered."""
+
+    __slots__ = ("gen", "j0", "j1", "t_ns", "text")
+
+    def __init__(self, j0: int, gen: int, t_ns: list[int], text: list[str]) -> None:
+        self.j0, self.j1, self.gen, self.t_ns, self.text = j0, j0 + len(text) - 1, gen, t_ns, text
 
 
 class JsonSettings:
@@ -193,6 +222,10 @@ class ArduPilotJsonLink(AutopilotLink):
         self._last_sp: tuple[Any, tuple[str, ...]] = (None, ())
         self._burst_ns = 0
         self._said_waiting = False
+        self._frames: _Frames | None = None
+        self._gen = 0
+        """Bumped when the frame clock is rebased (a new frame rate): the table is stale."""
+        self._rng_cache: tuple[float | None, str] = (None, "}\n")
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -222,6 +255,7 @@ class ArduPilotJsonLink(AutopilotLink):
     # ------------------------------------------------------------------ frames
     def cycle_ready(self, t_ns: int) -> None:
         self._world_ns = t_ns
+        self._frames = None  # a new cycle: new states
         if self._home is None and self.interp.ready:
             k = self.interp.at(self.interp.t1_ns or 0)
             self._home = (k.position_ned_m[0], k.position_ned_m[1])
@@ -236,21 +270,39 @@ class ArduPilotJsonLink(AutopilotLink):
         if not c.due(j, self._world_ns):
             return
         self._pending = None
-        num, den = c.time(j)
-        k = self.interp.at(num, den)
+        tab = self._frames
+        if tab is None or tab.gen != self._gen or not tab.j0 <= j <= tab.j1:
+            tab = self._table(j)
+        i = j - tab.j0
         c.index = j
         rng: float | None = None
         if self.cfg.rangefinder and self.altimeter is not None:
             a = self.altimeter
             rng = a.range_m if a.valid and math.isfinite(a.range_m) else -1.0
-        home = self._home or (0.0, 0.0)
-        reply = encode_state(c.time_s(j), k, home, rng)
+        last_rng, tail = self._rng_cache
+        if rng is not last_rng:  # (the same sample's float object frame after frame)
+            tail = "}\n" if rng is None else f',"rng_1":{_finite(rng)!r}}}\n'
+            self._rng_cache = (rng, tail)
+        reply = (tab.text[i] + tail).encode("ascii")
         self._last_reply = reply
         assert self.port is not None
         if not self.port.send(reply):
             self.counts["dropped_out"] += 1
         self.frames += 1
-        self._acked_ns = k.t_ns
+        self._acked_ns = tab.t_ns[i]
+
+    def _table(self, j: int) -> _Frames:
+        """Frames ``j`` to the last one due at the simulated time, worked out at once (:class:`_Frames`)."""
+        c = self.clock
+        assert c is not None and self._world_ns is not None
+        n0, step, den = c.times(j)
+        count = c.last_due(self._world_ns) - j + 1
+        k = self.interp.at_frames(n0, step, count, den)
+        dn = den * NS
+        ts = [(n0 + m * step) / dn for m in range(count)]  # correctly rounded, as FrameClock.time_s
+        tab = _Frames(j, self._gen, k.t_ns, encode_states(ts, k, self._home or (0.0, 0.0)))
+        self._frames = tab
+        return tab
 
     def _packet(self, pkt: ServoPacket, t_ns: int) -> None:
         c = self.clock
@@ -274,7 +326,8 @@ class ArduPilotJsonLink(AutopilotLink):
                 self.counts["rate_changes"] += 1
                 self.events.append(f"t={t_ns / 1e9:.3f}s: frame rate {self.rate_hz} -> {pkt.frame_rate} Hz")
             self.rate_hz = pkt.frame_rate
-            c.set_rate_hz(pkt.frame_rate)
+            if c.set_rate_hz(pkt.frame_rate):
+                self._gen += 1
         self.counts["packets"] += 1
         if pkt.pwm == self._last_pwm:  # SITL's outputs change far slower than its 1200 Hz frames
             sp, clamped = self._last_sp
@@ -346,6 +399,8 @@ class ArduPilotJsonLink(AutopilotLink):
                 self._said_waiting = False
                 self.events.append(f"t={t_ns / 1e9:.3f}s: SITL is back")
             self._packet(got, t_ns)
+            if self._pending is None:
+                return  # answered: SITL sends its next packet only now (another read would find nothing)
 
     def holds(self, t_ns: int) -> Hold | None:
         c = self.clock

@@ -117,3 +117,28 @@ def test_the_formatted_reply_is_the_compact_json_of_the_state() -> None:
             obj["rng_1"] = float(rng) if math.isfinite(rng) else 0.0
         assert got == b"\n" + json.dumps(obj, separators=(",", ":")).encode() + b"\n"
         assert json.loads(got) == obj
+
+
+def test_a_cycles_replies_formatted_at_once_are_encode_states_bytes() -> None:
+    """The link formats a cycle's replies in one pass (encode_states); each must be encode_state's bytes
+    (itself checked against json.dumps above) and keep SITL's key rule: ``"key":[`` with no space."""
+    from hil_bridge.links.ardupilot_json import encode_states
+    from hil_bridge.links.frames import FrameClock
+
+    ip = CycleInterpolator()
+    for t, d in ((0, 10.0), (200_000_000, 10.05)):
+        ip.push(CycleState(t, "glider", np.array([1.5, -2.25, d, 0.01, -0.3, 3.1]),
+                           np.array([0.4, 0.0, 0.25, 0.0, 0.001, -0.002]), np.zeros(5), ActuatorSetpoints()))
+    c = FrameClock(0)
+    c.set_rate_hz(1200)
+    n0, step, den = c.times(1)
+    k = ip.at_frames(n0, step, 240, den)
+    texts = encode_states([c.time_s(j) for j in range(1, 241)], k, (0.5, -0.25))
+    for i in (0, 1, 100, 239):
+        want = encode_state(c.time_s(i + 1), k.row(i), (0.5, -0.25), 3.5)
+        got = (texts[i] + ',"rng_1":3.5}\n').encode()
+        assert got == want
+        obj = json.loads(got)
+        assert set(obj) == {"timestamp", "imu", "position", "velocity", "attitude", "rng_1"}
+        for key in ('"gyro":[', '"accel_body":[', '"position":[', '"velocity":[', '"attitude":[', '"timestamp":'):
+            assert key in got.decode()

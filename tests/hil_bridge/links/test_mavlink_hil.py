@@ -219,3 +219,157 @@ def test_packing_from_constructor_arguments_equals_pymavlink() -> None:
     for i, (cls, args, msg) in enumerate(cases):
         ref.seq = i % 256
         assert ours.pack_args(cls, *args) == bytes(msg.pack(ref)), msg.get_type()
+
+
+def test_compiled_step_framing_equals_pymavlinks_own_encoding() -> None:
+    """The PX4 link frames a cycle's steps at once (numpy payload tables, one compiled call for the
+    frames, CRCs and tlog records). Each step's bytes must be what pymavlink itself writes for the same
+    fields, message by message (an independent encoder: its own struct packing and x25crc), with the
+    sequence numbers running on (wrapping past 255), the HIL_STATE_QUATERNION and baro schedules as
+    the link keeps them, and each tlog record the 8-byte big-endian stamp then the frame."""
+    import struct
+
+    from hil_bridge.links.mavlink_hil import (
+        frame_px4_steps,
+        hil_sensor_rows,
+        hil_state_quaternion_rows,
+    )
+    from hil_bridge.links.px4 import _next_tick
+
+    ip = CycleInterpolator()
+    ip.push(_state(0, 4.0, 0.1, 3.1))
+    ip.push(_state(200_000_000, 4.3, -0.2, -3.1))  # yaw across +-pi, heave reversing
+    earth = EarthField.dipole(47.5, -53.0, -17.0)
+    clock = FrameClock(0)
+    clock.set_period(4_000_000)
+    n0, step, den = clock.times(1)
+    k = ip.at_frames(n0, step, 50, den)
+    us = [t // 1000 for t in k.t_ns]
+    lat = 47.5 + np.arange(50) * 1e-6
+    lon = -53.0 - np.arange(50) * 1e-6
+    hpa = np.full(50, 1414.5)
+    plain, baro = hil_sensor_rows(us, k, earth.body_many(k), abs_pressure_hpa=hpa, temperature_c=7.5)
+    state = hil_state_quaternion_rows(us, k, lat, lon)
+    codec = MavlinkCodec()
+    codec.mav.seq = 250
+    wire, tlog, out = np.zeros(50 * 160, np.uint8), np.zeros(50 * 176, np.uint8), np.zeros((50, 6), np.int64)
+    stamps = np.array([1_700_000_000_000_000 + u for u in us], dtype=np.int64)
+    frame_px4_steps(codec, 0, np.array(us, dtype=np.int64), stamps, state, plain, baro, (0, 5000, 0, 20000),
+                    wire, tlog, out)
+    ref = mavlink2.MAVLink(None, 1, 51)
+    ref.seq = 250
+    expect, expect_tlog = b"", b""
+    next_state = next_baro = 0
+    for i in range(50):
+        row = k.row(i)
+        msgs = []
+        if us[i] >= next_state:
+            msgs.append(hil_state_quaternion(us[i], row, float(lat[i]), float(lon[i])))
+            next_state = _next_tick(next_state, 5000, us[i])
+        with_baro = us[i] >= next_baro
+        if with_baro:
+            next_baro = _next_tick(next_baro, 20000, us[i])
+        msgs.append(hil_sensor(us[i], row, earth.body(row), abs_pressure_hpa=1414.5 if with_baro else None,
+                               temperature_c=7.5, depth_m=row.position_ned_m[2]))
+        step_bytes = b""
+        for m in msgs:
+            b = bytes(m.pack(ref))
+            ref.seq = (ref.seq + 1) % 256  # (pymavlink's send() moves it; pack() does not)
+            step_bytes += b
+            expect_tlog += struct.pack(">Q", int(stamps[i])) + b
+        expect += step_bytes
+        assert out[i, 3] == ref.seq  # the sequence number after the step, for the link to carry on
+    assert wire[:out[-1, 0]].tobytes() == expect
+    assert tlog[:out[-1, 1]].tobytes() == expect_tlog
+    assert int(out[:, 2].sum()) == 41 + 50  # ground truth on the 5 ms ticks 0..200 ms (41 of them) + HIL_SENSOR
+    rx = mavlink2.MAVLink(None, 255, 0)
+    got = rx.parse_buffer(expect) or []
+    assert [m.get_type() for m in got].count("HIL_SENSOR") == 50 and all(m.get_type() != "BAD_DATA" for m in got)
+
+
+def test_framing_again_from_a_step_continues_the_sequence() -> None:
+    """When something else is sent in between (a GPS fix), the link frames the rest of the cycle again
+    from that step with the new sequence number: the bytes from there are pymavlink's with that seq."""
+    from hil_bridge.links.mavlink_hil import frame_px4_steps, hil_sensor_rows
+
+    ip = CycleInterpolator()
+    ip.push(_state(0, 4.0))
+    k = ip.at_frames(4_000_000, 4_000_000, 10)
+    us = [t // 1000 for t in k.t_ns]
+    plain, baro = hil_sensor_rows(us, k, np.zeros((10, 3)), abs_pressure_hpa=np.full(10, 1100.0), temperature_c=9.0)
+    codec = MavlinkCodec()
+    arrays = np.zeros(10 * 160, np.uint8), np.zeros(10 * 176, np.uint8), np.zeros((10, 6), np.int64)
+    none = np.zeros((10, 1), np.uint8)
+    u = np.array(us, dtype=np.int64)
+    frame_px4_steps(codec, 0, u, u, none, plain, baro, (0, 0, 0, 20000), *arrays)
+    codec.mav.seq = 77
+    frame_px4_steps(codec, 4, u, u, none, plain, baro, (0, 0, int(arrays[2][3, 5]), 20000), *arrays)
+    wire, _, out = arrays
+    ref = mavlink2.MAVLink(None, 1, 51)
+    ref.seq = 77
+    tail = b""
+    for i in range(4, 10):
+        m = hil_sensor(us[i], k.row(i), (0.0, 0.0, 0.0), abs_pressure_hpa=1100.0 if us[i] % 20000 == 0 else None,
+                       temperature_c=9.0, depth_m=4.0)
+        tail += bytes(m.pack(ref))
+        ref.seq += 1
+    assert wire[out[3, 0]:out[9, 0]].tobytes() == tail
+
+
+def test_frame_equals_pymavlink_for_each_message_type() -> None:
+    """MavlinkCodec.frame (the per-message fast framer) against pymavlink's own pack, message by message."""
+    from hil_bridge.links.mavlink_hil import wire_dtype
+
+    ip = CycleInterpolator()
+    ip.push(_state(0, 4.0, 0.1, 2.0))
+    k = ip.at(0)
+    msgs = [hil_sensor(5, k, (0.1, 0.2, 0.3), abs_pressure_hpa=1200.0, temperature_c=8.0, depth_m=4.0),
+            hil_state_quaternion(5, k, 47.5, -53.0),
+            hil_gps(5, GpsSample(0, 0, 47.5, -53.0, sog_m_s=0.3, cog_deg=45.0), (0.1, 0.2, 0.0)),
+            distance_sensor(5, AltimeterSample(0, 12.0), min_m=0.3, max_m=100.0),
+            mavlink2.MAVLink_hil_actuator_controls_message(4000, [0.5] + [0.0] * 15, 129, 1),
+            mavlink2.MAVLink_heartbeat_message(0, 8, 0, 0, 0, 3)]
+    ours = MavlinkCodec()
+    ref = mavlink2.MAVLink(None, 1, 51)
+    ours.mav.seq = ref.seq = 254
+    for m in msgs:
+        ref.seq = ours.mav.seq
+        cls = type(m)
+        vals = []
+        for name, n in zip(m.ordered_fieldnames, m.array_lengths, strict=True):
+            v = getattr(m, name)
+            vals.extend(v) if n else vals.append(v)
+        payload = cls.unpacker.pack(*vals)
+        assert wire_dtype(cls).itemsize == len(payload)
+        assert ours.frame(cls, payload) == bytes(m.pack(ref)), m.get_type()
+
+
+def test_actuator_controls_fast_read_agrees_with_the_parser() -> None:
+    codec, ref = MavlinkCodec(), MavlinkCodec()
+    tx = mavlink2.MAVLink(None, 1, 1)
+    good = bytes(mavlink2.MAVLink_hil_actuator_controls_message(4000, [0.25] * 16, 129, 1).pack(tx))
+    v = codec.actuator_controls(good)
+    (m,) = list(ref.parse(good + b""))
+    assert v is not None and v[0] == m.time_usec == 4000 and v[1] == 1 and v[2:18] == tuple(m.controls)
+    bad = bytearray(good)
+    bad[20] ^= 1
+    assert codec.actuator_controls(bytes(bad)) is None  # a CRC error: left to the parser, which counts it
+    assert codec.actuator_controls(good[:-1]) is None
+    assert codec.counts["in_HIL_ACTUATOR_CONTROLS"] == ref.counts["in_HIL_ACTUATOR_CONTROLS"] == 1
+
+
+def test_interpolating_a_cycle_at_once_equals_one_time_at_a_time() -> None:
+    ip = CycleInterpolator()
+    ip.push(_state(0, 4.0, 0.1, 3.1))
+    ip.push(_state(200_000_000, 4.3, -0.2, -3.1))
+    c = FrameClock(0)
+    c.set_rate_hz(1200)
+    n0, step, den = c.times(1)
+    assert c.last_due(200_000_000) == 240 and c.due(240, 200_000_000) and not c.due(241, 200_000_000)
+    batch = ip.at_frames(n0, step, 241, den)  # the last one is past the cycle: clamped to its end
+    for i in (0, 1, 119, 239, 240):
+        assert batch.row(i) == ip.at(n0 + i * step, den)
+    assert batch.row(240).position_ned_m == batch.row(239).position_ned_m
+    assert abs(batch.row(120).attitude_rad[2]) == pytest.approx(math.pi, abs=0.05)  # the short way round pi
+    mag = EarthField.dipole(47.5, -53.0).body_many(batch)
+    assert tuple(mag[17].tolist()) == EarthField.dipole(47.5, -53.0).body(batch.row(17))
