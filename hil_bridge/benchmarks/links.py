@@ -1,8 +1,11 @@
 """Benchmarks of the autopilot links: ``mavlink_hil_step_us`` and real-time factors against scripted peers.
 
-* ``mavlink_hil_step_us``: per PX4 step, the bridge's own work without sockets: the interpolated
-  state, HIL_SENSOR and HIL_GPS packed, one HIL_ACTUATOR_CONTROLS parsed and decoded (median of 5
-  runs; wall time, and ``_cpu_us`` the same in process CPU time, which a loaded machine disturbs less);
+* ``mavlink_hil_step_us``: per PX4 step, the PX4 link's own work without sockets (the real
+  :class:`~hil_bridge.links.px4.Px4Link`, its transport a list): the cycle's interpolated states and
+  frames (HIL_SENSOR every step, HIL_STATE_QUATERNION every 5 ms, HIL_GPS at 10 Hz, the tlog), one
+  HIL_ACTUATOR_CONTROLS read and decoded per step, per-cycle work included (median of 5 runs of 40
+  cycles of 50 steps; wall time, and ``_cpu_us`` the same in process CPU time, which a loaded machine
+  disturbs less);
 * ``rtf_px4_lockstep_<rate>hz``: simulated seconds per wall second of ``hil-bridge run px4-sitl``
   (the real run loop, the 6-DOF world, the rig's instrument ptys, lockstep, the tlog written) with
   HIL_SENSOR at ``rate`` against :class:`~hil_bridge.links.scripted_peers.ScriptedPx4` in ANOTHER
@@ -40,45 +43,89 @@ def _free_port(kind: socket.SocketKind) -> int:
     return port
 
 
-def _step_us(n: int, clock: Any = time.perf_counter) -> float:
+class _MemoryPort:
+    """Stands in for PX4's socket in ``mavlink_hil_step_us`` (the benchmark measures the link's own work,
+    not the kernel's): sends are counted, reads come from ``inbox``."""
+
+    def __init__(self) -> None:
+        from hil_bridge.transports.base import Transport
+
+        class Mem(Transport[bytes]):
+            scheme = "mem"
+
+            def __init__(self) -> None:
+                super().__init__("mem://px4")
+                self.inbox: list[bytes] = []
+
+            @classmethod
+            def from_url(cls, parsed: Any, run_dir: Path) -> Mem:
+                raise NotImplementedError
+
+            def _open(self) -> None:
+                pass
+
+            def _close(self) -> None:
+                pass
+
+            def _send(self, item: bytes) -> str | None:
+                return None
+
+            def _recv(self) -> bytes | None:
+                return self.inbox.pop() if self.inbox else None
+
+        self.port = Mem().open()
+
+
+def _step_us(cycles: int, clock: Any = time.perf_counter) -> float:
+    """The PX4 link's whole work per step in this process, per-cycle work included: the cycle's states
+    and frames (HIL_SENSOR every step, HIL_STATE_QUATERNION every 5 ms, HIL_GPS at 10 Hz, the tlog), one
+    HIL_ACTUATOR_CONTROLS read and decoded per step; sockets replaced by a list (median of 5 runs)."""
     import numpy as np
     from pymavlink.dialects.v20 import common as mavlink2
 
-    from hil_bridge.links.frames import CycleInterpolator
-    from hil_bridge.links.mavlink_hil import (
-        HIL_GPS,
-        ChannelMap,
-        EarthField,
-        MavlinkCodec,
-        decode_actuators,
-        hil_gps_args,
-        pack_hil_sensor,
-    )
+    from hil_bridge.links.peer_loop import make_context
     from hil_bridge.links.profile import load_flight_computer
+    from hil_bridge.links.px4 import Px4Link
     from hil_bridge.run.peer import CycleState
     from sim_core.samples import GpsSample
     from sim_core.vehicles.base import ActuatorSetpoints
 
-    ip = CycleInterpolator()
-    for t, d in ((0, 10.0), (200_000_000, 10.05)):
-        ip.push(CycleState(t, "glider", np.array([0.0, 0.0, d, 0.01, -0.3, 1.0]),
-                           np.array([0.4, 0.0, 0.25, 0.0, 0.001, 0.0]), np.zeros(5), ActuatorSetpoints()))
-    codec, peer = MavlinkCodec(), mavlink2.MAVLink(None, 1, 1)
-    earth = EarthField.dipole(47.5, -53.0)
-    chan = ChannelMap(load_flight_computer("px4-hil"))
-    gps = GpsSample(0, 0, 47.5, -53.0, sog_m_s=0.3, cog_deg=45.0)
-    answer = mavlink2.MAVLink_hil_actuator_controls_message(4000, [0.1] * 16, 129, 1).pack(peer)
+    prof = load_flight_computer("px4-hil")
+    mem = _MemoryPort().port
     runs = []
-    for _ in range(5):
-        t0 = clock()
-        for i in range(n):
-            k = ip.at(4_000_000 * (i % 50))
-            pack_hil_sensor(codec, i * 4000, k, earth.body(k), abs_pressure_hpa=2018.0, temperature_c=8.0,
-                            depth_m=10.0)
-            codec.pack_args(HIL_GPS, *hil_gps_args(i * 4000, gps, k.velocity_ned_m_s))
-            for m in codec.parse(answer):
-                decode_actuators(m, chan)
-        runs.append((clock() - t0) / n * 1e6)
+    with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp:
+        ctx = make_context(Path(tmp), period_ns=prof.control_period_ns)
+        ctx.open_port = lambda name, url: mem  # type: ignore[method-assign]
+        link = Px4Link("px4", prof, "mem://px4")
+        link.open(ctx)
+        link._heartbeats, link._answered_first, link._lockstep_peer = 1, True, True  # PX4 connected, lockstep
+        link.state_interval_us = 5000  # as PX4 asks
+        link.gps = GpsSample(0, 0, 47.5, -53.0, sog_m_s=0.3, cog_deg=45.0)
+        answer = bytes(mavlink2.MAVLink_hil_actuator_controls_message(4000, [0.1] * 16, 129, 1).pack(
+            mavlink2.MAVLink(None, 1, 1)))
+        t = ctx.t0_ns
+
+        def state(t_ns: int, depth: float) -> CycleState:
+            return CycleState(t_ns, "glider", np.array([0.0, 0.0, depth, 0.01, -0.3, 1.0]),
+                              np.array([0.4, 0.0, 0.25, 0.0, 0.001, 0.0]), np.zeros(5), ActuatorSetpoints())
+
+        link.on_cycle(t, state(t, 10.0))
+        for rep in range(6):
+            steps = 0
+            t0 = clock()
+            for cyc in range(cycles):
+                t += prof.control_period_ns
+                link.on_cycle(t, state(t, 10.0 + 0.01 * cyc))  # the cycle's first step goes out here
+                while True:
+                    mem.inbox.append(answer)
+                    link._read(mem, t)
+                    steps += 1
+                    if not link._frame_due():
+                        break
+                    link._play_frame()
+            if rep:  # the first run compiles and warms up
+                runs.append((clock() - t0) / steps * 1e6)
+        link.close()
     return round(statistics.median(runs), 2)
 
 
@@ -86,7 +133,7 @@ def _rig_run(which: str, rate_hz: int, sim_s: float) -> dict[str, float]:
     """``hil-bridge run px4-sitl`` / ``ardusub-sitl`` in this process (the run loop, the 6-DOF world, the
     rig's instrument ptys) against the scripted autopilot in its own process; figures over the run
     after its first control cycle (PX4's boot step, the kernels' first call)."""
-    import os
+    import resource
     import subprocess
     import sys
 
@@ -119,17 +166,17 @@ def _rig_run(which: str, rate_hz: int, sim_s: float) -> dict[str, float]:
         built = build_run(rig, opts)
         loop = RunLoop(built.source, built.peers, built.context, duration_s=sim_s, announce_wait=False,
                        progress=progress)
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         proc = subprocess.Popen([sys.executable, "-m", "hil_bridge.links.scripted_peers", *peer],
                                 stdout=subprocess.DEVNULL)
         try:
             summary = loop.run()
         finally:
             proc.terminate()
-            try:
-                _, _, ru = os.wait4(proc.pid, 0)
-                peer_cpu = ru.ru_utime + ru.ru_stime
-            except ChildProcessError:
-                peer_cpu = float("nan")
+            proc.wait()
+            # the children's CPU (whoever reaped the peer: subprocess may have before us)
+            ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            peer_cpu = ru1.ru_utime - ru0.ru_utime + ru1.ru_stime - ru0.ru_stime
     if summary.get("error") or len(marks) < 3:
         raise RuntimeError(f"links benchmark: {which} run failed: {summary.get('error')}")
     (s0, w0, c0), (s1, w1, c1) = marks[0], marks[-1]
@@ -144,8 +191,8 @@ def _rig_run(which: str, rate_hz: int, sim_s: float) -> dict[str, float]:
 
 def run(quick: bool) -> dict[str, Any]:
     sim_s = 4.0 if quick else 20.0
-    out: dict[str, Any] = {"mavlink_hil_step_us": _step_us(500 if quick else 2000),
-                           "mavlink_hil_step_cpu_us": _step_us(500 if quick else 2000, clock=time.process_time)}
+    out: dict[str, Any] = {"mavlink_hil_step_us": _step_us(10 if quick else 40),
+                           "mavlink_hil_step_cpu_us": _step_us(10 if quick else 40, clock=time.process_time)}
     for rate in (250, 400):
         for which, name, unit in (("px4", "px4_lockstep", "step"), ("ardusub", "ardupilot_json", "frame")):
             f = _rig_run(which, rate, sim_s)
