@@ -59,11 +59,11 @@ __all__ = [
     "MavlinkCodec",
     "TlogWriter",
     "distance_sensor",
+    "frame_px4_steps",
     "heartbeat",
     "hil_gps",
     "hil_gps_args",
     "hil_sensor",
-    "frame_px4_steps",
     "hil_sensor_rows",
     "hil_state_quaternion",
     "hil_state_quaternion_args",
@@ -141,9 +141,10 @@ class EarthField:
 
 
 @numba.njit(cache=True)
-def _mag_body_kernel(rows: npt.NDArray[np.float64], n: float, e: float, dn: float) -> npt.NDArray[np.float64]:
+def _mag_body_kernel(rows: npt.NDArray[np.float64], n: float, e: float,  # pragma: no cover (compiled)
+                     dn: float) -> npt.NDArray[np.float64]:
     """R_nb^T B_ned per row of a :class:`KinematicsBatch` (roll, pitch, yaw in columns 9:12)."""
-    out = np.empty((rows.shape[0], 3))  # pragma: no cover (compiled)
+    out = np.empty((rows.shape[0], 3))
     for i in range(rows.shape[0]):
         roll, pitch, yaw = rows[i, 9], rows[i, 10], rows[i, 11]
         cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
@@ -342,7 +343,7 @@ def hil_state_quaternion_rows(usec: Sequence[int], k: KinematicsBatch, lat_deg: 
     return a.view(np.uint8).reshape(n, -1)
 
 
-def frame_px4_steps(codec: MavlinkCodec, i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0913, PLR0917
+def frame_px4_steps(codec: MavlinkCodec, i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0917
                     state_rows: npt.NDArray[np.uint8], plain_rows: npt.NDArray[np.uint8],
                     baro_rows: npt.NDArray[np.uint8], schedules: tuple[int, int, int, int],
                     wire: npt.NDArray[np.uint8], tlog: npt.NDArray[np.uint8], out: npt.NDArray[np.int64]) -> None:
@@ -400,7 +401,7 @@ def _next_tick_c(tick: int, interval: int, now: int) -> int:  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def _px4_steps_kernel(i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0913, PLR0917
+def _px4_steps_kernel(i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0917
                       state_rows: npt.NDArray[np.uint8], plain_rows: npt.NDArray[np.uint8],
                       baro_rows: npt.NDArray[np.uint8], state_ids: npt.NDArray[np.uint8],
                       sensor_ids: npt.NDArray[np.uint8], extras: npt.NDArray[np.int64], sched: npt.NDArray[np.int64],

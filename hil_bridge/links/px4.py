@@ -6,8 +6,9 @@ link on the Pixhawk's USB port (``serial:///dev/ttyACM0?baud=921600``). The simu
 
 1. PX4 sends HEARTBEAT and COMMAND_LONG SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 5000 us); we ack
    and honour the interval for ground truth (and for HIL_SENSOR if asked: that sets the step);
-2. per autopilot step the bridge sends HIL_SENSOR (``time_usec`` = simulation time: PX4 sets its
-   clock from it), and when due HIL_GPS, DISTANCE_SENSOR, ODOMETRY (DVL), HIL_STATE_QUATERNION;
+2. per autopilot step the bridge sends, in one write, HIL_GPS, DISTANCE_SENSOR, ODOMETRY (DVL) and
+   HIL_STATE_QUATERNION when due, then HIL_SENSOR (``time_usec`` = simulation time: PX4 sets its
+   clock from it, and steps on it);
 3. PX4 answers HIL_ACTUATOR_CONTROLS; with its lockstep flag (``flags`` bit 0) the bridge sends the
    next step only once the answer for this one is in. Before PX4's first answer (it boots, its
    outputs are not yet published) steps go out at the profile's ``boot_step_wall_s`` of wall time.
@@ -19,6 +20,12 @@ step (0.004 s, with a vehicle ``dt_s`` of 0.004) is exact classic lockstep; the 
 uses a 0.2 s cycle (50 PX4 steps per model step) so the 6-DOF model runs at its own step.
 
 Every MAVLink message both ways is written to ``<run_dir>/<name>.tlog`` (simulation-time stamps).
+
+The per-step work is small because the cycle's is done at once (:class:`_Steps`): when a cycle is
+ready, its steps' states are interpolated in one compiled call, the HIL_SENSOR and
+HIL_STATE_QUATERNION payloads built as numpy wire tables, and every step's frames, CRCs and tlog
+records written by one compiled framer (the bytes pymavlink writes for the same fields: see the
+tests). A step is then two slices, one write, and its answer read through a one-frame fast path.
 
 In the run loop: the clock starts at PX4's first HEARTBEAT (:meth:`Px4Link.ready`); while a step is
 out the link holds the loop (``lockstep``: an error after ``--lockstep-timeout``; ``flow`` while PX4
@@ -44,18 +51,17 @@ import numpy.typing as npt
 from hil_bridge.links.autopilot import AutopilotLink, Settings
 from hil_bridge.links.frames import FrameClock, KinematicsBatch
 from hil_bridge.links.mavlink_hil import (
+    FLAG_LOCKSTEP,
     HIL_GPS,
-    HIL_SENSOR,
     HIL_STATE_QUATERNION,
+    MODE_ARMED,
     ChannelMap,
     EarthField,
     MavlinkCodec,
-    FLAG_LOCKSTEP,
-    MODE_ARMED,
     TlogWriter,
     distance_sensor,
-    hil_gps_args,
     frame_px4_steps,
+    hil_gps_args,
     hil_sensor_rows,
     hil_state_quaternion_rows,
     odometry_from_dvl,
@@ -509,7 +515,8 @@ class Px4Link(AutopilotLink):
             self.command(t, sp)
         if not self._answered_first:
             self._answered_first = True
-            self.events.append(f"t={t / 1e9:.3f}s: first HIL_ACTUATOR_CONTROLS (lockstep {'on' if lockstep else 'off'})")
+            self.events.append(f"t={t / 1e9:.3f}s: first HIL_ACTUATOR_CONTROLS "
+                               f"(lockstep {'on' if lockstep else 'off'})")
         if self._awaiting:
             self._awaiting = False
             self._acked_ns = t

@@ -3,6 +3,7 @@ a lockstep link), yet a client that connects later still gets the stream from se
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import time
 from pathlib import Path
@@ -10,8 +11,7 @@ from typing import Any
 
 import pytest
 
-from hil_bridge.transports import open_transport
-from hil_bridge.transports import net
+from hil_bridge.transports import net, open_transport
 from hil_bridge.transports.net import TcpTransport
 
 
@@ -41,10 +41,8 @@ def _read_until(sock: socket.socket, n: int, server: TcpTransport, msg: bytes) -
     sock.settimeout(0.05)
     while len(got) < n and time.monotonic() < deadline:
         server.send(msg)  # send() only: no pump()
-        try:
+        with contextlib.suppress(TimeoutError):
             got += sock.recv(65536)
-        except TimeoutError:
-            pass
     return got
 
 
