@@ -349,7 +349,7 @@ class Px4Link(AutopilotLink):
         t_ns = tab.t_ns[i]
         self._frame_ns = t_ns
         us = tab.us[i]
-        if ((self.gps is not None and (self.gps_new or us >= self._next_gps_us))
+        if ((self.gps is not None and ((self.gps_new and self.gps_new[0].t_ns <= t_ns) or us >= self._next_gps_us))
                 or (self.alt_new and self.alt_new[0].t_ns <= t_ns) or (self.dvl_new and self.dvl_new[0].t_ns <= t_ns)):
             self._extras(us, t_ns, tab, i)
         if tab.valid_next != i:
