@@ -26,6 +26,7 @@ simulation's typed values; :class:`MavlinkCodec` owns the sequence numbers and t
 from __future__ import annotations
 
 import math
+import re
 import struct
 from collections import Counter
 from collections.abc import Iterator, Mapping, Sequence
@@ -33,10 +34,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import numba
+import numpy as np
+import numpy.typing as npt
 from fastcrc.crc16 import mcrf4xx as _mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hil_bridge.links.frames import Kinematics
+from hil_bridge.links.frames import Kinematics, KinematicsBatch
 from hil_bridge.links.profile import FieldMap, FlightComputerProfile, OutOfRange
 from sim_core.samples import AltimeterSample, DvlSample, GpsSample
 from sim_core.vehicles.base import ActuatorSetpoints
@@ -46,21 +50,28 @@ __all__ = [
     "FIELDS_BARO",
     "FIELDS_GYRO",
     "FIELDS_MAG",
+    "HIL_GPS",
+    "HIL_SENSOR",
+    "HIL_STATE_QUATERNION",
     "ActuatorDecode",
     "ChannelMap",
     "EarthField",
     "MavlinkCodec",
     "TlogWriter",
     "distance_sensor",
+    "frame_px4_steps",
     "heartbeat",
     "hil_gps",
     "hil_gps_args",
     "hil_sensor",
+    "hil_sensor_rows",
     "hil_state_quaternion",
     "hil_state_quaternion_args",
+    "hil_state_quaternion_rows",
     "odometry_from_dvl",
     "pack_hil_sensor",
     "read_tlog",
+    "wire_dtype",
 ]
 
 FIELDS_ACCEL = 0x007
@@ -124,6 +135,25 @@ class EarthField:
         z = (cy * sp * cr + sy * sr) * n + (sy * sp * cr - cy * sr) * e + cp * cr * dn
         return x, y, z
 
+    def body_many(self, k: KinematicsBatch) -> npt.NDArray[np.float64]:
+        """:meth:`body` at every frame of ``k``: (n, 3), the same formulas (compiled)."""
+        return _mag_body_kernel(k.rows, self.north_g, self.east_g, self.down_g)
+
+
+@numba.njit(cache=True)
+def _mag_body_kernel(rows: npt.NDArray[np.float64], n: float, e: float,  # pragma: no cover (compiled)
+                     dn: float) -> npt.NDArray[np.float64]:
+    """R_nb^T B_ned per row of a :class:`KinematicsBatch` (roll, pitch, yaw in columns 9:12)."""
+    out = np.empty((rows.shape[0], 3))
+    for i in range(rows.shape[0]):
+        roll, pitch, yaw = rows[i, 9], rows[i, 10], rows[i, 11]
+        cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        out[i, 0] = cy * cp * n + sy * cp * e - sp * dn
+        out[i, 1] = (cy * sp * sr - sy * cr) * n + (sy * sp * sr + cy * cr) * e + cp * sr * dn
+        out[i, 2] = (cy * sp * cr + sy * sr) * n + (sy * sp * cr - cy * sr) * e + cp * cr * dn
+    return out
+
 
 # ---------------------------------------------------------------------------------------------- encoders
 def heartbeat() -> MAVLinkMessage:
@@ -179,6 +209,7 @@ def _clip_i16(x: float) -> int:
 _FIX_TYPE = {1: 3, 2: 4, 4: 6, 5: 5}
 _MG = 1000 / 9.80665
 HIL_GPS = mavlink2.MAVLink_hil_gps_message
+HIL_SENSOR = mavlink2.MAVLink_hil_sensor_message
 HIL_STATE_QUATERNION = mavlink2.MAVLink_hil_state_quaternion_message
 
 
@@ -226,6 +257,195 @@ def hil_state_quaternion_args(time_usec: int, k: Kinematics, lat_deg: float, lon
     return (time_usec, k.quaternion, w[0], w[1], w[2], round(lat_deg * 1e7), round(lon_deg * 1e7),
             round(-k.position_ned_m[2] * 1000), _clip_i16(v[0] * 100), _clip_i16(v[1] * 100), _clip_i16(v[2] * 100),
             0, 0, _clip_i16(a[0] * _MG), _clip_i16(a[1] * _MG), _clip_i16(a[2] * _MG))
+
+
+# ----------------------------------------------------------------------------------- per-cycle tables
+_NP_CODE = {"Q": "<u8", "q": "<i8", "I": "<u4", "i": "<i4", "H": "<u2", "h": "<i2", "B": "u1", "b": "i1",
+            "f": "<f4", "d": "<f8"}
+
+
+def wire_dtype(cls: type) -> np.dtype[Any]:
+    """A message's MAVLink payload (wire order, untruncated) as a numpy structured dtype, read from
+    pymavlink's own layout of the message (``unpacker.format``, ``ordered_fieldnames``, ``array_lengths``):
+    one table, shared with pymavlink's encoder and decoder. Numeric fields only."""
+    c: Any = cls
+    tokens = re.findall(r"(\d*)([a-zA-Z])", c.unpacker.format.lstrip("<"))
+    fields: list[Any] = []
+    for name, n, (count, code) in zip(c.ordered_fieldnames, c.array_lengths, tokens, strict=True):
+        if code not in _NP_CODE or int(count or 1) != max(1, n):
+            raise TypeError(f"{c.__name__}.{name}: {count}{code} is not a numeric field")
+        fields.append((name, _NP_CODE[code], (n,)) if n else (name, _NP_CODE[code]))
+    dt = np.dtype(fields)
+    if dt.itemsize != c.unpacker.size:
+        raise TypeError(f"{c.__name__}: the wire layout is {c.unpacker.size} bytes, not {dt.itemsize}")
+    return dt
+
+
+_HIL_SENSOR_DT = wire_dtype(mavlink2.MAVLink_hil_sensor_message)
+_STATE_DT = wire_dtype(mavlink2.MAVLink_hil_state_quaternion_message)
+
+
+def _clip_i16_many(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """:func:`_clip_i16` elementwise (round half to even as ``round``; non-finite to 0)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(np.isfinite(x), np.clip(np.rint(x), -32768, 32767), 0.0)
+
+
+# the same layouts seen as blocks of one type (checked against pymavlink's at import: same offsets)
+_SENSOR_BLOCKS = np.dtype([("time_usec", "<u8"), ("f", "<f4", (13,)), ("fields_updated", "<u4"), ("id", "u1")])
+_STATE_BLOCKS = np.dtype([("time_usec", "<u8"), ("f", "<f4", (7,)), ("i", "<i4", (3,)), ("v", "<i2", (3,)),
+                          ("airspeed", "<u2", (2,)), ("acc", "<i2", (3,))])
+assert _SENSOR_BLOCKS.itemsize == _HIL_SENSOR_DT.itemsize and _STATE_BLOCKS.itemsize == _STATE_DT.itemsize
+assert _HIL_SENSOR_DT.fields["fields_updated"][1] == _SENSOR_BLOCKS.fields["fields_updated"][1]  # type: ignore[index]
+assert _STATE_DT.fields["lat"][1] == _STATE_BLOCKS.fields["i"][1]  # type: ignore[index]
+assert _STATE_DT.fields["vx"][1] == _STATE_BLOCKS.fields["v"][1]  # type: ignore[index]
+assert _STATE_DT.fields["xacc"][1] == _STATE_BLOCKS.fields["acc"][1]  # type: ignore[index]
+_FORCE_RATES = [19, 20, 21, 16, 17, 18]
+"""KinematicsBatch columns of xacc..zacc, xgyro..zgyro in HIL_SENSOR's order."""
+
+
+def hil_sensor_rows(usec: Sequence[int], k: KinematicsBatch, mag_body: npt.NDArray[np.float64], *,
+                    abs_pressure_hpa: npt.NDArray[np.float64], temperature_c: float,
+                    sensor_id: int = 0) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+    """HIL_SENSOR payloads (untruncated wire layout, one row of bytes per frame of ``k``) without and with
+    the baro group: the fields :func:`hil_sensor` gives, vectorised (float32 by the IEEE cast, as
+    ``struct``); ``abs_pressure_hpa`` per frame, pressure_alt = -depth."""
+    n = len(usec)
+    a = np.zeros(n, _SENSOR_BLOCKS)
+    a["time_usec"] = usec
+    f = a["f"]
+    f[:, 0:6] = k.rows[:, _FORCE_RATES]
+    f[:, 6:9] = mag_body
+    f[:, 12] = temperature_c
+    a["fields_updated"] = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG
+    a["id"] = sensor_id
+    b = a.copy()
+    b["f"][:, 9] = abs_pressure_hpa
+    b["f"][:, 11] = -k.rows[:, 2]
+    b["fields_updated"] = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG | FIELDS_BARO
+    return a.view(np.uint8).reshape(n, -1), b.view(np.uint8).reshape(n, -1)
+
+
+def hil_state_quaternion_rows(usec: Sequence[int], k: KinematicsBatch, lat_deg: npt.NDArray[np.float64],
+                              lon_deg: npt.NDArray[np.float64]) -> npt.NDArray[np.uint8]:
+    """HIL_STATE_QUATERNION payloads (untruncated wire layout, one row of bytes per frame of ``k``): the
+    fields of :func:`hil_state_quaternion_args`, vectorised (the same rounding: half to even; int16 clipped)."""
+    n = len(usec)
+    a = np.zeros(n, _STATE_BLOCKS)
+    a["time_usec"] = usec
+    a["f"] = k.rows[:, 12:19]  # quaternion, then roll/pitch/yaw speed
+    i = a["i"]
+    i[:, 0] = np.rint(lat_deg * 1e7)
+    i[:, 1] = np.rint(lon_deg * 1e7)
+    i[:, 2] = np.rint(-k.rows[:, 2] * 1000)
+    a["v"] = _clip_i16_many(k.rows[:, 3:6] * 100)
+    a["acc"] = _clip_i16_many(k.rows[:, 22:25] * _MG)
+    return a.view(np.uint8).reshape(n, -1)
+
+
+def frame_px4_steps(codec: MavlinkCodec, i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0917
+                    state_rows: npt.NDArray[np.uint8], plain_rows: npt.NDArray[np.uint8],
+                    baro_rows: npt.NDArray[np.uint8], schedules: tuple[int, int, int, int],
+                    wire: npt.NDArray[np.uint8], tlog: npt.NDArray[np.uint8], out: npt.NDArray[np.int64]) -> None:
+    """Frame PX4 steps ``i0..`` (HIL_STATE_QUATERNION when its schedule is due, then HIL_SENSOR with the
+    baro group when due) with ``codec``'s next sequence numbers, by one compiled call
+    (:func:`_px4_steps_kernel`: the bytes of :meth:`MavlinkCodec.frame`, see the tests). ``schedules``:
+    next state tick, state interval (0: none), next baro tick, baro interval (us). ``codec``'s own
+    sequence number is not moved: the caller sets it from ``out`` as it plays the steps."""
+    se, sids = codec.frame_spec(HIL_STATE_QUATERNION)
+    xe, xids = codec.frame_spec(HIL_SENSOR)
+    sched = np.array((codec.mav.seq, *schedules), dtype=np.int64)
+    _px4_steps_kernel(i0, us, tlog_us, state_rows, plain_rows, baro_rows, sids, xids, np.array((se, xe), np.int64),
+                      sched, wire, tlog, out)
+
+
+@numba.njit(cache=True)
+def _x25(buf: npt.NDArray[np.uint8], start: int, end: int, extra: int) -> int:  # pragma: no cover (compiled)
+    """CRC-16/MCRF4XX (MAVLink's X.25) of ``buf[start:end]`` then the CRC extra byte (pymavlink's
+    ``x25crc.accumulate``)."""
+    crc = 0xFFFF
+    for k in range(start, end + 1):
+        b = buf[k] if k < end else extra
+        tmp = (b ^ (crc & 0xFF)) & 0xFF
+        tmp = (tmp ^ (tmp << 4)) & 0xFF
+        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+    return crc
+
+
+@numba.njit(cache=True)
+def _frame_into(out: npt.NDArray[np.uint8], pos: int, payload: npt.NDArray[np.uint8], seq: int,  # noqa: PLR0917
+                ids: npt.NDArray[np.uint8], extra: int) -> int:  # pragma: no cover (compiled)
+    """One MAVLink 2 frame written at ``out[pos:]`` (as :meth:`MavlinkCodec.frame`); returns the end."""
+    n = payload.shape[0]
+    while n > 1 and payload[n - 1] == 0:
+        n -= 1
+    out[pos] = 0xFD
+    out[pos + 1] = n
+    out[pos + 2] = 0
+    out[pos + 3] = 0
+    out[pos + 4] = seq
+    for c in range(5):
+        out[pos + 5 + c] = ids[c]
+    for c in range(n):
+        out[pos + 10 + c] = payload[c]
+    crc = _x25(out, pos + 1, pos + 10 + n, extra)
+    out[pos + 10 + n] = crc & 0xFF
+    out[pos + 11 + n] = crc >> 8
+    return pos + 12 + n
+
+
+@numba.njit(cache=True)
+def _next_tick_c(tick: int, interval: int, now: int) -> int:  # pragma: no cover (compiled)
+    tick += interval
+    return tick if tick > now else now - now % interval + interval
+
+
+@numba.njit(cache=True)
+def _px4_steps_kernel(i0: int, us: npt.NDArray[np.int64], tlog_us: npt.NDArray[np.int64],  # noqa: PLR0917
+                      state_rows: npt.NDArray[np.uint8], plain_rows: npt.NDArray[np.uint8],
+                      baro_rows: npt.NDArray[np.uint8], state_ids: npt.NDArray[np.uint8],
+                      sensor_ids: npt.NDArray[np.uint8], extras: npt.NDArray[np.int64], sched: npt.NDArray[np.int64],
+                      wire: npt.NDArray[np.uint8], tlog: npt.NDArray[np.uint8],
+                      out: npt.NDArray[np.int64]) -> None:  # pragma: no cover (compiled)
+    """Frames steps ``i0..n-1``: per step HIL_STATE_QUATERNION when its schedule is due, then HIL_SENSOR
+    (with the baro group when due), into ``wire``, and each frame as a tlog record (big-endian usec
+    stamp, then the frame) into ``tlog``.
+
+    ``sched`` = seq, next state tick, state interval (0: none), next baro tick, baro interval (us);
+    ``extras`` = CRC extras of the two messages. Row i of ``out``: wire end, tlog end, records, seq,
+    next state tick, next baro tick after step i (the starts are the previous row's ends).
+    """
+    seq, next_state, state_int, next_baro, baro_int = sched[0], sched[1], sched[2], sched[3], sched[4]
+    wpos = 0 if i0 == 0 else out[i0 - 1, 0]
+    tpos = 0 if i0 == 0 else out[i0 - 1, 1]
+    for i in range(i0, us.shape[0]):
+        u = us[i]
+        recs = 0
+        for m in range(2):
+            if m == 0:
+                if state_int <= 0 or u < next_state:
+                    continue
+                start = wpos
+                wpos = _frame_into(wire, wpos, state_rows[i], seq, state_ids, extras[0])
+                next_state = _next_tick_c(next_state, state_int, u)
+            else:
+                start = wpos
+                if u >= next_baro:
+                    wpos = _frame_into(wire, wpos, baro_rows[i], seq, sensor_ids, extras[1])
+                    next_baro = _next_tick_c(next_baro, baro_int, u)
+                else:
+                    wpos = _frame_into(wire, wpos, plain_rows[i], seq, sensor_ids, extras[1])
+            seq = (seq + 1) & 0xFF
+            stamp = tlog_us[i]
+            for c in range(8):
+                tlog[tpos + c] = (stamp >> (56 - 8 * c)) & 0xFF
+            tpos += 8
+            for c in range(start, wpos):
+                tlog[tpos] = wire[c]
+                tpos += 1
+            recs += 1
+        out[i, 0], out[i, 1], out[i, 2] = wpos, tpos, recs
+        out[i, 3], out[i, 4], out[i, 5] = seq, next_state, next_baro
 
 
 def hil_state_quaternion(time_usec: int, k: Kinematics, lat_deg: float, lon_deg: float) -> MAVLinkMessage:
@@ -280,6 +500,17 @@ class ChannelMap:
             else:
                 maps.append((m, int(m.field.removeprefix("control"))))
         self._maps = tuple(maps)
+        self._last: tuple[tuple[float, ...], tuple[ActuatorSetpoints | None, tuple[str, ...], str]] | None = None
+
+    def apply_cached(self, values: tuple[float, ...]) -> tuple[ActuatorSetpoints | None, tuple[str, ...], str]:
+        """:meth:`apply`, reusing the last result when the values are the same (an autopilot's outputs
+        often hold still for many steps: saturated, disarmed, at rest)."""
+        last = self._last
+        if last is not None and last[0] == values:
+            return last[1]
+        out = self.apply(values)
+        self._last = (values, out)
+        return out
 
     def apply(self, values: Sequence[float]) -> tuple[ActuatorSetpoints | None, tuple[str, ...], str]:
         """Setpoints from the channel values; (setpoints or None, names clamped, why rejected)."""
@@ -300,8 +531,12 @@ class ChannelMap:
 
 
 # ---------------------------------------------------------------------------------------------- the codec
-_HDR2 = struct.Struct("<BBBBBBBHB")
 _FAST_IN = {mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS}
+_HAC: struct.Struct = mavlink2.MAVLink_hil_actuator_controls_message.unpacker
+_HAC_FRAME = 12 + _HAC.size
+_HAC_LEN_FLAGS = bytes((_HAC.size, 0))
+_HAC_ID = mavlink2.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS.to_bytes(3, "little")
+_HAC_EXTRA = bytes([mavlink2.MAVLink_hil_actuator_controls_message.crc_extra])
 
 
 def _crc16(data: bytes) -> int:
@@ -315,7 +550,7 @@ class FastMessage:
 
     __slots__ = ("_buf", "_type", "controls", "flags", "mode", "time_usec")
 
-    def __init__(self, kind: str, buf: bytes, time_usec: int, flags: int, controls: list[float],  # noqa: PLR0917
+    def __init__(self, kind: str, buf: bytes, time_usec: int, flags: int, controls: tuple[float, ...],  # noqa: PLR0917
                  mode: int) -> None:
         self._type, self._buf = kind, buf
         self.time_usec, self.flags, self.controls, self.mode = time_usec, flags, controls, mode
@@ -345,7 +580,8 @@ class MavlinkCodec:
         self.counts: Counter[str] = Counter()
         self._buf = bytearray()
         self._in_garbage = False
-        self._packers: dict[type, tuple[struct.Struct, bytes, int, int]] = {}
+        self._specs: dict[type, tuple[bytes, bytes]] = {}
+        self._spec_arrays: dict[type, tuple[int, npt.NDArray[np.uint8]]] = {}
         self._plans: dict[type, tuple[tuple[int, int], ...]] = {}
 
     def pack(self, msg: MAVLinkMessage) -> bytes:
@@ -384,23 +620,61 @@ class MavlinkCodec:
     def pack_fields(self, cls: type, *wire_values: Any) -> bytes:
         """A frame of message class ``cls`` from its fields in WIRE order (``cls.ordered_fieldnames``,
         arrays flattened): the same bytes as ``pack(cls(...))`` in a few microseconds."""
-        entry = self._packers.get(cls)
-        if entry is None:
+        c: Any = cls
+        return self.frame(cls, c.unpacker.pack(*wire_values))
+
+    def frame_spec(self, cls: type) -> tuple[int, npt.NDArray[np.uint8]]:
+        """``cls``'s CRC extra and the five header bytes after the sequence number (system, component,
+        message id) as an array: what the compiled framer (:class:`Px4Steps`) needs."""
+        got = self._spec_arrays.get(cls)
+        if got is None:
             c: Any = cls
-            entry = (c.unpacker, bytes([c.crc_extra]), c.id & 0xFFFF, c.id >> 16)
-            self._packers[cls] = entry
-        st, extra, lo, hi = entry
-        payload = st.pack(*wire_values).rstrip(b"\0") or b"\0"
+            got = (int(c.crc_extra), np.frombuffer(self._spec(cls)[1], dtype=np.uint8).copy())
+            self._spec_arrays[cls] = got
+        return got
+
+    def _spec(self, cls: type) -> tuple[bytes, bytes]:
+        spec = self._specs.get(cls)
+        if spec is None:
+            c: Any = cls
+            spec = (bytes([c.crc_extra]), bytes([self.mav.srcSystem, self.mav.srcComponent, c.id & 0xFF,
+                                                 (c.id >> 8) & 0xFF, c.id >> 16]))
+            self._specs[cls] = spec
+        return spec
+
+    def frame(self, cls: type, payload: bytes) -> bytes:
+        """A MAVLink 2 frame of ``cls`` around its untruncated wire ``payload`` (pymavlink's framing:
+        trailing zero bytes cut, at least one kept; header; CRC-16/MCRF4XX over header, payload and
+        the message's CRC extra), with the next sequence number."""
+        spec = self._specs.get(cls) or self._spec(cls)
+        p = payload.rstrip(b"\0") or b"\0"
         mav = self.mav
-        body = _HDR2.pack(0xFD, len(payload), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, lo, hi) + payload
-        mav.seq = (mav.seq + 1) % 256
-        return body + _crc16(body[1:] + extra).to_bytes(2, "little")
+        seq = mav.seq
+        mav.seq = (seq + 1) % 256
+        body = bytes((len(p), 0, 0, seq)) + spec[1] + p
+        return b"\xfd" + body + _mcrf4xx(body + spec[0]).to_bytes(2, "little")
+
+    def actuator_controls(self, data: bytes) -> tuple[Any, ...] | None:
+        """When ``data`` is exactly one whole HIL_ACTUATOR_CONTROLS frame (PX4's every-step answer, read
+        on its own) and nothing is buffered: its wire fields (time_usec, flags, controls x16, mode),
+        counted as :meth:`parse` counts it; None otherwise (then :meth:`parse` it)."""
+        if (self._buf or len(data) != _HAC_FRAME or data[0] != 0xFD or data[1:3] != _HAC_LEN_FLAGS
+                or data[7:10] != _HAC_ID or _crc16(data[1:-2] + _HAC_EXTRA) != data[-2] | data[-1] << 8):
+            return None
+        counts = self.counts
+        counts["frames_in"] += 1
+        counts["in_HIL_ACTUATOR_CONTROLS"] += 1
+        return _HAC.unpack_from(data, 10)
 
     def parse(self, data: bytes) -> Iterator[Any]:
         """The good messages in ``data`` (any chunking); bad input is counted and skipped."""
         buf = self._buf
-        buf += data
         counts = self.counts
+        v = self.actuator_controls(data)
+        if v is not None:
+            yield FastMessage("HIL_ACTUATOR_CONTROLS", bytes(data), v[0], v[1], v[2:18], v[18])
+            return
+        buf += data
         while buf:
             if buf[0] not in (0xFD, 0xFE):
                 i1, i2 = buf.find(0xFD), buf.find(0xFE)
@@ -442,7 +716,7 @@ class MavlinkCodec:
                 v = cls.unpacker.unpack(payload)
                 counts["frames_in"] += 1
                 counts["in_HIL_ACTUATOR_CONTROLS"] += 1
-                yield FastMessage("HIL_ACTUATOR_CONTROLS", frame, v[0], v[1], list(v[2:18]), v[18])
+                yield FastMessage("HIL_ACTUATOR_CONTROLS", frame, v[0], v[1], v[2:18], v[18])
                 continue
             yield from self._pymavlink(frame)
 
@@ -468,7 +742,7 @@ class MavlinkCodec:
 
 def decode_actuators(msg: Any, channels: ChannelMap) -> ActuatorDecode:
     """HIL_ACTUATOR_CONTROLS through the channel map."""
-    sp, clamped, why = channels.apply(list(msg.controls))
+    sp, clamped, why = channels.apply_cached(tuple(msg.controls))
     return ActuatorDecode(int(msg.time_usec), bool(msg.mode & MODE_ARMED), bool(msg.flags & FLAG_LOCKSTEP),
                           sp, clamped, why)
 
@@ -478,25 +752,52 @@ class TlogWriter:
     """A ``.tlog``: each record ``struct.pack('>Q', usec) + msgbuf`` (what mavutil replays).
 
     ``usec`` is the simulation time (UTC of the run's start plus simulation time): two runs with one
-    seed write the same bytes.
+    seed write the same bytes. Records are gathered in memory and written ``flush_bytes`` at a time
+    (one write per few hundred autopilot steps, not one per message); :meth:`flush` and
+    :meth:`close` write the rest.
     """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, flush_bytes: int = 1 << 16) -> None:
         self.path = path
         path.parent.mkdir(parents=True, exist_ok=True)
         self._f: BinaryIO | None = path.open("wb")
+        self._buf = bytearray()
+        self._flush_bytes = flush_bytes
         self.records = 0
 
     def write(self, usec: int, msgbuf: bytes) -> None:
         if self._f is None:
             return
-        self._f.write(struct.pack(">Q", usec) + msgbuf)
+        buf = self._buf
+        buf += _TLOG_STAMP.pack(usec)
+        buf += msgbuf
         self.records += 1
+        if len(buf) >= self._flush_bytes:
+            self.flush()
+
+    def write_records(self, records: bytes, n: int) -> None:
+        """``n`` whole records already in the tlog layout (stamp + frame each), back to back."""
+        if self._f is None:
+            return
+        self._buf += records
+        self.records += n
+        if len(self._buf) >= self._flush_bytes:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write what is gathered."""
+        if self._f is not None and self._buf:
+            self._f.write(self._buf)
+            self._buf.clear()
 
     def close(self) -> None:
         if self._f is not None:
+            self.flush()
             self._f.close()
             self._f = None
+
+
+_TLOG_STAMP = struct.Struct(">Q")
 
 
 def read_tlog(path: Path) -> list[Any]:

@@ -6,8 +6,9 @@ link on the Pixhawk's USB port (``serial:///dev/ttyACM0?baud=921600``). The simu
 
 1. PX4 sends HEARTBEAT and COMMAND_LONG SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 5000 us); we ack
    and honour the interval for ground truth (and for HIL_SENSOR if asked: that sets the step);
-2. per autopilot step the bridge sends HIL_SENSOR (``time_usec`` = simulation time: PX4 sets its
-   clock from it), and when due HIL_GPS, DISTANCE_SENSOR, ODOMETRY (DVL), HIL_STATE_QUATERNION;
+2. per autopilot step the bridge sends, in one write, HIL_GPS, DISTANCE_SENSOR, ODOMETRY (DVL) and
+   HIL_STATE_QUATERNION when due, then HIL_SENSOR (``time_usec`` = simulation time: PX4 sets its
+   clock from it, and steps on it);
 3. PX4 answers HIL_ACTUATOR_CONTROLS; with its lockstep flag (``flags`` bit 0) the bridge sends the
    next step only once the answer for this one is in. Before PX4's first answer (it boots, its
    outputs are not yet published) steps go out at the profile's ``boot_step_wall_s`` of wall time.
@@ -19,6 +20,12 @@ step (0.004 s, with a vehicle ``dt_s`` of 0.004) is exact classic lockstep; the 
 uses a 0.2 s cycle (50 PX4 steps per model step) so the 6-DOF model runs at its own step.
 
 Every MAVLink message both ways is written to ``<run_dir>/<name>.tlog`` (simulation-time stamps).
+
+The per-step work is small because the cycle's is done at once (:class:`_Steps`): when a cycle is
+ready, its steps' states are interpolated in one compiled call, the HIL_SENSOR and
+HIL_STATE_QUATERNION payloads built as numpy wire tables, and every step's frames, CRCs and tlog
+records written by one compiled framer (the bytes pymavlink writes for the same fields: see the
+tests). A step is then two slices, one write, and its answer read through a one-frame fast path.
 
 In the run loop: the clock starts at PX4's first HEARTBEAT (:meth:`Px4Link.ready`); while a step is
 out the link holds the loop (``lockstep``: an error after ``--lockstep-timeout``; ``flow`` while PX4
@@ -38,21 +45,26 @@ from pathlib import Path
 from typing import Any, ClassVar
 from urllib.parse import urlsplit, urlunsplit
 
+import numpy as np
+import numpy.typing as npt
+
 from hil_bridge.links.autopilot import AutopilotLink, Settings
-from hil_bridge.links.frames import FrameClock, Kinematics
+from hil_bridge.links.frames import FrameClock, KinematicsBatch
 from hil_bridge.links.mavlink_hil import (
+    FLAG_LOCKSTEP,
     HIL_GPS,
     HIL_STATE_QUATERNION,
+    MODE_ARMED,
     ChannelMap,
     EarthField,
     MavlinkCodec,
     TlogWriter,
-    decode_actuators,
     distance_sensor,
+    frame_px4_steps,
     hil_gps_args,
-    hil_state_quaternion_args,
+    hil_sensor_rows,
+    hil_state_quaternion_rows,
     odometry_from_dvl,
-    pack_hil_sensor,
 )
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
@@ -67,6 +79,39 @@ MSG_HIL_GPS = 113
 MSG_DISTANCE_SENSOR = 132
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_RESULT_ACCEPTED, MAV_RESULT_UNSUPPORTED = 0, 3
+_STATE_BYTES = HIL_STATE_QUATERNION.unpacker.size
+
+
+class _Steps:
+    """The steps ``j0..j1`` of the cycle just simulated, worked out at once when the cycle is ready:
+    the interpolated states (:meth:`~hil_bridge.links.frames.CycleInterpolator.at_frames`), the
+    magnetometer, the HIL_SENSOR (with and without the baro group) and HIL_STATE_QUATERNION payloads,
+    then every step's frames and tlog records by one compiled call (:func:`frame_px4_steps`, with the
+    sequence numbers and the state/baro schedules as they will run). Playing a step is then slicing
+    two byte strings. Anything else the link sends (GPS, rangefinder, DVL, an ack) moves the sequence
+    number: the steps from there are framed again (``valid_next``)."""
+
+    __slots__ = ("baro", "depth", "ends", "gen", "j0", "j1", "k", "out", "plain", "state", "t_ns", "tlog",
+                 "tlog_b", "tlog_us", "us", "us_arr", "valid_next", "wire", "wire_b")
+
+    def __init__(self, j0: int, gen: int, k: KinematicsBatch, tlog_base_us: int, t0_ns: int) -> None:
+        self.j0, self.j1, self.gen, self.k = j0, j0 + len(k) - 1, gen, k
+        self.t_ns = k.t_ns
+        self.us = [t // 1000 for t in k.t_ns]
+        self.us_arr = np.array(self.us, dtype=np.int64)
+        self.tlog_us = np.array([tlog_base_us + (t - t0_ns) // 1000 for t in k.t_ns], dtype=np.int64)
+        self.depth: list[float] = k.rows[:, 2].tolist()
+        self.plain = self.baro = np.zeros((0, 0), np.uint8)
+        self.state: npt.NDArray[np.uint8] | None = None
+        n = len(k)
+        self.wire = np.zeros(n * 2 * 80, np.uint8)
+        self.tlog = np.zeros(n * 2 * 88, np.uint8)
+        self.out = np.zeros((n, 6), np.int64)
+        self.ends: list[list[int]] = []
+        self.wire_b = self.tlog_b = b""
+        self.valid_next = -1
+        """The step whose frames are valid now (the link's sequence number and schedules are what the
+        framing assumed), -1 for none."""
 
 
 class Px4Settings:
@@ -152,6 +197,13 @@ class Px4Link(AutopilotLink):
         self._out: list[bytes] = []
         self._geo0: tuple[int, float, float] | None = None
         self._geo1: tuple[int, float, float] | None = None
+        self._steps: _Steps | None = None
+        self._gen = 0
+        """Bumped when the step clock is rebased (a new HIL_SENSOR interval): the table is stale."""
+        self._due_last = -1
+        """The last step due at the simulated time (``clock.last_due(world_ns)``)."""
+        self._frame_ns = 0
+        """The time of the last step played (``clock.time_ns(clock.index)``)."""
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -163,6 +215,7 @@ class Px4Link(AutopilotLink):
             self.tlog = TlogWriter(Path(ctx.run_dir) / f"{self.name}.tlog")
         self.clock = FrameClock(ctx.t0_ns)
         self.clock.set_period(self.interval_us * 1000)
+        self._frame_ns = ctx.t0_ns
         self._tlog_base_us, self._t0_ns = ctx.start_utc_ns // 1000, ctx.t0_ns
         # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
         self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
@@ -203,6 +256,8 @@ class Px4Link(AutopilotLink):
         if self.tlog is not None:
             self.tlog.write(self._tlog_usec(t_ns), buf)
         self._out.append(buf)
+        if self._steps is not None:
+            self._steps.valid_next = -1  # the sequence number moved: the table's framing is stale
 
     def _flush(self) -> None:
         """One write per step: the step's messages leave together (one segment, one wake-up of PX4)."""
@@ -220,35 +275,106 @@ class Px4Link(AutopilotLink):
         lat, lon, _ = self.context.frame.to_geodetic(k1.position_ned_m[0], k1.position_ned_m[1], 0.0)
         self._geo0 = self._geo1 if self._geo1 is not None else (t_ns, float(lat), float(lon))
         self._geo1 = (t_ns, float(lat), float(lon))
+        self._steps = None  # a new cycle: new states
+        self._set_due()
         if not self.profile.lockstep:  # HITL: PX4 runs on its own clock, every due step goes out now
             while self._frame_due():
                 self._play_frame()
         elif self._lockstep_wanted() and not self._awaiting and self._frame_due():
             self._play_frame()  # the cycle's first step at once; the rest as PX4 answers
 
+    def on_samples(self, t_ns: int, items: Any) -> None:
+        super().on_samples(t_ns, items)
+        self._steps = None  # the baro group is made from the latest pressure and temperature
+
     def _lockstep_wanted(self) -> bool:
         return self.profile.lockstep and self._answered_first and self._lockstep_peer
 
+    def _set_due(self) -> None:
+        c = self.clock
+        self._due_last = c.last_due(self._world_ns) if c is not None and self._world_ns is not None else -1
+
     def _frame_due(self) -> bool:
         c = self.clock
-        return c is not None and self._world_ns is not None and c.due(c.index + 1, self._world_ns)
+        return c is not None and c.index < self._due_last
 
-    def _play_frame(self) -> None:
-        """Send the next step's messages (HIL_SENSOR last: it is what PX4 steps on)."""
+    def _table(self, j: int) -> _Steps:
+        """The steps from ``j`` to the last one due, worked out at once (see :class:`_Steps`)."""
         c = self.clock
         assert c is not None and self.earth is not None
+        n0, step, den = c.times(j)
+        k = self.interp.at_frames(n0, step, self._due_last - j + 1, den)
+        tab = _Steps(j, self._gen, k, self._tlog_base_us, self._t0_ns)
+        tab.plain, tab.baro = hil_sensor_rows(tab.us, k, self.earth.body_many(k),
+                                              abs_pressure_hpa=self.abs_pressure_hpa_many(k.rows[:, 2]),
+                                              temperature_c=self.temperature_c)
+        self._steps = tab
+        return tab
+
+    def _state_rows(self, tab: _Steps) -> npt.NDArray[np.uint8]:
+        """The table's HIL_STATE_QUATERNION payloads (lat/lon linear between the cycle ends' geodesy)."""
+        g0, g1 = self._geo0, self._geo1
+        assert g0 is not None and g1 is not None
+        if g1[0] == g0[0]:
+            a = np.ones(len(tab.t_ns))
+        else:  # exact integer offsets, one correctly rounded division each (as int / int)
+            a = np.array([t - g0[0] for t in tab.t_ns], dtype=np.float64) / float(g1[0] - g0[0])
+        lat, lon = g0[1] + (g1[1] - g0[1]) * a, g0[2] + (g1[2] - g0[2]) * a
+        tab.state = hil_state_quaternion_rows(tab.us, tab.k, lat, lon)
+        return tab.state
+
+    def _frame_from(self, tab: _Steps, i: int) -> None:
+        """Frame the table's steps from ``i`` with the sequence number and schedules as they are now."""
+        state = tab.state
+        if state is None:
+            state = self._state_rows(tab) if self.state_interval_us else np.zeros((len(tab.us), 1), np.uint8)
+        frame_px4_steps(self.codec, i, tab.us_arr, tab.tlog_us, state, tab.plain, tab.baro,
+                        (self._next_state_us, self.state_interval_us, self._next_baro_us, self.cfg.baro_interval_us),
+                        tab.wire, tab.tlog, tab.out)
+        tab.wire_b, tab.tlog_b = tab.wire.tobytes(), tab.tlog.tobytes()
+        tab.ends = tab.out.tolist()
+        tab.valid_next = i
+
+    def _play_frame(self) -> None:
+        """Send the next step's messages (GPS, rangefinder and DVL when due, HIL_STATE_QUATERNION when
+        due, HIL_SENSOR last: it is what PX4 steps on) in one write."""
+        c = self.clock
+        assert c is not None
         j = c.index + 1
-        num, den = c.time(j)
-        k = self.interp.at(num, den)
+        tab = self._steps
+        if tab is None or tab.gen != self._gen or not tab.j0 <= j <= tab.j1:
+            tab = self._table(j)
+        i = j - tab.j0
         c.index = j
-        t_ns = k.t_ns
-        us = self._usec(t_ns)
-        depth = k.position_ned_m[2]
-        if self.state_interval_us and us >= self._next_state_us:
-            lat, lon = self._latlon(t_ns)
-            self._queue(self.codec.pack_args(HIL_STATE_QUATERNION, *hil_state_quaternion_args(us, k, lat, lon)), t_ns)
-            self._next_state_us = _next_tick(self._next_state_us, self.state_interval_us, us)
-        self._gps_messages(us, t_ns, k)
+        t_ns = tab.t_ns[i]
+        self._frame_ns = t_ns
+        us = tab.us[i]
+        if ((self.gps is not None and ((self.gps_new and self.gps_new[0].t_ns <= t_ns) or us >= self._next_gps_us))
+                or (self.alt_new and self.alt_new[0].t_ns <= t_ns) or (self.dvl_new and self.dvl_new[0].t_ns <= t_ns)):
+            self._extras(us, t_ns, tab, i)
+        if tab.valid_next != i:
+            self._frame_from(tab, i)
+        end = tab.ends[i]
+        start = tab.ends[i - 1] if i else (0, 0)  # (the framer writes step i after step i - 1's end)
+        wire = tab.wire_b[start[0]:end[0]]
+        if self.tlog is not None:
+            self.tlog.write_records(tab.tlog_b[start[1]:end[1]], end[2])
+        self.codec.mav.seq, self._next_state_us, self._next_baro_us = end[3], end[4], end[5]
+        tab.valid_next = i + 1
+        out = self._out
+        if out:
+            out.append(wire)
+            self._flush()
+        elif self.port is not None and not self.port.send(wire):
+            self.counts["dropped_out"] += 1
+        self.counts["steps"] += 1
+        self._awaiting = True
+        self._sent_wall_ns = self.wall_ns()
+
+    def _extras(self, us: int, t_ns: int, tab: _Steps, i: int) -> None:
+        """The step's GPS, rangefinder and DVL messages (queued before the step's own frames)."""
+        if self.gps is not None:
+            self._gps_messages(us, t_ns, tab, i)
         for a in self._take(self.alt_new, t_ns):
             self._send(distance_sensor(us // 1000, a, min_m=self.cfg.rangefinder_min_m,
                                        max_m=self.cfg.rangefinder_max_m), t_ns, flush=False)
@@ -258,34 +384,19 @@ class Px4Link(AutopilotLink):
                 self._send(m, t_ns, flush=False)
             else:
                 self.counts["dvl_without_bottom"] += 1
-        baro = None
-        if us >= self._next_baro_us:
-            baro = self.abs_pressure_hpa(depth)
-            self._next_baro_us = _next_tick(self._next_baro_us, self.cfg.baro_interval_us, us)
-        self._queue(pack_hil_sensor(self.codec, us, k, self.earth.body(k), abs_pressure_hpa=baro,
-                                    temperature_c=self.temperature_c, depth_m=depth), t_ns)
-        self._flush()
-        self.counts["steps"] += 1
-        self._awaiting = True
-        self._sent_wall_ns = self.wall_ns()
-
-    def _latlon(self, t_ns: int) -> tuple[float, float]:
-        g0, g1 = self._geo0, self._geo1
-        assert g0 is not None and g1 is not None
-        a = 1.0 if g1[0] == g0[0] else (t_ns - g0[0]) / (g1[0] - g0[0])
-        return g0[1] + (g1[1] - g0[1]) * a, g0[2] + (g1[2] - g0[2]) * a
 
     @staticmethod
     def _take(queue: list[Any], t_ns: int) -> Iterator[Any]:
         while queue and queue[0].t_ns <= t_ns:
             yield queue.pop(0)
 
-    def _gps_messages(self, us: int, t_ns: int, k: Kinematics) -> None:
-        fresh = list(self._take(self.gps_new, t_ns))
+    def _gps_messages(self, us: int, t_ns: int, tab: _Steps, i: int) -> None:
+        fresh = list(self._take(self.gps_new, t_ns)) if self.gps_new else []
         if self.gps is None or self.gps.t_ns > t_ns:
             return
         if fresh or us >= self._next_gps_us:
-            args = hil_gps_args(us, fresh[-1] if fresh else self.gps, k.velocity_ned_m_s)
+            vn, ve, vd = tab.k.velocity_ned_m_s[i].tolist()
+            args = hil_gps_args(us, fresh[-1] if fresh else self.gps, (vn, ve, vd))
             self._queue(self.codec.pack_args(HIL_GPS, *args), t_ns)
             self._next_gps_us = _next_tick(self._next_gps_us, self.cfg.gps_interval_us, us)
 
@@ -345,12 +456,19 @@ class Px4Link(AutopilotLink):
 
     def _read(self, p: Transport[Any], t_ns: int) -> None:
         """Everything PX4 has sent (bounded: a flood cannot starve the loop); notices a disconnect."""
+        codec = self.codec
         for _ in range(64):
             data = p.recv()
             if data is None:
                 break
-            for msg in self.codec.parse(data):
-                self._handle(msg, t_ns)
+            v = codec.actuator_controls(data)
+            if v is not None:  # the usual read: exactly one step's answer
+                if self.tlog is not None:
+                    self.tlog.write(self._tlog_usec(self._frame_ns), data)
+                self._controls(v[1], v[2:18], v[18])
+            else:
+                for msg in codec.parse(data):
+                    self._handle(msg, t_ns)
             if not self._awaiting and self._lockstep_wanted():
                 break  # the answer is in: the next step goes out now (the next read would find EAGAIN)
         fd = p.fileno()
@@ -369,37 +487,42 @@ class Px4Link(AutopilotLink):
 
     def _handle(self, msg: Any, t_ns: int) -> None:
         if self.tlog is not None:
-            self.tlog.write(self._tlog_usec(self._last_frame_ns()), bytes(msg.get_msgbuf()))
+            self.tlog.write(self._tlog_usec(self._frame_ns), bytes(msg.get_msgbuf()))
         t = msg.get_type()
         if t == "HEARTBEAT":
             self._heartbeats += 1
             self.armed = bool(msg.base_mode & 128)
         elif t == "HIL_ACTUATOR_CONTROLS":
-            dec = decode_actuators(msg, self.channels)
-            self._lockstep_peer = dec.lockstep
-            self.armed = dec.armed
-            if dec.setpoints is None:
-                self.counts["commands_rejected"] += 1
-            else:
-                if dec.clamped:
-                    self.counts["commands_clamped"] += 1
-                self.counts["commands"] += 1
-                self.command(self._last_frame_ns(), dec.setpoints)
-            if not self._answered_first:
-                self._answered_first = True
-                self.events.append(f"t={self._last_frame_ns() / 1e9:.3f}s: first HIL_ACTUATOR_CONTROLS "
-                                   f"(lockstep {'on' if dec.lockstep else 'off'})")
-            if self._awaiting:
-                self._awaiting = False
-                self._acked_ns = self._last_frame_ns()
+            self._controls(int(msg.flags), tuple(msg.controls), int(msg.mode))
         elif t == "COMMAND_LONG":
             self._command_long(msg)
         else:
             self.counts["ignored"] += 1
 
+    def _controls(self, flags: int, controls: tuple[float, ...], mode: int) -> None:
+        """One HIL_ACTUATOR_CONTROLS (as :func:`~hil_bridge.links.mavlink_hil.decode_actuators`)."""
+        sp, clamped, _why = self.channels.apply_cached(controls)
+        lockstep = bool(flags & FLAG_LOCKSTEP)
+        self._lockstep_peer = lockstep
+        self.armed = bool(mode & MODE_ARMED)
+        t = self._frame_ns
+        if sp is None:
+            self.counts["commands_rejected"] += 1
+        else:
+            if clamped:
+                self.counts["commands_clamped"] += 1
+            self.counts["commands"] += 1
+            self.command(t, sp)
+        if not self._answered_first:
+            self._answered_first = True
+            self.events.append(f"t={t / 1e9:.3f}s: first HIL_ACTUATOR_CONTROLS "
+                               f"(lockstep {'on' if lockstep else 'off'})")
+        if self._awaiting:
+            self._awaiting = False
+            self._acked_ns = t
+
     def _last_frame_ns(self) -> int:
-        c = self.clock
-        return c.time_ns(c.index) if c is not None else 0
+        return self._frame_ns
 
     def _command_long(self, msg: Any) -> None:
         from pymavlink.dialects.v20 import common as mavlink2
@@ -411,10 +534,14 @@ class Px4Link(AutopilotLink):
                 us = 0 if interval < 0 else int(interval)
                 if mid == MSG_HIL_STATE_QUATERNION:
                     self.state_interval_us = us
+                    if self._steps is not None:
+                        self._steps.valid_next = -1
                     result = MAV_RESULT_ACCEPTED
                 elif mid == MSG_HIL_SENSOR and us > 0 and self.clock is not None:
                     self.interval_us = us
-                    self.clock.set_period(us * 1000)
+                    if self.clock.set_period(us * 1000):
+                        self._gen += 1
+                        self._set_due()
                     result = MAV_RESULT_ACCEPTED
             self.counts["set_message_interval"] += 1
         ack = mavlink2.MAVLink_command_ack_message(msg.command, result, 0, 0, msg.get_srcSystem(),
