@@ -9,63 +9,78 @@
     fleet.set_setpoints(k, ActuatorSetpoints(pump_cc=-200.0))    # or fleet.SP[:, 0] = ... for all
     fleet.set_environment(k, current_k)                           # per glider (each run's own current)
     fleet.advance(600)                                            # every glider 600 steps, one call
+    fleet.advance([20, 20, 0, 7], [traj0, traj1, None, traj3])    # steps per glider, rows recorded
     fleet.vehicles[k].eta                                         # glider k, as a Glider6DOF
 
-The fleet holds every glider's state, actuators, setpoints, parameters and current in arrays
+The fleet holds every glider's state, actuators, setpoints, parameters and limits in arrays
 (``X`` [N, 12], ``ACT`` [N, 6], ``SP`` [N, 4], ``P`` [N, n_params], ...) and the
 :class:`~sim_core.vehicles.glider.GliderBase` objects it was built from keep working on VIEWS of
 those rows: everything a single glider does in Python around its kernel (the current's impulse on a
-change, the start in the water's frame, setpoints, direct mode) is the same code on the same
-numbers. :meth:`Fleet.advance` then steps all of them with :func:`~sim_core.vehicles._fleet_kernel.fleet_6dof`
-(a numba ``prange`` over gliders calling the single-glider kernel), so glider k of a fleet is
-bit-for-bit glider k stepped alone (tests/sim_core/test_fleet.py). The gliders may differ in their
-parameters (``VehicleProfile.with_params``: a campaign's vehicle uncertainty), initial state,
-setpoints and current; they share the mode, the step, the time, the seabed and the water table.
-No recording: a fleet is for many runs' end states and cycle-by-cycle states, not per-step rows.
+change, the start in the water's frame, setpoints, direct mode, ``set_environment`` and ``set_water``
+called on the glider itself, as a :class:`~sim_core.world.World` does) is the same code on the same
+numbers. :meth:`Fleet.advance` reads each glider's current, seabed grid and water table as they are
+at the call (packed into padded arrays, repacked only where they changed), then steps all of them
+with :mod:`sim_core.vehicles._fleet_kernel` (one compiled loop over gliders calling the single-glider
+kernel), so glider k of a fleet is bit-for-bit glider k stepped alone, rows recorded included
+(tests/sim_core/vehicles/test_fleet.py). The gliders may differ in everything but the step and the
+parameter layout: mode (6-DOF or kinematic), parameters (``VehicleProfile.with_params``: a
+campaign's vehicle uncertainty), state, time, setpoints, current, seabed and water; each call may
+step each glider its own number of steps (0: left alone).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from sim_core.errors import SimCoreError
 from sim_core.fields import CurrentProfile, SeabedGrid
-from sim_core.vehicles.base import ActuatorSetpoints
+from sim_core.vehicles.base import ActuatorSetpoints, Trajectory
 from sim_core.vehicles.glider import GliderBase
 
 __all__ = ["Fleet"]
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 
 def _fleet_kernels() -> ModuleType:
-    from sim_core.vehicles import _fleet_kernel as k  # numba, parallel: imported on first use only
+    from sim_core.vehicles import _fleet_kernel as k  # numba: imported on first use only
 
     return k
 
 
 class Fleet:
-    """N gliders of one mode and step, stepped together (see the module docstring)."""
+    """N gliders of one step, stepped together (see the module docstring).
 
-    def __init__(self, vehicles: Sequence[GliderBase]) -> None:
+    ``parallel``: threads over gliders (numba ``prange``, as many as numba has: the machine's cores);
+    False steps them one after the other in one compiled call (a few gliders in a process that is
+    already one of several workers).
+    """
+
+    def __init__(self, vehicles: Sequence[GliderBase], *, parallel: bool = True) -> None:
         if not vehicles:
             raise SimCoreError("a fleet needs at least one glider")
         v0 = vehicles[0]
         for v in vehicles:
-            if v.mode != v0.mode or v.dt_ns != v0.dt_ns or v.t_ns != v0.t_ns:
-                raise SimCoreError("a fleet's gliders must share the mode, the step and the time")
+            if not isinstance(v, GliderBase):
+                raise SimCoreError(f"a fleet steps gliders, not {type(v).__name__}")
+            if v.dt_ns != v0.dt_ns:
+                raise SimCoreError("a fleet's gliders must share the step")
             if v._P.shape != v0._P.shape:
                 raise SimCoreError("a fleet's gliders must have parameter vectors of one layout")
+        if len({id(v) for v in vehicles}) != len(vehicles):
+            raise SimCoreError("a glider can be in a fleet only once")
         self.vehicles = list(vehicles)
-        self.mode = v0.mode
         self.dt_ns = v0.dt_ns
         self._dt = v0.dt_s
-        self._t_ns = v0.t_ns
+        self.parallel = parallel
         n = len(vehicles)
+        self.n = n
         self.X = np.stack([v._x for v in vehicles])
         self.ACT = np.stack([v._act for v in vehicles])
         self.SP = np.stack([v._sp for v in vehicles])
@@ -79,17 +94,31 @@ class Fleet:
             v._st = self.ST[i]
             v._P = self.P[i]
             v._lim = self.LIM[i]
-        self._wc = v0._wc
-        self._sb_geo = v0._sb_geo
-        self._sb_z = v0._sb_z
-        self._cur_dirty = True
-        self._cur: tuple[FloatArray, ...] = ()
+        self.KIN = np.array([v.mode == "kinematic" for v in vehicles], dtype=np.bool_)
+        self.T = np.array([v.t_ns for v in vehicles], dtype=np.int64)
+        self._T1 = np.zeros(n, dtype=np.int64)
+        # the environment as packed at the last call, and what it was packed from (identity)
+        self._cur_src: list[tuple[FloatArray, ...] | None] = [None] * n
+        self._cur = (np.zeros((n, 1)), np.zeros((n, 1)), np.zeros((n, 1)), np.zeros((n, 1)))
+        self.KC = np.zeros(n, dtype=np.int64)
+        self.OFF = np.zeros((n, 3))
+        self._env_keys: list[tuple[Any, Any]] = []
+        self._env_held: list[tuple[FloatArray, FloatArray]] = []
+        self._env: tuple[Any, ...] = ()
+        self._rec: tuple[Any, ...] = ()
         self._k = _fleet_kernels()
-        self.n = n
 
     @property
     def t_ns(self) -> int:
-        return self._t_ns
+        """The fleet's time, when every glider is at the same time (else see ``T``, per glider)."""
+        if np.any(self.T != self.T[0]):
+            raise SimCoreError("the fleet's gliders are at different times: see Fleet.T")
+        return int(self.T[0])
+
+    @property
+    def mode(self) -> str:
+        """The gliders' mode, or ``mixed``."""
+        return "kinematic" if self.KIN.all() else ("6dof" if not self.KIN.any() else "mixed")
 
     def __len__(self) -> int:
         return self.n
@@ -100,58 +129,152 @@ class Fleet:
         self.vehicles[i].set_setpoints(setpoints)
 
     def set_environment(self, i: int, current: CurrentProfile) -> None:
-        """The current of glider i from the next step on (with the 6-DOF impulse of a change)."""
+        """The current of glider i from the next step on (with the 6-DOF impulse of a change); its
+        seabed stays (see :meth:`set_seabed`)."""
         v = self.vehicles[i]
+        geo, z = v._sb_geo, v._sb_z
         v.set_environment(current, None)
-        v._sb_geo, v._sb_z = self._sb_geo, self._sb_z
-        self._cur_dirty = True
+        v._sb_geo, v._sb_z = geo, z
 
-    def set_seabed(self, seabed: SeabedGrid | None) -> None:
-        """The seabed every glider of the fleet flies over."""
+    def set_seabed(self, seabed: SeabedGrid | None, i: int | None = None) -> None:
+        """The seabed glider i (None: every glider of the fleet) flies over; one grid is packed once."""
         if seabed is None:
-            self._sb_geo = np.zeros(5)
-            self._sb_z = np.full((2, 2), np.nan)
+            geo, z = np.zeros(5), np.full((2, 2), np.nan)
         else:
-            self._sb_geo = np.array([seabed.north0_m, seabed.east0_m, seabed.dn_m, seabed.de_m, 1.0])
-            self._sb_z = seabed.depth_m
-        for v in self.vehicles:
-            v._sb_geo, v._sb_z = self._sb_geo, self._sb_z
+            geo = np.array([seabed.north0_m, seabed.east0_m, seabed.dn_m, seabed.de_m, 1.0])
+            z = seabed.depth_m
+        for v in self.vehicles if i is None else [self.vehicles[i]]:
+            v._sb_geo, v._sb_z = geo, z
 
-    def set_water(self, water: object | None) -> None:
-        """The water table every glider flies in (see :meth:`GliderBase.set_water`)."""
+    def set_water(self, water: object | None, i: int | None = None) -> None:
+        """The water table glider i (None: every glider) flies in (see :meth:`GliderBase.set_water`)."""
+        vs = self.vehicles if i is None else [self.vehicles[i]]
+        vs[0].set_water(water)
+        for v in vs[1:]:
+            v._wc = vs[0]._wc  # one table, packed once
+
+    # ---- packing
+    def _pack_currents(self) -> None:
+        for i, v in enumerate(self.vehicles):
+            c = v._cur
+            if c is self._cur_src[i]:
+                continue
+            k = c[0].shape[0]
+            if k > self._cur[0].shape[1]:
+                self._cur = tuple(np.pad(a, ((0, 0), (0, k - a.shape[1]))) for a in self._cur)  # type: ignore[assignment]
+            for j in range(4):
+                self._cur[j][i, :k] = c[j]
+            self.KC[i] = k
+            self.OFF[i] = c[4]
+            self._cur_src[i] = c
+
+    def _pack_environment(self) -> tuple[Any, ...]:
+        """Water tables and seabed grids, one slot per distinct one (repacked when any glider's changed).
+
+        A grid is keyed by its origin and spacing and the identity of its depth array (a glider given
+        the same grid again gets a new ``_sb_geo`` array of the same numbers), no seabed and no water
+        table by themselves (the kernel reads nothing of them)."""
+        keys: list[tuple[Any, Any]] = []
         for v in self.vehicles:
-            v.set_water(water)
-        self._wc = self.vehicles[0]._wc
+            geo = v._sb_geo
+            wk = id(v._wc) if v._wc.shape[0] else None
+            gk = (tuple(geo.tolist()), id(v._sb_z)) if geo[4] != 0.0 else None
+            keys.append((wk, gk))
+        if self._env and keys == self._env_keys:
+            return self._env
+        wslot: dict[Any, int] = {}
+        gslot: dict[Any, int] = {}
+        wcs: list[FloatArray] = []
+        grids: list[tuple[FloatArray, FloatArray]] = []
+        WI = np.zeros(self.n, dtype=np.int64)
+        GI = np.zeros(self.n, dtype=np.int64)
+        for i, (v, (wk, gk)) in enumerate(zip(self.vehicles, keys, strict=True)):
+            if wk not in wslot:
+                wslot[wk] = len(wcs)
+                wcs.append(v._wc)
+            WI[i] = wslot[wk]
+            if gk not in gslot:
+                gslot[gk] = len(grids)
+                grids.append((v._sb_geo, v._sb_z))
+            GI[i] = gslot[gk]
+        kw = max(1, max(w.shape[0] for w in wcs))
+        WC = np.zeros((len(wcs), kw, 3))
+        KW = np.zeros(len(wcs), dtype=np.int64)
+        for j, w in enumerate(wcs):
+            WC[j, : w.shape[0]] = w
+            KW[j] = w.shape[0]
+        ni = max(z.shape[0] for _, z in grids)
+        nj = max(z.shape[1] for _, z in grids)
+        SBG = np.zeros((len(grids), 5))
+        SBZ = np.full((len(grids), ni, nj), np.nan)
+        SBN = np.zeros((len(grids), 2), dtype=np.int64)
+        for j, (geo, z) in enumerate(grids):
+            SBG[j] = geo
+            SBZ[j, : z.shape[0], : z.shape[1]] = z
+            SBN[j] = z.shape
+        # the arrays the keys name stay referenced here, so their ids are not reused while compared
+        self._env_held = [(v._wc, v._sb_z) for v in self.vehicles]
+        self._env_keys = keys
+        self._env = (WC, KW, WI, SBG, SBZ, SBN, GI)
+        return self._env
+
+    def _records(self, rows: int, n: int) -> tuple[Any, ...]:
+        r, n = max(rows, 1), max(n, 1)
+        if not self._rec or self._rec[0].shape[0] < r or self._rec[0].shape[1] < n:
+            self._rec = (
+                np.zeros((r, n), dtype=np.int64), np.zeros((r, n, 6)), np.zeros((r, n, 6)), np.zeros((r, n, 6)),
+                np.zeros((r, n, 3)), np.zeros((r, n, 5)), np.zeros((r, n), dtype=np.bool_),
+            )
+        return self._rec
 
     # ---- stepping
-    def _currents(self) -> tuple[FloatArray, ...]:
-        if self._cur_dirty:
-            k = {v._cur[0].shape[0] for v in self.vehicles}
-            if len(k) != 1:
-                raise SimCoreError(f"a fleet's current profiles must have one number of depth rows, got {sorted(k)}")
-            self._cur = tuple(np.stack([v._cur[j] for v in self.vehicles]) for j in range(5))
-            self._cur_dirty = False
-        return self._cur
-
-    def advance(self, n_steps: int) -> None:
-        """Every glider ``n_steps`` steps in one compiled call (threads over gliders)."""
-        if n_steps < 0:
-            raise SimCoreError(f"n_steps must be >= 0, got {n_steps}")
-        if n_steps == 0:
-            return
-        for v in self.vehicles:
+    def advance(self, n_steps: int | Sequence[int] | IntArray, out: Sequence[Trajectory | None] | None = None) -> None:
+        """Glider i ``n_steps[i]`` steps (one number: every glider), all in one compiled call; with
+        ``out``, glider i's rows go to ``out[i]`` from its ``length`` on, as :meth:`GliderBase.advance`."""
+        nst = np.zeros(self.n, dtype=np.int64)
+        nst[:] = n_steps
+        if np.any(nst < 0):
+            raise SimCoreError(f"n_steps must be >= 0, got {nst.min()}")
+        if out is not None and len(out) != self.n:
+            raise SimCoreError(f"out: one trajectory (or None) per glider, {self.n}, got {len(out)}")
+        rrow = np.full(self.n, -1, dtype=np.int64)
+        recorded: list[tuple[int, int, Trajectory]] = []
+        for i, v in enumerate(self.vehicles):
+            if nst[i] == 0:
+                continue
+            tr = out[i] if out is not None else None
+            if tr is not None:
+                if tr.length + nst[i] > tr.capacity:
+                    raise SimCoreError(f"trajectory full: {nst[i]} steps from row {tr.length} exceed its "
+                                       f"capacity {tr.capacity}")
+                rrow[i] = len(recorded)
+                recorded.append((i, len(recorded), tr))
             if v._nu_in_water:
                 v._carry_with_the_water()
             v._fresh = False
-        cd, cn, ce, cv, off = self._currents()
+        if not nst.any():
+            return
+        self._pack_currents()
+        WC, KW, WI, SBG, SBZ, SBN, GI = self._pack_environment()
+        o = self._records(len(recorded), int(nst.max()) if recorded else 1)
         direct = np.array([v._direct for v in self.vehicles], dtype=np.bool_)
-        run = self._k.fleet_6dof if self.mode == "6dof" else self._k.fleet_kinematic
-        t = int(
-            run(
-                n_steps, self.X, self.ACT, self.SP, self.LIM, direct, self.P, cd, cn, ce, cv, off,
-                self._wc, self._sb_geo, self._sb_z, self._dt, self._t_ns, self.dt_ns, self.ST,
-            )
+        run = self._k.fleet_parallel if self.parallel else self._k.fleet_serial
+        cd, cn, ce, cv = self._cur
+        run(
+            nst, self.KIN, self.X, self.ACT, self.SP, self.LIM, direct, self.P, cd, cn, ce, cv, self.KC, self.OFF,
+            WC, KW, WI, SBG, SBZ, SBN, GI, self._dt, self.dt_ns, self.T, self.ST, rrow, *o, self._T1,
         )
-        self._t_ns = t
-        for v in self.vehicles:
-            v._t_ns = t
+        self.T[:] = self._T1
+        for i, v in enumerate(self.vehicles):
+            v._t_ns = int(self.T[i])
+        for i, r, tr in recorded:
+            n = int(nst[i])
+            sl = slice(tr.length, tr.length + n)
+            tr.t_ns[sl] = o[0][r, :n]
+            tr.eta[sl] = o[1][r, :n]
+            tr.nu[sl] = o[2][r, :n]
+            tr.nu_dot[sl] = o[3][r, :n]
+            tr.current_ned[sl] = o[4][r, :n]
+            tr.actuators[sl] = o[5][r, :n]
+            tr.contact[sl] = o[6][r, :n]
+            tr.length += n
