@@ -56,7 +56,10 @@ from sim_core.sensors.truth import _truth, truth_rows
 from sim_core.sensors.usbl import UsblConfig, UsblSensor
 from sim_core.vehicles.base import Trajectory, Vehicle
 
-__all__ = ["CurrentSource", "DeclinationSource", "StaticCurrent", "World", "WorldStep"]
+__all__ = ["CurrentSource", "DeclinationSource", "StaticCurrent", "Stepper", "World", "WorldStep"]
+
+Stepper = Callable[[Vehicle, int, Trajectory], None]
+"""``stepper(vehicle, n_steps, trajectory)``: advance one vehicle a block, as ``vehicle.advance`` would."""
 
 
 # np.interp's compiled core: the wrapper's checks (complex tables, periods) cost twice the
@@ -211,6 +214,10 @@ class World:
         self.grid_half_size_m = grid_half_size_m
         self._slots: dict[str, _Slot] = {}
         self._t_ns: int | None = None
+        self.stepper: Stepper | None = None
+        """How a block's vehicle is advanced: ``stepper(vehicle, n_steps, trajectory)`` must do exactly
+        what ``vehicle.advance(n_steps, trajectory)`` does (None: that call). A campaign batch uses it
+        to step the gliders of several worlds in one fleet call (hil_bridge/campaign/batch.py)."""
         self._mpd: tuple[float, float] | None = None
 
     # ------------------------------------------------------------------ building
@@ -357,7 +364,10 @@ class World:
             grid = self._grid_for(slot, float(eta0[0]), float(eta0[1]))
             v.set_environment(profile, grid)
             tr.length = 1
-            v.advance(n_ns // v.dt_ns, tr)
+            if self.stepper is None:
+                v.advance(n_ns // v.dt_ns, tr)
+            else:
+                self.stepper(v, n_ns // v.dt_ns, tr)
             n = tr.length
             # the current each row felt, from the block's profile at the row's depth (whatever the model wrote)
             z = tr.eta[1:n, 2]

@@ -1,12 +1,15 @@
 """Running a campaign's runs: serially in this process, or as dask.distributed tasks.
 
-:func:`run_campaign` submits run ``i`` as the task ``<campaign key>-<i>`` (explicit keys: one task per
-index, so a result can never be counted twice) on a dask ``Client``: a ``LocalCluster`` on 127.0.0.1
+:func:`run_campaign` submits the runs in batches of ``spec.batch`` (default 1: one run per task), the
+batch starting at run ``i`` as the task ``<campaign key>-<i>`` (explicit keys: one task per batch, so a
+result can never be counted twice; a batch steps its runs' gliders together,
+:mod:`hil_bridge.campaign.batch`) on a dask ``Client``: a ``LocalCluster`` on 127.0.0.1
 with ``workers`` single-threaded worker processes by default, or the scheduler at ``scheduler``
 (``tcp://HOST:8786``). A worker that dies mid-campaign loses its running tasks; the scheduler reruns
 them on the others (dask's ``allowed-failures``, default 3). Results are collected by index as they
 complete; the summary says how many runs completed, how many were rerun after a worker was lost
-(the scheduler's ``suspicious`` count of each task: times it was running on a worker that died), which
+(the scheduler's ``suspicious`` count of each task: times it was running on a worker that died; every
+run of a lost batch is rerun), which
 workers took part and which were lost, and checks that every index came back exactly once.
 """
 
@@ -20,11 +23,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from hil_bridge.campaign.runone import run_one
+from hil_bridge.campaign.batch import run_batch
 from hil_bridge.campaign.spec import CampaignSpec
 from hil_bridge.errors import HilBridgeError
 
-__all__ = ["Progress", "campaign_key", "preload", "run_campaign", "run_serial"]
+__all__ = ["Progress", "batches", "campaign_key", "preload", "run_campaign", "run_serial"]
 
 
 def campaign_key(spec: CampaignSpec) -> str:
@@ -83,15 +86,22 @@ def _worker_cpu(client: Any) -> dict[str, float]:
         return {}
 
 
+def batches(indices: list[int], size: int) -> list[list[int]]:
+    """The runs in groups of ``size`` (the last one shorter), in order."""
+    return [indices[k:k + size] for k in range(0, len(indices), max(1, size))]
+
+
 def run_serial(spec: CampaignSpec, indices: list[int] | None = None,
                progress: Callable[[int], None] | None = None) -> dict[int, dict[str, Any]]:
-    """Every run one after the other in this process (the reference for determinism and overhead)."""
+    """Every run (batch after batch, ``spec.batch``) in this process (the reference for determinism and
+    overhead)."""
     out: dict[int, dict[str, Any]] = {}
     d = spec.as_dict()
-    for k, i in enumerate(indices if indices is not None else range(spec.runs)):
-        out[i] = run_one(d, i)
+    for group in batches(list(indices if indices is not None else range(spec.runs)), spec.batch):
+        for i, r in zip(group, run_batch(d, group), strict=True):
+            out[i] = r
         if progress is not None:
-            progress(k + 1)
+            progress(len(out))
     return out
 
 
@@ -124,25 +134,30 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
         cpu0 = _worker_cpu(client)
         key = campaign_key(spec)
         d = client.scatter(spec.as_dict(), broadcast=True)
-        keys = [f"{key}-{i}" for i in range(spec.runs)]
-        futures = [client.submit(run_one, d, i, key=k, pure=False, retries=0) for i, k in enumerate(keys)]
-        by_key = {f.key: i for i, f in enumerate(futures)}
+        groups = batches(list(range(spec.runs)), spec.batch)
+        # one task per batch, named by its first run (a batch of one: the run's own index)
+        keys = [f"{key}-{g[0]}" for g in groups]
+        futures = [client.submit(run_batch, d, g, key=k, pure=False, retries=0)
+                   for g, k in zip(groups, keys, strict=True)]
+        by_key = {f.key: g for g, f in zip(groups, futures, strict=True)}
         results: dict[int, dict[str, Any]] = {}
         duplicates = 0
         failed: dict[int, str] = {}
         ac = as_completed(futures, with_results=False)
         for fut in ac:
-            i = by_key[fut.key]
+            group = by_key[fut.key]
             workers_seen |= set(client.scheduler_info()["workers"])
             if fut.status == "error":
-                failed[i] = repr(fut.exception())
+                for i in group:
+                    failed[i] = repr(fut.exception())
                 continue
-            if i in results:
-                duplicates += 1
-                continue
-            results[i] = fut.result()
-            if on_result is not None:
-                on_result(i, results[i])
+            for i, r in zip(group, fut.result(), strict=True):
+                if i in results:
+                    duplicates += 1
+                    continue
+                results[i] = r
+                if on_result is not None:
+                    on_result(i, results[i])
             if progress is not None:
                 progress(len(results))
         if progress is not None:
@@ -154,9 +169,9 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
         susp = client.run_on_scheduler(_suspicious, keys=keys)
         cpu1 = _worker_cpu(client)
         workers_now = set(client.scheduler_info()["workers"])
-        rerun = sorted(by_key[k] for k, n in susp.items() if n > 0)
+        rerun = sorted(i for k, n in susp.items() if n > 0 for i in by_key[k])
         summary = {
-            "runs": spec.runs, "completed": len(results), "failed": len(failed), "failures": failed,
+            "runs": spec.runs, "batch": spec.batch, "tasks": len(groups), "completed": len(results), "failed": len(failed), "failures": failed,
             "missing": sorted(set(range(spec.runs)) - set(results) - set(failed)),
             "counted_twice": duplicates, "rerun_after_worker_loss": len(rerun), "rerun_indices": rerun,
             "workers_seen": len(workers_seen), "workers_lost": sorted(workers_seen - workers_now),

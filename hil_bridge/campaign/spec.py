@@ -9,6 +9,8 @@
     seed = 15                     # the campaign's seed: run i's seeds come from (seed, i) only
     model = "6dof"                # or "kinematic" (default: the rig's)
     duration = "3h"               # cap of each run (default: the rig's, else 2 days)
+    batch = 1                     # runs per task whose gliders step together in one fleet call
+                                  # (hil_bridge/campaign/batch.py; changes no result, only the cost)
 
     [vary]
     current_noise = true          # each run its own Gauss-Markov current and sensor noise (default true)
@@ -78,6 +80,7 @@ class CampaignSpec:
     battery_motor_efficiency: float = 0.3
     hotel_w: float = 0.0
     text: str = ""
+    batch: int = 1
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -121,7 +124,7 @@ def load_spec(path: str | Path) -> CampaignSpec:
 def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "") -> CampaignSpec:
     from hil_bridge.durations import parse_duration
 
-    known = {"name", "rig", "vehicle_profile", "runs", "seed", "model", "duration", "vary", "energy"}
+    known = {"name", "rig", "vehicle_profile", "runs", "seed", "model", "duration", "vary", "energy", "batch"}
     for k in raw:
         if k not in known:
             raise ConfigError(f"{source}: {k}: unknown key (known: {', '.join(sorted(known))})")
@@ -130,6 +133,9 @@ def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "
     runs = raw.get("runs")
     if not isinstance(runs, int) or isinstance(runs, bool) or not 1 <= runs <= 1_000_000:
         raise ConfigError(f"{source}: runs: expected an integer 1..1000000, got {runs!r}")
+    batch = raw.get("batch", 1)
+    if not isinstance(batch, int) or isinstance(batch, bool) or not 1 <= batch <= 1024:
+        raise ConfigError(f"{source}: batch: expected an integer 1..1024, got {batch!r}")
     seed = raw.get("seed", 0)
     if not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"{source}: seed: expected a non-negative integer, got {seed!r}")
@@ -181,7 +187,7 @@ def spec_from_dict(raw: Mapping[str, Any], source: str = "<spec>", text: str = "
         start_time_h=_pair(vary["start_time_h"], f"{source}: vary.start_time_h") if "start_time_h" in vary else None,
         start_sigma_m=sigma_m, vehicle_uncertainty=bool(vary.get("vehicle_uncertainty", False)),
         vehicle=vehicle, mission=mission, pump_efficiency=eff["pump_efficiency"],
-        battery_motor_efficiency=eff["battery_motor_efficiency"], hotel_w=hotel, text=text,
+        battery_motor_efficiency=eff["battery_motor_efficiency"], hotel_w=hotel, text=text, batch=batch,
     )
 
 

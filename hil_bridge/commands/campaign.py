@@ -3,7 +3,8 @@
 Each run flies the spec's rig with the in-process loopback flight computer under its own draws
 (hil_bridge/campaign/spec.py); the runs go to a dask LocalCluster on 127.0.0.1 (``--workers N``), to
 an existing scheduler (``--scheduler tcp://HOST:8786``), or one after another here (``--serial``).
-Results, spec, seeds and plots go to ``--out`` (hil_bridge/campaign/outputs.py).
+Results, spec, seeds and plots go to ``--out`` (hil_bridge/campaign/outputs.py). ``--batch B`` runs B runs
+per task with their gliders stepped together by the fleet kernel (hil_bridge/campaign/batch.py).
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--serial", action="store_true", help="no dask: every run in this process, one after another")
     p.add_argument("--out", type=Path, default=None, help="output directory (default: campaign-<name>)")
     p.add_argument("--runs", type=int, default=None, help="override the spec's number of runs")
+    p.add_argument("--batch", type=int, default=None, metavar="B",
+                   help="runs per task whose gliders step together in one fleet call (override the spec's "
+                        "batch, default 1; changes no result)")
     p.add_argument("--dashboard", action="store_true",
                    help="serve the dask dashboard (127.0.0.1:8787) and print its link")
     p.add_argument("--no-plots", action="store_true", help="the table only")
@@ -46,6 +50,10 @@ def run(args: argparse.Namespace) -> int:
         if args.runs < 1:
             raise ConfigError(f"--runs: expected at least 1, got {args.runs}")
         spec = dataclasses.replace(spec, runs=args.runs)
+    if args.batch is not None:
+        if not 1 <= args.batch <= 1024:
+            raise ConfigError(f"--batch: expected an integer 1..1024, got {args.batch}")
+        spec = dataclasses.replace(spec, batch=args.batch)
     if args.workers < 1:
         raise ConfigError(f"--workers: expected at least 1, got {args.workers}")
     out = args.out or Path(f"campaign-{spec.name}")
@@ -57,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         results = run_serial(spec, progress=prog)
         prog(len(results), final=True)
-        summary = {"runs": spec.runs, "completed": len(results), "failed": 0, "missing": [], "counted_twice": 0,
+        summary = {"runs": spec.runs, "batch": spec.batch, "completed": len(results), "failed": 0, "missing": [], "counted_twice": 0,
                    "rerun_after_worker_loss": 0, "scheduler": "serial (this process)",
                    "wall_s": round(time.perf_counter() - t0, 3)}
     else:
