@@ -125,3 +125,67 @@ def campaign_figures(quick: bool = False, runs: int | None = None, workers: int 
         "dask_overhead_cpu_pct": round(100.0 * ((summ["worker_cpu_s"] + c_client) / c_serial - 1.0), 1),
         "campaign_complete": summ["completed"] == n and not summ["missing"],
     }
+
+
+def batch_figures(runs: int = 8, batch: int = 8, duration: str = "2h", repeats: int = 1) -> dict[str, Any]:
+    """The same runs in this process unbatched and in batches (their gliders through one fleet call):
+    runs per minute of wall and CPU per run of each, and the glider kernel's share of a run."""
+    import dataclasses
+
+    from hil_bridge.campaign.execute import preload, run_serial
+    from hil_bridge.campaign.spec import spec_from_dict
+
+    spec = spec_from_dict({"name": "bench", "rig": "loopback", "runs": runs, "seed": 15, "duration": duration,
+                           "vary": {"tide_phase_deg": [0, 360], "start_sigma_m": 30.0}}, "<bench>")
+    preload()
+    run_serial(dataclasses.replace(spec, runs=min(2, runs), batch=2, duration_s=60.0))  # fleet kernel cache
+    out: dict[str, Any] = {"batch_runs": runs, "batch_size": batch}
+    best: dict[int, tuple[float, float]] = {}
+    for _ in range(repeats):
+        for b in (1, batch):  # interleaved: a neighbour's load falls on both alike
+            w0, c0 = time.perf_counter(), time.process_time()
+            res = run_serial(dataclasses.replace(spec, batch=b))
+            w, c = time.perf_counter() - w0, time.process_time() - c0
+            assert all(r["row"]["error"] is None for r in res.values())
+            if b not in best or c < best[b][1]:
+                best[b] = (w, c)
+            if b == batch:
+                st = res[0].get("batch", {})
+                out["batch_fleet_calls"] = st.get("fleet_calls")
+                out["batch_glider_blocks"] = st.get("glider_blocks")
+    sim_h = sum(r["row"]["mission_time_s"] for r in res.values()) / 3600.0 / runs
+    (w1, c1), (wb, cb) = best[1], best[batch]
+    out.update({
+        "batch_mission_h": round(sim_h, 3),
+        "campaign_unbatched_runs_per_min": round(runs / w1 * 60.0, 2),
+        "campaign_batched_runs_per_min": round(runs / wb * 60.0, 2),
+        "campaign_unbatched_cpu_s_per_run": round(c1 / runs, 3),
+        "campaign_batched_cpu_s_per_run": round(cb / runs, 3),
+        "batch_cpu_saving_pct": round(100.0 * (1.0 - cb / c1), 1),
+    })
+    out.update(glider_share(duration))
+    return out
+
+
+def glider_share(duration: str = "2h") -> dict[str, Any]:
+    """CPU of one run and of its glider's kernel calls alone (the advance calls timed inside the run):
+    how much any batching of the glider can save at most."""
+    from hil_bridge.campaign.runone import run_one
+    from hil_bridge.campaign.spec import spec_from_dict
+
+    spec = spec_from_dict({"name": "bench", "rig": "loopback", "runs": 1, "seed": 15, "duration": duration},
+                          "<bench>")
+    spent = [0.0, 0]
+
+    def timed(v: Any, n: int, tr: Any) -> None:
+        c = time.thread_time()
+        v.advance(n, tr)
+        spent[0] += time.thread_time() - c
+        spent[1] += 1
+
+    c0 = time.thread_time()
+    r = run_one(spec.as_dict(), 0, stepper=timed)
+    run_cpu = time.thread_time() - c0
+    assert r["row"]["error"] is None
+    return {"run_cpu_s": round(run_cpu, 3), "run_glider_advance_cpu_s": round(spent[0], 4),
+            "run_glider_advance_calls": spent[1], "glider_share_of_run_pct": round(100.0 * spent[0] / run_cpu, 2)}

@@ -179,14 +179,12 @@ def sigmas_of(spec: CampaignSpec) -> dict[str, float]:
     return out
 
 
-def run_one(spec_d: Mapping[str, Any], index: int, run_dir: str | None = None, stepper: Any = None,
-            build_lock: Any = None) -> dict[str, Any]:
+def run_one(spec_d: Mapping[str, Any], index: int, run_dir: str | None = None, stepper: Any = None
+            ) -> dict[str, Any]:
     """Run ``index`` of the campaign ``spec_d`` (a :meth:`CampaignSpec.as_dict`); its row and its track.
 
     ``stepper``: how the run's World steps its glider (``World.stepper``: a batch's
-    :class:`~hil_bridge.campaign.batch.FleetStepper`); None: the glider steps itself. ``build_lock``:
-    held while the run is built (a batch's runs are threads; the DEM and environment readers,
-    netCDF4/HDF5, are not thread-safe)."""
+    :class:`~hil_bridge.campaign.batch.FleetStepper`); None: the glider steps itself."""
     from hil_bridge.instruments.port import InstrumentPort
     from hil_bridge.loopback.inprocess import inprocess_rig
     from hil_bridge.run.build import build_run
@@ -208,11 +206,7 @@ def run_one(spec_d: Mapping[str, Any], index: int, run_dir: str | None = None, s
         rdir.mkdir(parents=True, exist_ok=True)
         opts = RunOptions(mode=Mode.LOCKSTEP, seed=rd.seed, start_time=start, run_dir=rdir, progress=False,
                           log=lambda s: None)
-        if build_lock is not None:
-            with build_lock:
-                built = build_run(inprocess_rig(rig), opts)
-        else:
-            built = build_run(inprocess_rig(rig), opts)
+        built = build_run(inprocess_rig(rig), opts)
         built.source.world.stepper = stepper
         vp = rig.vehicle_profile
         meter = EnergyMeter(rho=vp.environment.rho_kg_m3, g=vp.environment.g_m_s2, battery_kg=vp.mass.battery_kg,

@@ -18,12 +18,13 @@ Arrays (N gliders):
   ``KC[i]`` columns, ``OFF`` [N, 3];
 * the water tables and seabed grids, shared where gliders share them: ``WC`` [W, kmax, 3] with glider i
   on table ``WI[i]`` of ``KW[WI[i]]`` rows (0 rows: the profile's constant density), ``SBG`` [G, 5],
-  ``SBZ`` [G, nmax, mmax] with glider i on grid ``GI[i]`` of ``SBN[GI[i]]`` = (rows, columns);
+  ``SBZ`` [G, nmax * mmax] with glider i on grid ``GI[i]`` of ``SBN[GI[i]]`` = (rows, columns), stored
+  row-major in its first rows x columns entries;
 * the record: glider i writes its rows into row ``RROW[i]`` of ``O_T`` [R, n], ``O_ETA``/``O_NU``/``O_NUD``
-  [R, n, 6], ``O_CUR`` [R, n, 3], ``O_ACT`` [R, n, 5], ``O_CON`` bool[R, n] when ``RROW[i] >= 0``, and
-  records nothing otherwise.
+  [R, n, 6], ``O_CUR`` [R, n, 3], ``O_ACT`` [R, n, 5], ``O_CON`` bool[R, n] from column ``L0[i]`` on when
+  ``RROW[i] >= 0`` (the fleet's trajectories are views of these rows), and records nothing otherwise.
 
-The views a glider is handed (``CD[i, :KC[i]]``, ``SBZ[g, :ni, :nj]``) hold exactly the values of its
+The views a glider is handed (``CD[i, :KC[i]]``, ``SBZ[g, :ni * nj]`` as [ni, nj], C-contiguous as its own) hold exactly the values of its
 own arrays, so the kernel reads the same numbers as when the glider is stepped alone.
 """
 
@@ -42,7 +43,7 @@ __all__ = ["fleet_parallel", "fleet_serial"]
 
 def _fleet(  # type: ignore[no-untyped-def]
     NST, KIN, X, ACT, SP, LIM, DIRECT, P, CD, CN, CE, CV, KC, OFF, WC, KW, WI, SBG, SBZ, SBN, GI, dt, dt_ns, T0, ST,
-    RROW, O_T, O_ETA, O_NU, O_NUD, O_CUR, O_ACT, O_CON, T1,
+    RROW, L0, O_T, O_ETA, O_NU, O_NUD, O_CUR, O_ACT, O_CON, T1,
 ):
     """Advance glider i NST[i] steps of its model (see the module docstring); new times into T1."""
     N = X.shape[0]
@@ -56,22 +57,24 @@ def _fleet(  # type: ignore[no-untyped-def]
         w = WI[i]
         g = GI[i]
         wc = WC[w, : KW[w]]
-        sbz = SBZ[g, : SBN[g, 0], : SBN[g, 1]]
+        sbz = SBZ[g, : SBN[g, 0] * SBN[g, 1]].reshape((SBN[g, 0], SBN[g, 1]))  # C-contiguous, as alone
         r = RROW[i]
+        a = L0[i]
         rec = r >= 0
         if not rec:
             r = 0  # a row of the record arrays is passed but never written (rec False)
+            a = 0
         if KIN[i]:
             T1[i] = run_kinematic(
                 n, X[i], ACT[i], SP[i], LIM[i], DIRECT[i], P[i], CD[i, :k], CN[i, :k], CE[i, :k], CV[i, :k], OFF[i],
                 wc, no_sched, SBG[g], sbz, dt, T0[i], dt_ns, ST[i], rec,
-                O_T[r], O_ETA[r], O_NU[r], O_NUD[r], O_CUR[r], O_ACT[r], O_CON[r],
+                O_T[r, a:], O_ETA[r, a:], O_NU[r, a:], O_NUD[r, a:], O_CUR[r, a:], O_ACT[r, a:], O_CON[r, a:],
             )
         else:
             T1[i] = run_6dof(
                 n, X[i], ACT[i], SP[i], LIM[i], DIRECT[i], P[i], CD[i, :k], CN[i, :k], CE[i, :k], CV[i, :k], OFF[i],
                 wc, no_sched, SBG[g], sbz, dt, T0[i], dt_ns, ST[i], rec,
-                O_T[r], O_ETA[r], O_NU[r], O_NUD[r], O_CUR[r], O_ACT[r], O_CON[r],
+                O_T[r, a:], O_ETA[r, a:], O_NU[r, a:], O_NUD[r, a:], O_CUR[r, a:], O_ACT[r, a:], O_CON[r, a:],
             )
 
 

@@ -105,7 +105,14 @@ class Fleet:
         self._env_keys: list[tuple[Any, Any]] = []
         self._env_held: list[tuple[FloatArray, FloatArray]] = []
         self._env: tuple[Any, ...] = ()
-        self._rec: tuple[Any, ...] = ()
+        self._rec: tuple[Any, ...] = tuple(
+            np.zeros((1, 1, *shape), dtype=dt) for shape, dt in
+            (((), np.int64), ((6,), np.float64), ((6,), np.float64), ((6,), np.float64), ((3,), np.float64),
+             ((5,), np.float64), ((), np.bool_))
+        )
+        self._trajs: list[Trajectory] = []
+        self._trow: dict[int, int] = {}
+        self._tviews: dict[int, FloatArray] = {}
         self._k = _fleet_kernels()
 
     @property
@@ -203,14 +210,12 @@ class Fleet:
         for j, w in enumerate(wcs):
             WC[j, : w.shape[0]] = w
             KW[j] = w.shape[0]
-        ni = max(z.shape[0] for _, z in grids)
-        nj = max(z.shape[1] for _, z in grids)
         SBG = np.zeros((len(grids), 5))
-        SBZ = np.full((len(grids), ni, nj), np.nan)
+        SBZ = np.full((len(grids), max(z.size for _, z in grids)), np.nan)
         SBN = np.zeros((len(grids), 2), dtype=np.int64)
         for j, (geo, z) in enumerate(grids):
             SBG[j] = geo
-            SBZ[j, : z.shape[0], : z.shape[1]] = z
+            SBZ[j, : z.size] = z.ravel()
             SBN[j] = z.shape
         # the arrays the keys name stay referenced here, so their ids are not reused while compared
         self._env_held = [(v._wc, v._sb_z) for v in self.vehicles]
@@ -218,63 +223,82 @@ class Fleet:
         self._env = (WC, KW, WI, SBG, SBZ, SBN, GI)
         return self._env
 
-    def _records(self, rows: int, n: int) -> tuple[Any, ...]:
-        r, n = max(rows, 1), max(n, 1)
-        if not self._rec or self._rec[0].shape[0] < r or self._rec[0].shape[1] < n:
-            self._rec = (
-                np.zeros((r, n), dtype=np.int64), np.zeros((r, n, 6)), np.zeros((r, n, 6)), np.zeros((r, n, 6)),
-                np.zeros((r, n, 3)), np.zeros((r, n, 5)), np.zeros((r, n), dtype=np.bool_),
-            )
-        return self._rec
+    _TRAJ = ("t_ns", "eta", "nu", "nu_dot", "current_ned", "actuators", "contact")
+
+    def _adopt(self, new: list[Trajectory]) -> None:
+        """Move trajectories into the fleet's record arrays (as the gliders into its state arrays): the
+        kernel then writes their rows in place. Their contents are copied; they keep their capacity."""
+        trs = [t for t in self._trajs if t.eta is self._tviews[id(t)]] + new
+        cap = max(t.capacity for t in trs)
+        r = len(trs)
+        bufs = (
+            np.zeros((r, cap), dtype=np.int64), np.zeros((r, cap, 6)), np.zeros((r, cap, 6)), np.zeros((r, cap, 6)),
+            np.zeros((r, cap, 3)), np.zeros((r, cap, 5)), np.zeros((r, cap), dtype=np.bool_),
+        )
+        for row, t in enumerate(trs):
+            c = t.capacity
+            for name, buf in zip(self._TRAJ, bufs, strict=True):
+                buf[row, :c] = getattr(t, name)
+                setattr(t, name, buf[row, :c])
+        self._rec = bufs
+        self._trajs = trs
+        self._trow = {id(t): row for row, t in enumerate(trs)}
+        self._tviews = {id(t): t.eta for t in trs}
 
     # ---- stepping
     def advance(self, n_steps: int | Sequence[int] | IntArray, out: Sequence[Trajectory | None] | None = None) -> None:
         """Glider i ``n_steps[i]`` steps (one number: every glider), all in one compiled call; with
-        ``out``, glider i's rows go to ``out[i]`` from its ``length`` on, as :meth:`GliderBase.advance`."""
-        nst = np.zeros(self.n, dtype=np.int64)
+        ``out``, glider i's rows go to ``out[i]`` from its ``length`` on, as :meth:`GliderBase.advance`.
+
+        A trajectory given here moves into the fleet's record arrays (its arrays become views of them,
+        its contents kept), so the rows are written in place: give the same trajectories again (a
+        World's, block after block) and nothing is copied."""
+        n = self.n
+        nst = np.zeros(n, dtype=np.int64)
         nst[:] = n_steps
-        if np.any(nst < 0):
+        if nst.min() < 0:
             raise SimCoreError(f"n_steps must be >= 0, got {nst.min()}")
-        if out is not None and len(out) != self.n:
-            raise SimCoreError(f"out: one trajectory (or None) per glider, {self.n}, got {len(out)}")
-        rrow = np.full(self.n, -1, dtype=np.int64)
-        recorded: list[tuple[int, int, Trajectory]] = []
+        if out is not None and len(out) != n:
+            raise SimCoreError(f"out: one trajectory (or None) per glider, {n}, got {len(out)}")
+        rrow = np.full(n, -1, dtype=np.int64)
+        l0 = np.zeros(n, dtype=np.int64)
+        direct = np.zeros(n, dtype=np.bool_)
+        recorded: list[tuple[int, Trajectory]] = []
+        new: list[Trajectory] = []
+        steps = nst.tolist()
         for i, v in enumerate(self.vehicles):
-            if nst[i] == 0:
+            k = steps[i]
+            if k == 0:
                 continue
             tr = out[i] if out is not None else None
             if tr is not None:
-                if tr.length + nst[i] > tr.capacity:
-                    raise SimCoreError(f"trajectory full: {nst[i]} steps from row {tr.length} exceed its "
+                if tr.length + k > tr.capacity:
+                    raise SimCoreError(f"trajectory full: {k} steps from row {tr.length} exceed its "
                                        f"capacity {tr.capacity}")
-                rrow[i] = len(recorded)
-                recorded.append((i, len(recorded), tr))
+                recorded.append((i, tr))
+                if self._tviews.get(id(tr)) is not tr.eta:
+                    new.append(tr)
             if v._nu_in_water:
                 v._carry_with_the_water()
             v._fresh = False
-        if not nst.any():
+            direct[i] = v._direct
+        if not any(steps):
             return
+        if new:
+            self._adopt(new)
+        for i, tr in recorded:
+            rrow[i] = self._trow[id(tr)]
+            l0[i] = tr.length
         self._pack_currents()
         WC, KW, WI, SBG, SBZ, SBN, GI = self._pack_environment()
-        o = self._records(len(recorded), int(nst.max()) if recorded else 1)
-        direct = np.array([v._direct for v in self.vehicles], dtype=np.bool_)
         run = self._k.fleet_parallel if self.parallel else self._k.fleet_serial
         cd, cn, ce, cv = self._cur
         run(
             nst, self.KIN, self.X, self.ACT, self.SP, self.LIM, direct, self.P, cd, cn, ce, cv, self.KC, self.OFF,
-            WC, KW, WI, SBG, SBZ, SBN, GI, self._dt, self.dt_ns, self.T, self.ST, rrow, *o, self._T1,
+            WC, KW, WI, SBG, SBZ, SBN, GI, self._dt, self.dt_ns, self.T, self.ST, rrow, l0, *self._rec, self._T1,
         )
         self.T[:] = self._T1
-        for i, v in enumerate(self.vehicles):
-            v._t_ns = int(self.T[i])
-        for i, r, tr in recorded:
-            n = int(nst[i])
-            sl = slice(tr.length, tr.length + n)
-            tr.t_ns[sl] = o[0][r, :n]
-            tr.eta[sl] = o[1][r, :n]
-            tr.nu[sl] = o[2][r, :n]
-            tr.nu_dot[sl] = o[3][r, :n]
-            tr.current_ned[sl] = o[4][r, :n]
-            tr.actuators[sl] = o[5][r, :n]
-            tr.contact[sl] = o[6][r, :n]
-            tr.length += n
+        for v, t in zip(self.vehicles, self._T1.tolist(), strict=True):
+            v._t_ns = t
+        for i, tr in recorded:
+            tr.length += steps[i]

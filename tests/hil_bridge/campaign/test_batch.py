@@ -8,8 +8,9 @@ in 6-DOF and kinematic, for batches of 3 and of 1, with runs of one batch ending
 from __future__ import annotations
 
 import dataclasses
-import threading
 import tomllib
+from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ from hil_bridge.errors import ConfigError
 from sim_core.fields import CurrentProfile
 from sim_core.vehicles import build_vehicle
 from sim_core.vehicles.base import ActuatorSetpoints, Trajectory
-from sim_core.vehicles.glider import InitialState
+from sim_core.vehicles.glider import GliderBase, InitialState
 from tests.hil_bridge.campaign.test_campaign import _same
 
 SPEC = """
@@ -56,49 +57,43 @@ def test_batched_rows_equal_unbatched_rows(model: str) -> None:
     # the batch's gliders went through the fleet together: fewer calls than glider blocks
     assert b["runs"] == 3 and 0 < b["fleet_calls"] < b["glider_blocks"]
     assert b["glider_blocks"] == sum(round(t / 4.0) for t in first)  # one block per 4 s control cycle
-    assert "batch" not in alone[0] and together[3]["batch"]["runs"] == 1 if "batch" in together[3] else True
+    assert "batch" not in alone[0] and "batch" not in together[3]  # a batch of one is the run alone
 
 
-def test_fleet_stepper_groups_threads_and_lets_ended_ones_go() -> None:
-    """Three threads stepping their own glider different numbers of blocks and steps; one never submits."""
+def test_fleet_stepper_steps_the_group_together_and_lets_ended_ones_go() -> None:
+    """Four tasks stepping their own glider different numbers of blocks and steps; one never submits."""
     plans = {0: [20] * 5, 1: [20, 20, 7], 2: [20] * 8, 3: []}
-    stepper = FleetStepper(len(plans))
-    got: dict[int, list[np.ndarray]] = {}
+    stepper = FleetStepper()
 
-    def glider(i: int) -> object:
+    def glider(i: int) -> GliderBase:
         v = build_vehicle("slocum-g2", "6dof" if i % 2 == 0 else "kinematic", initial=InitialState(depth_m=5.0 + i))
         v.set_setpoints(ActuatorSetpoints(pump_cc=-200.0, battery_m=0.01, rudder_rad=0.05 * i))
         return v
 
-    def fly(i: int, step: object) -> list[np.ndarray]:
+    def fly(i: int, step: Callable[[GliderBase, int, Trajectory], None]) -> list[np.ndarray]:
         v = glider(i)
         rows = []
         for b, n in enumerate(plans[i]):
-            v.set_environment(CurrentProfile.uniform(0.05 * b, -0.02 * i))  # type: ignore[attr-defined]
+            v.set_environment(CurrentProfile.uniform(0.05 * b, -0.02 * i))
             tr = Trajectory(n + 1)
             tr.length = 1
-            step(v, n, tr)  # type: ignore[operator]
+            step(v, n, tr)
             rows.append(tr.eta[1 : tr.length].copy())
         return rows
 
-    def worker(i: int) -> None:
-        try:
-            got[i] = fly(i, stepper)
-        finally:
-            stepper.leave()
-
-    ts = [threading.Thread(target=worker, args=(i,)) for i in plans]
-    for t in ts:
-        t.start()
-    for t in ts:
-        t.join(120)
-    assert not any(t.is_alive() for t in ts)
+    got = stepper.run([partial(fly, i, stepper) for i in plans])
     for i in plans:
         ref = fly(i, lambda v, n, tr: v.advance(n, tr))
-        assert len(got[i]) == len(ref)
-        for a, b in zip(got[i], ref, strict=True):
+        assert len(got[i][0]) == len(ref)
+        for a, b in zip(got[i][0], ref, strict=True):
             assert np.array_equal(a, b), i
+    # one call per block of the longest run, each with every glider still flying
     assert stepper.calls == 8 and stepper.glider_blocks == 5 + 3 + 8
+    # outside a batch the stepper is the glider's own advance
+    v = glider(0)
+    tr = Trajectory(3)
+    stepper(v, 2, tr)
+    assert tr.length == 2 and stepper.calls == 8
 
 
 def test_batch_option() -> None:
