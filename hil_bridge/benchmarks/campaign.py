@@ -9,6 +9,11 @@ Figures (``hil-bridge bench --only campaign``):
   at 0.1 s. ``fleet_glider_s_per_cpu_s`` per second of process CPU (the machine is shared).
 * ``single_glider_s_per_s``: the same gliders stepped one by one through ``Glider6DOF.advance``
   (one core, the speed of the existing kernel) for comparison.
+* ``campaign_batched_runs_per_min`` / ``campaign_unbatched_runs_per_min`` (and ``_cpu_s_per_run``):
+  the same missions in this process in batches of 8 (their gliders stepped together by the fleet
+  kernel, :mod:`hil_bridge.campaign.batch`) and one by one; ``batch_cpu_saving_pct`` what the batch
+  saves in CPU; ``glider_share_of_run_pct``: the CPU of a run's glider advance calls against the
+  whole run's (the most any batching of the glider could save).
 * ``campaign_runs_per_min``: whole missions (``campaign_mission_h`` hours each, the loopback flight
   computer in-process, every sensor of the rig) on a LocalCluster of 2 workers.
 * ``campaign_serial_runs_per_min`` the same runs one after the other in this process, and
@@ -86,6 +91,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     out["fleet_glider_s_per_s_dt01"] = round(f01["glider_s_per_s"])
     out["single_glider_s_per_s"] = round(_single_throughput(20, sim))
     out.update(campaign_figures(quick))
+    out.update(batch_figures(runs=4 if quick else 8, batch=4 if quick else 8, duration="30m" if quick else "2h"))
     return out
 
 

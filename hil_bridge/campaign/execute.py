@@ -171,7 +171,8 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
         workers_now = set(client.scheduler_info()["workers"])
         rerun = sorted(i for k, n in susp.items() if n > 0 for i in by_key[k])
         summary = {
-            "runs": spec.runs, "batch": spec.batch, "tasks": len(groups), "completed": len(results), "failed": len(failed), "failures": failed,
+            "runs": spec.runs, "batch": spec.batch, "tasks": len(groups), "completed": len(results),
+            "failed": len(failed), "failures": failed,
             "missing": sorted(set(range(spec.runs)) - set(results) - set(failed)),
             "counted_twice": duplicates, "rerun_after_worker_loss": len(rerun), "rerun_indices": rerun,
             "workers_seen": len(workers_seen), "workers_lost": sorted(workers_seen - workers_now),

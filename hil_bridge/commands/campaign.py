@@ -65,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         results = run_serial(spec, progress=prog)
         prog(len(results), final=True)
-        summary = {"runs": spec.runs, "batch": spec.batch, "completed": len(results), "failed": 0, "missing": [], "counted_twice": 0,
+        summary = {"runs": spec.runs, "batch": spec.batch, "completed": len(results), "failed": 0, "missing": [],
+                   "counted_twice": 0,
                    "rerun_after_worker_loss": 0, "scheduler": "serial (this process)",
                    "wall_s": round(time.perf_counter() - t0, 3)}
     else:

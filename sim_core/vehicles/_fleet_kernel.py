@@ -24,8 +24,9 @@ Arrays (N gliders):
   [R, n, 6], ``O_CUR`` [R, n, 3], ``O_ACT`` [R, n, 5], ``O_CON`` bool[R, n] from column ``L0[i]`` on when
   ``RROW[i] >= 0`` (the fleet's trajectories are views of these rows), and records nothing otherwise.
 
-The views a glider is handed (``CD[i, :KC[i]]``, ``SBZ[g, :ni * nj]`` as [ni, nj], C-contiguous as its own) hold exactly the values of its
-own arrays, so the kernel reads the same numbers as when the glider is stepped alone.
+The views a glider is handed (``CD[i, :KC[i]]``, ``SBZ[g, :ni * nj]`` as [ni, nj], C-contiguous as its
+own) hold exactly the values of its own arrays, so the kernel reads the same numbers as when the
+glider is stepped alone.
 """
 
 # ruff: noqa: PLR0917  (numba kernels take flat arrays positionally)

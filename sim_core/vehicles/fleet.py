@@ -118,7 +118,7 @@ class Fleet:
     @property
     def t_ns(self) -> int:
         """The fleet's time, when every glider is at the same time (else see ``T``, per glider)."""
-        if np.any(self.T != self.T[0]):
+        if np.any(self.T[0] != self.T):
             raise SimCoreError("the fleet's gliders are at different times: see Fleet.T")
         return int(self.T[0])
 
@@ -204,7 +204,7 @@ class Fleet:
                 gslot[gk] = len(grids)
                 grids.append((v._sb_geo, v._sb_z))
             GI[i] = gslot[gk]
-        kw = max(1, max(w.shape[0] for w in wcs))
+        kw = max(1, *(w.shape[0] for w in wcs))
         WC = np.zeros((len(wcs), kw, 3))
         KW = np.zeros(len(wcs), dtype=np.int64)
         for j, w in enumerate(wcs):

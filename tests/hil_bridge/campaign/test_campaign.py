@@ -9,6 +9,7 @@ with the numbers of the serial run.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -73,6 +74,10 @@ def test_results_depend_only_on_spec_and_index(tmp_path: Path) -> None:
     _same(serial, one)
     _same(serial, two)
     assert s2["completed"] == 4 and s2["counted_twice"] == 0 and not s2["missing"]
+    # batches of 3 on the cluster (tasks [0, 1, 2] and [3], their gliders through one fleet call)
+    bat, sb = run_campaign(dataclasses.replace(spec, batch=3), workers=2)
+    _same(serial, bat)
+    assert sb["tasks"] == 2 and sb["completed"] == 4 and sb["counted_twice"] == 0 and not sb["missing"]
     # reversed submission order changes nothing either (run 3 first)
     rev = run_serial(spec, indices=[3, 2, 1, 0])
     _same(serial, rev)

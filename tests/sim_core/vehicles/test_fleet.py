@@ -124,8 +124,8 @@ def test_fleet_shares_one_grid_and_one_water_table() -> None:
     for v in alone:
         v.advance(50)
     _compare(fleet, alone, "shared")
-    WC, KW, WI, SBG, SBZ, SBN, GI = fleet._pack_environment()
-    assert WC.shape[0] == 1 and SBZ.shape[0] == 1 and list(GI) == [0, 0, 0]
+    env = fleet._pack_environment()  # (WC, KW, WI, SBG, SBZ, SBN, GI)
+    assert env[0].shape[0] == 1 and env[4].shape[0] == 1 and list(env[6]) == [0, 0, 0]
 
 
 def test_fleet_refuses_bad_input() -> None:
