@@ -13,7 +13,8 @@ Figures (``hil-bridge bench --only campaign``):
   the same missions in this process in batches of 8 (their gliders stepped together by the fleet
   kernel, :mod:`hil_bridge.campaign.batch`) and one by one; ``batch_cpu_saving_pct`` what the batch
   saves in CPU; ``glider_share_of_run_pct``: the CPU of a run's glider advance calls against the
-  whole run's (the most any batching of the glider could save).
+  whole run's (the most any batching of the glider could save); ``block_us_per_glider_alone`` /
+  ``_fleet``: CPU per glider and 20-step block one by one and in one fleet call (:func:`block_cost`).
 * ``campaign_runs_per_min``: whole missions (``campaign_mission_h`` hours each, the loopback flight
   computer in-process, every sensor of the rig) on a LocalCluster of 2 workers.
 * ``campaign_serial_runs_per_min`` the same runs one after the other in this process, and
@@ -28,6 +29,7 @@ Figures (``hil-bridge bench --only campaign``):
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -91,6 +93,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     out["fleet_glider_s_per_s_dt01"] = round(f01["glider_s_per_s"])
     out["single_glider_s_per_s"] = round(_single_throughput(20, sim))
     out.update(campaign_figures(quick))
+    out.update(block_cost())
     out.update(batch_figures(runs=4 if quick else 8, batch=4 if quick else 8, duration="30m" if quick else "2h"))
     return out
 
@@ -195,3 +198,60 @@ def glider_share(duration: str = "2h") -> dict[str, Any]:
     assert r["row"]["error"] is None
     return {"run_cpu_s": round(run_cpu, 3), "run_glider_advance_cpu_s": round(spent[0], 4),
             "run_glider_advance_calls": spent[1], "glider_share_of_run_pct": round(100.0 * spent[0] / run_cpu, 2)}
+
+
+def block_cost(gliders: int = 8, steps: int = 20, blocks: int = 200, repeats: int = 5) -> dict[str, float]:
+    """CPU microseconds per glider and block, recorded, each glider in its own 30-row current (new every
+    block) over its own 81 x 81 grid: through ``GliderBase.advance`` one by one, and through one
+    ``Fleet.advance`` (serial loop) for all: what a campaign batch's fleet call saves per glider-block
+    (20 steps = one 4 s control cycle at 0.2 s). Best of ``repeats``."""
+    from sim_core.fields import CurrentProfile, SeabedGrid
+    from sim_core.vehicles import build_vehicle
+    from sim_core.vehicles.base import ActuatorSetpoints, Trajectory
+    from sim_core.vehicles.fleet import Fleet
+    from sim_core.vehicles.glider import InitialState
+
+    grids = [SeabedGrid(-2000.0, -2000.0, 50.0, 50.0, np.full((81, 81), 80.0 + i)) for i in range(gliders)]
+    z = np.linspace(0.0, 100.0, 30)
+    profs = [CurrentProfile(z, np.full(30, 0.1 + 1e-5 * b), np.zeros(30), np.zeros(30), np.zeros(3)) for b in range(50)]
+
+    def build() -> list[Any]:
+        vs = [build_vehicle("slocum-g2", initial=InitialState(depth_m=5.0 + i)) for i in range(gliders)]
+        for v, g in zip(vs, grids, strict=True):
+            v.set_setpoints(ActuatorSetpoints(pump_cc=-200.0, battery_m=0.01))
+            v.set_environment(profs[0], g)
+        return vs
+
+    alone, members = build(), build()
+    fleet = Fleet(members, parallel=False)
+    ta = [Trajectory(steps + 1) for _ in range(gliders)]
+    tf = [Trajectory(steps + 1) for _ in range(gliders)]
+
+    def env(vs: list[Any], b: int) -> None:  # a World's per-block environment, outside the timing
+        p = profs[b % 50]
+        for v, g in zip(vs, grids, strict=True):
+            v._cur = (p.depth_m, p.north_m_s, p.east_m_s, p.down_m_s, p.offset_ned_m_s)
+            v._sb_geo, v._sb_z = np.array([g.north0_m, g.east0_m, g.dn_m, g.de_m, 1.0]), g.depth_m
+
+    def one_by_one(b: int) -> float:
+        env(alone, b)
+        c = time.thread_time()
+        for v, t in zip(alone, ta, strict=True):
+            t.length = 1
+            v.advance(steps, t)
+        return time.thread_time() - c
+
+    def together(b: int) -> float:
+        env(members, b)
+        c = time.thread_time()
+        for t in tf:
+            t.length = 1
+        fleet.advance(steps, tf)
+        return time.thread_time() - c
+
+    best = {"alone": math.inf, "fleet": math.inf}
+    for _ in range(repeats):
+        for name, fn in (("alone", one_by_one), ("fleet", together)):
+            best[name] = min(best[name], sum(fn(b) for b in range(blocks)) / blocks / gliders * 1e6)
+    return {"block_us_per_glider_alone": round(best["alone"], 1), "block_us_per_glider_fleet": round(best["fleet"], 1),
+            "block_steps": steps, "block_gliders": gliders}
