@@ -17,10 +17,12 @@ test_batch.py: batched rows equal unbatched rows in every numeric field).
 
 Greenlets, not threads: the runs are Python and share one interpreter either way (no parallelism
 is lost: dask's worker processes give that), and a thread per run cost a barrier and a GIL
-hand-over per run and block: measured +6 % CPU per run against unbatched, where the greenlets'
-switches cost next to nothing. The batch's greenlets run on a helper thread, as a dask task runs on
-a worker thread: the run loop then installs no signal handlers (in the main thread every run would
-install and restore the process's SIGINT/SIGTERM handlers, interleaved).
+hand-over per run and block (measured once: +6 % CPU per run against unbatched), and runs built in
+threads read the DEM (netCDF4/HDF5, not thread-safe) at once, which crashed the process; greenlets
+build the runs one after another and switch in about a microsecond. The batch's greenlets run on a
+helper thread, as a dask task runs on a worker thread: the run loop then installs no signal handlers
+(in the main thread every run would install and restore the process's SIGINT/SIGTERM handlers,
+interleaved).
 
 What it saves: one compiled call per block for B gliders instead of B calls through
 ``GliderBase.advance`` (numba's dispatch of 28 arguments and the Python around it). A run's cost is
