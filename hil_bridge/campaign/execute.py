@@ -61,7 +61,8 @@ class Progress:
 
 
 def preload() -> None:
-    """What every run needs loaded: the run loop, the in-process flight computer, the glider kernels."""
+    """What every run needs loaded: the run loop, the in-process flight computer, the glider and fleet
+    kernels."""
     import hil_bridge.campaign.runone
     import hil_bridge.loopback.inprocess
     import hil_bridge.run.build  # noqa: F401
@@ -69,6 +70,10 @@ def preload() -> None:
     from sim_core.vehicles import build_vehicle
 
     build_vehicle("slocum-g2").advance(1)
+    from sim_core.vehicles.base import Trajectory
+    from sim_core.vehicles.fleet import Fleet
+
+    Fleet([build_vehicle("slocum-g2")], parallel=False).advance(1, [Trajectory(2)])  # a batch's fleet loop
 
 
 def _worker_cpu(client: Any) -> dict[str, float]:
