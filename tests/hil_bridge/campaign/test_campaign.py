@@ -3,8 +3,8 @@
 The cluster test starts ``dask scheduler`` and two ``dask worker`` processes as separate programs on
 127.0.0.1 (skipped only when the ``dask`` program is absent), submits the campaign with
 ``hil-bridge campaign --scheduler``, and kills one worker (SIGKILL, no nanny to restart it) while it
-is in the middle of a run: the run is redone on the other worker, and the table has every run once,
-with the numbers of the serial run.
+is in the middle of a batch of runs (``--batch 2``): the batch is redone on the other worker, and the
+table has every run once, with the numbers of the serial run.
 """
 
 from __future__ import annotations
@@ -133,9 +133,10 @@ def test_real_cluster_survives_a_killed_worker(tmp_path: Path) -> None:
         spec_path.write_text(SPEC.replace("runs = 4", "runs = 6"))
         out = tmp_path / "out"
         camp = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "campaign", str(spec_path), "--scheduler",
-                                 addr, "--out", str(out), "--no-plots"], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE)
-        # kill worker a in the middle of its second run (each run makes its directory as it starts)
+                                 addr, "--out", str(out), "--no-plots", "--batch", "2"], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        # batches of 2 (3 tasks): kill worker a once it has started two runs (each run makes its directory
+        # as it starts), in the middle of a batch: the whole batch is rerun on b
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and len(list((tmp_path / "wa").glob("campaign-run-*"))) < 2:
             assert camp.poll() is None, camp.communicate()
@@ -147,7 +148,7 @@ def test_real_cluster_survives_a_killed_worker(tmp_path: Path) -> None:
         doc = json.loads((out / "campaign.json").read_text())
         ex = doc["execution"]
         assert ex["completed"] == 6 and ex["missing"] == [] and ex["counted_twice"] == 0 and ex["failed"] == 0
-        assert ex["rerun_after_worker_loss"] >= 1
+        assert ex["rerun_after_worker_loss"] >= 2 and ex["batch"] == 2 and ex["tasks"] == 3  # a whole batch
         assert len(ex["workers_lost"]) == 1
         import pyarrow.parquet as pq
 
