@@ -3,12 +3,13 @@
 The cluster test starts ``dask scheduler`` and two ``dask worker`` processes as separate programs on
 127.0.0.1 (skipped only when the ``dask`` program is absent), submits the campaign with
 ``hil-bridge campaign --scheduler``, and kills one worker (SIGKILL, no nanny to restart it) while it
-is in the middle of a run: the run is redone on the other worker, and the table has every run once,
-with the numbers of the serial run.
+is in the middle of a batch of runs (``--batch 2``): the batch is redone on the other worker, and the
+table has every run once, with the numbers of the serial run.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -73,6 +74,10 @@ def test_results_depend_only_on_spec_and_index(tmp_path: Path) -> None:
     _same(serial, one)
     _same(serial, two)
     assert s2["completed"] == 4 and s2["counted_twice"] == 0 and not s2["missing"]
+    # batches of 3 on the cluster (tasks [0, 1, 2] and [3], their gliders through one fleet call)
+    bat, sb = run_campaign(dataclasses.replace(spec, batch=3), workers=2)
+    _same(serial, bat)
+    assert sb["tasks"] == 2 and sb["completed"] == 4 and sb["counted_twice"] == 0 and not sb["missing"]
     # reversed submission order changes nothing either (run 3 first)
     rev = run_serial(spec, indices=[3, 2, 1, 0])
     _same(serial, rev)
@@ -128,9 +133,10 @@ def test_real_cluster_survives_a_killed_worker(tmp_path: Path) -> None:
         spec_path.write_text(SPEC.replace("runs = 4", "runs = 6"))
         out = tmp_path / "out"
         camp = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "campaign", str(spec_path), "--scheduler",
-                                 addr, "--out", str(out), "--no-plots"], env=env, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE)
-        # kill worker a in the middle of its second run (each run makes its directory as it starts)
+                                 addr, "--out", str(out), "--no-plots", "--batch", "2"], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        # batches of 2 (3 tasks): kill worker a once it has started two runs (each run makes its directory
+        # as it starts), in the middle of a batch: the whole batch is rerun on b
         deadline = time.monotonic() + 240
         while time.monotonic() < deadline and len(list((tmp_path / "wa").glob("campaign-run-*"))) < 2:
             assert camp.poll() is None, camp.communicate()
@@ -142,7 +148,7 @@ def test_real_cluster_survives_a_killed_worker(tmp_path: Path) -> None:
         doc = json.loads((out / "campaign.json").read_text())
         ex = doc["execution"]
         assert ex["completed"] == 6 and ex["missing"] == [] and ex["counted_twice"] == 0 and ex["failed"] == 0
-        assert ex["rerun_after_worker_loss"] >= 1
+        assert ex["rerun_after_worker_loss"] >= 2 and ex["batch"] == 2 and ex["tasks"] == 3  # a whole batch
         assert len(ex["workers_lost"]) == 1
         import pyarrow.parquet as pq
 
