@@ -160,9 +160,20 @@ def read_gebco_netcdf(path: str | Path, bbox: BBox | None = None) -> GeodeticDem
     ``bbox`` reads only the nodes covering it (plus one node each side): a global GEBCO grid is
     never read whole.
     """
+    with _hdf5_lock():  # HDF5 is not thread-safe: runs built in threads (dask workers) read one at a time
+        return _read_gebco_netcdf(str(path), bbox)
+
+
+def _hdf5_lock() -> Any:
+    """The lock xarray's own netCDF4 reads take (the ocean models read through xarray)."""
+    from xarray.backends.locks import HDF5_LOCK
+
+    return HDF5_LOCK
+
+
+def _read_gebco_netcdf(name: str, bbox: BBox | None) -> GeodeticDem:
     import netCDF4
 
-    name = str(path)
     try:
         ds = netCDF4.Dataset(name, "r")
     except (OSError, ValueError) as exc:

@@ -73,6 +73,20 @@ def test_gebco_netcdf_reads_depth_positive_down(tmp_path: Path) -> None:
         assert np.sum(~ok) == 1
 
 
+def test_netcdf_reads_from_many_threads_at_once_agree(tmp_path: Path) -> None:
+    # campaign runs are built in a dask worker's threads; HDF5 is not thread-safe, so reads take a lock
+    # (xarray's, which the ocean models' reads take too): without it concurrent reads can crash the process
+    from concurrent.futures import ThreadPoolExecutor
+
+    p = tmp_path / "g.nc"
+    _write_nc(p)
+    with ThreadPoolExecutor(max_workers=6) as pool:
+        dems = list(pool.map(lambda _: read_gebco_netcdf(p), range(24)))
+    first = dems[0].depth_m
+    assert all(np.array_equal(d.depth_m, first, equal_nan=True) for d in dems)
+    assert np.sum(np.isnan(first)) == 1
+
+
 def test_geotiff_reads_the_same_nodes(tmp_path: Path) -> None:
     p = tmp_path / "g.tif"
     _write_tif(p)
