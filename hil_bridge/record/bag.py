@@ -53,6 +53,7 @@ from struct import error as struct_error
 from typing import Any, Generic, TypeVar
 
 from hil_bridge.errors import ConfigError, DecodeError
+from hil_bridge.record.cdr import FastMessages
 from hil_bridge.record.msgs import RUN_INFO_TOPIC, MsgFactory, make_typestore
 from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, Peer, RunContext
 from hil_bridge.transports.base import Transport, Wrapper
@@ -63,6 +64,15 @@ __all__ = ["FORMATS", "BagRecorder", "BagWriter", "RawTap", "add_arguments", "ma
 NS = 1_000_000_000
 FORMATS = ("mcap", "sqlite3", "ros1")
 T = TypeVar("T")
+# an MCAP Message record (op 0x05): op, record length, channel id, sequence, log time, publish time
+# (https://mcap.dev/spec#message-op0x05); the data follows
+_MCAP_MESSAGE = struct.Struct("<BQHIQQ")
+_MCAP_MESSAGE_FIXED = _MCAP_MESSAGE.size - 9
+# a Chunk record's head (op 0x06): op, length, start, end, uncompressed size, crc, compression (""), data length
+_MCAP_CHUNK_HEAD = struct.Struct("<BQQQQIIQ")
+_MCAP_CHUNK_BYTES = 2**20  # rosbags' McapWriter closes a chunk past this size
+# what a sample the struct packing refuses raises (the recorder then serialises it through rosbags)
+_PACK_ERRORS = (struct_error, OverflowError, TypeError, ValueError, IndexError)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -124,6 +134,8 @@ class BagWriter:
         self.ros1 = fmt == "ros1"
         self.ts = make_typestore(self.ros1)
         self.msgs = MsgFactory(self.ts, self.ros1)
+        # the hot types as bytes straight away (the same bytes; see hil_bridge.record.cdr)
+        self.fast = FastMessages(self.ts, self.ros1, self.msgs.next_seq)
         self._conns: dict[str, Any] = {}
         self._writer: Any = None
         self.messages = 0
@@ -159,10 +171,18 @@ class BagWriter:
     def _check_flushable(self, w: Any) -> None:
         """The per-second flush uses the rosbags writers' storage objects (rosbags 0.11): say so if they changed."""
         need = {"ros1": (w, ("chunks", "write_chunk", "bio")),
-                "mcap": (getattr(w, "storage", None), ("chunk", "close_chunk", "bio")),
+                "mcap": (getattr(w, "storage", None), ("chunk", "close_chunk", "bio", "message_start_time",
+                                                        "message_end_time", "channel_stats")),
                 "sqlite3": (getattr(w, "storage", None), ("conn",))}[self.fmt]
         obj, attrs = need
         missing = [a for a in attrs if not hasattr(obj, a)]
+        if self.fmt == "mcap":
+            chunk = getattr(obj, "chunk", None)
+            missing += [f"chunk.{a}" for a in ("bio", "msgs", "message_start_time", "message_end_time")
+                        if not hasattr(chunk, a)]
+            missing += [a for a in ("counts", "min_timestamp", "max_timestamp") if not hasattr(w, a)]
+            if getattr(obj, "compression", None) != "" or not isinstance(getattr(obj, "chunks", None), list):
+                missing.append("uncompressed chunks")
         if missing:
             w.close()
             raise ConfigError(f"--record: this rosbags version's {self.fmt} writer lacks {', '.join(missing)} "
@@ -176,9 +196,81 @@ class BagWriter:
         return c
 
     def write(self, topic: str, msgtype: str, t_ns: int, msg: Any) -> None:
-        """Serialize and write one message (raises OSError when the disk refuses it)."""
-        self._writer.write(self.connection(topic, msgtype), t_ns, self.msgs.serialize(msg, msgtype))
+        """Serialize (through rosbags) and write one message (raises OSError when the disk refuses it)."""
+        self.write_bytes(topic, msgtype, t_ns, self.msgs.serialize(msg, msgtype))
+
+    def write_bytes(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
+        """Write one serialised message (raises OSError when the disk refuses it)."""
+        c = self._conns.get(topic)
+        if c is None:
+            c = self.connection(topic, msgtype)
+        if self.fmt == "mcap":
+            self._mcap_append(c.id, t_ns, data)
+        else:
+            self._writer.write(c, t_ns, data)
         self.messages += 1
+
+    def _mcap_append(self, cid: int, t_ns: int, data: bytes) -> None:
+        """What rosbags' ``Writer.write`` and ``McapWriter.write`` (0.11) do for an uncompressed message, in
+        one struct call: the record appended to the open chunk, its index entry, the time spans and counts
+        (the closing summary and metadata.yaml come from them). ``test_bag`` checks the file is the same
+        bytes as rosbags' own ``Writer.write`` makes."""
+        w = self._writer
+        st = w.storage
+        ch = st.chunk
+        if t_ns < st.message_start_time:
+            st.message_start_time = t_ns
+        if t_ns > st.message_end_time:
+            st.message_end_time = t_ns
+        if t_ns < ch.message_start_time:
+            ch.message_start_time = t_ns
+        if t_ns > ch.message_end_time:
+            ch.message_end_time = t_ns
+        st.channel_stats[cid] += 1
+        bio = ch.bio
+        ch.msgs[cid].append((t_ns, bio.tell()))
+        bio.write(_MCAP_MESSAGE.pack(5, _MCAP_MESSAGE_FIXED + len(data), cid, 0, t_ns, t_ns))
+        bio.write(data)
+        w.counts[cid] += 1
+        if t_ns < w.min_timestamp:
+            w.min_timestamp = t_ns
+        if t_ns > w.max_timestamp:
+            w.max_timestamp = t_ns
+        if bio.tell() > _MCAP_CHUNK_BYTES:
+            self._mcap_close_chunk()
+
+    def _mcap_close_chunk(self) -> None:
+        """What rosbags' ``McapWriter.close_chunk`` (0.11, no compression) does, with a few struct calls in
+        place of a write per field: the Chunk record (op 0x06), one MessageIndex (0x07) per channel, and the
+        ChunkIndex (0x08) kept for the summary (https://mcap.dev/spec). Same bytes (``test_bag``)."""
+        from collections import defaultdict
+        from io import BytesIO
+
+        st = self._writer.storage
+        ch = st.chunk
+        body = ch.bio.getvalue()
+        n = len(body)
+        out = st.bio
+        chunk_start = out.tell()
+        # start, end, uncompressed size, uncompressed crc (0: none), compression "" (its length), data length
+        head = _MCAP_CHUNK_HEAD.pack(6, 40 + n, ch.message_start_time, ch.message_end_time, n, 0, 0, n)
+        chunk_end = chunk_start + len(head) + n
+        parts = [head, body]
+        offsets: list[int] = []
+        pos = chunk_end
+        for cid, msgs in ch.msgs.items():
+            k = len(msgs)
+            offsets += (cid, pos)
+            rec = struct.pack(f"<BQHI{2 * k}Q", 7, 6 + 16 * k, cid, 16 * k, *(x for m in msgs for x in m))
+            parts.append(rec)
+            pos += len(rec)
+        out.write(b"".join(parts))
+        nidx = len(offsets) // 2
+        idx = BytesIO()
+        idx.write(struct.pack(f"<QQQQI{'HQ' * nidx}QIQQ", ch.message_start_time, ch.message_end_time, chunk_start,
+                              chunk_end - chunk_start, 10 * nidx, *offsets, pos - chunk_end, 0, n, n))
+        st.chunks.append(idx)
+        st.chunk = type(ch)(2**63 - 1, 0, BytesIO(), defaultdict(list))
 
     def flush(self) -> None:
         """Close the pending chunk (MCAP, ROS 1) or commit (SQLite3), and push it to the file."""
@@ -194,7 +286,7 @@ class BagWriter:
         st = w.storage
         if self.fmt == "mcap":
             if st.chunk.bio.tell():
-                st.close_chunk()
+                self._mcap_close_chunk()
             st.bio.flush()
         else:
             st.conn.commit()
@@ -264,11 +356,14 @@ class BagRecorder(Peer):
         self.written = 0
         self._seq = 0
         self.unmapped: dict[str, int] = {}
+        self.unencodable: dict[str, int] = {}
         self._next_flush_ns = 0
         self._utc0 = 0
         self._t0 = 0
         self._log: Callable[[str], None] | None = None
         self._topics: dict[tuple[str, str, str], str] = {}
+        self._raw_topics: dict[str, str] = {}
+        self._cycle_topics: dict[str, tuple[str, str]] = {}
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -310,11 +405,28 @@ class BagRecorder(Peer):
         return self._utc0 + t_ns - self._t0
 
     def _write(self, topic: str, msgtype: str, t_ns: int, msg: Any) -> None:
+        """Write a message object (serialised through rosbags: the run info and events)."""
         if self.bag is None:
             self.lost += 1
             return
         try:
-            self.bag.write(topic, msgtype, self.utc(t_ns), msg)
+            data = self.bag.msgs.serialize(msg, msgtype)
+        except Exception as exc:  # a value rosbags cannot serialise: counted, the run goes on
+            self.lost += 1
+            self.unencodable[msgtype] = self.unencodable.get(msgtype, 0) + 1
+            if self._log is not None and self.unencodable[msgtype] == 1:
+                self._log(f"record: a {msgtype} message cannot be serialised ({exc}); such messages are skipped")
+            return
+        self._put(topic, msgtype, t_ns, data)
+
+    def _put(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
+        """Write a serialised message stamped with simulation time ``t_ns``."""
+        bag = self.bag
+        if bag is None:
+            self.lost += 1
+            return
+        try:
+            bag.write_bytes(topic, msgtype, self._utc0 + t_ns - self._t0, data)
             self.written += 1
         except OSError as exc:
             self.lost += 1
@@ -350,17 +462,21 @@ class BagRecorder(Peer):
             self.lost += 1
             return
         t = self._now()
-        m = self.bag.msgs
+        f = self.bag.fast
         self._seq += 1
         if isinstance(item, CanFrame):
-            self._write(f"/can/{port}", "hil_bridge_msgs/msg/CanFrame", t,
-                        m.can(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
-                              can_id=item.can_id, ext=item.extended, data=item.data))
+            self._put(f"/can/{port}", "hil_bridge_msgs/msg/CanFrame", t,
+                      f.can(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
+                            can_id=item.can_id, ext=item.extended, data=bytes(item.data)))
         else:
-            self._write(f"/raw/{port}", "hil_bridge_msgs/msg/RawBytes", t,
-                        m.raw(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
-                              data=bytes(item)))  # type: ignore[call-overload]
-        self._maybe_flush(t)
+            topic = self._raw_topics.get(port)
+            if topic is None:
+                topic = self._raw_topics[port] = f"/raw/{port}"
+            self._put(topic, "hil_bridge_msgs/msg/RawBytes", t,
+                      f.raw(self.utc(t), port, direction, seq=self._seq, sim_ns=t, wall_ns=time.time_ns(),
+                            data=bytes(item)))  # type: ignore[call-overload]
+        if t >= self._next_flush_ns:
+            self._maybe_flush(t)
 
     def event(self, kind: str, text: str, t_ns: int | None = None) -> None:
         """Record one event (the loop may call this for watchdog and link events it sees)."""
@@ -373,38 +489,59 @@ class BagRecorder(Peer):
         if self.bag is None:
             self.lost += len(items)
             return
-        m = self.bag.msgs
+        f = self.bag.fast
         for d in items:
-            for suffix, msgtype, msg in m.sample(d.sensor, self.utc(d.t_ns), d.sample):
+            utc = self.utc(d.t_ns)
+            try:
+                out = f.sample(d.sensor, utc, d.sample)
+            except _PACK_ERRORS:  # e.g. a float32 field out of range: rosbags' path (numpy makes it inf)
+                out = self._slow_sample(d.sensor, utc, d.sample)
+            for suffix, msgtype, data in out:
                 key = (d.vehicle, d.sensor, suffix)
                 topic = self._topics.get(key)
                 if topic is None:
                     topic = self._topics[key] = f"/{d.vehicle}/{d.sensor}/{suffix}"
-                self._write(topic, msgtype, d.t_ns, msg)
-            if type(d.sample) not in m.converters:
+                self._put(topic, msgtype, d.t_ns, data)
+            if type(d.sample) not in f.converters:
                 name = type(d.sample).__name__
                 self.unmapped[name] = self.unmapped.get(name, 0) + 1
         self._maybe_flush(t_ns)
 
+    def _slow_sample(self, frame: str, utc: int, sample: Any) -> list[tuple[str, str, bytes]]:
+        assert self.bag is not None
+        m = self.bag.msgs
+        out = []
+        for suffix, msgtype, msg in m.sample(frame, utc, sample):
+            try:
+                out.append((suffix, msgtype, m.serialize(msg, msgtype)))
+            except Exception as exc:  # counted and skipped, the run goes on
+                self.lost += 1
+                self.unencodable[msgtype] = self.unencodable.get(msgtype, 0) + 1
+                if self._log is not None and self.unencodable[msgtype] == 1:
+                    self._log(f"record: a {msgtype} message cannot be serialised ({exc}); such messages are skipped")
+        return out
+
     def on_cycle(self, t_ns: int, state: CycleState) -> None:
         if self.bag is None:
             return
-        m = self.bag.msgs
+        f = self.bag.fast
         utc = self.utc(t_ns)
-        vehicles = {state.vehicle: (state.eta, state.nu), **state.others}
-        for name, (eta, nu) in vehicles.items():
-            self._write(f"/{name}/truth/odom", "nav_msgs/msg/Odometry", t_ns, m.odometry(utc, name, eta, nu))
-            lat, lon, h = self.context.frame.geodetic_of(float(eta[0]), float(eta[1]), float(eta[2]))
-            self._write(f"/{name}/truth/fix", "sensor_msgs/msg/NavSatFix", t_ns,
-                        m.navsatfix("truth", utc, lat, lon, alt=h, status=0, cov=None))
+        topics = self._cycle_topics
+        frame = self.context.frame
+        for name, (eta, nu) in {state.vehicle: (state.eta, state.nu), **state.others}.items():
+            odom_t, fix_t = topics.get(name) or topics.setdefault(name, (f"/{name}/truth/odom", f"/{name}/truth/fix"))
+            self._put(odom_t, "nav_msgs/msg/Odometry", t_ns, f.odometry(utc, name, eta, nu))
+            lat, lon, h = frame.geodetic_of(float(eta[0]), float(eta[1]), float(eta[2]))
+            self._put(fix_t, "sensor_msgs/msg/NavSatFix", t_ns,
+                      f.navsatfix("truth", utc, lat, lon, alt=h, status=0, cov=None))
         sp = state.setpoints
-        self._write(f"/{state.vehicle}/setpoints", "hil_bridge_msgs/msg/Actuators", t_ns,
-                    m.actuators(utc, state.vehicle, (sp.pump_cc, sp.battery_m, sp.rudder_rad, sp.thruster)))
+        v = state.vehicle
+        self._put(f"/{v}/setpoints", "hil_bridge_msgs/msg/Actuators", t_ns,
+                  f.actuators(utc, v, (sp.pump_cc, sp.battery_m, sp.rudder_rad, sp.thruster)))
         a = [float(x) for x in state.actuators[:4]]
         while len(a) < 4:
             a.append(float("nan"))
-        self._write(f"/{state.vehicle}/actuators", "hil_bridge_msgs/msg/Actuators", t_ns,
-                    m.actuators(utc, state.vehicle, a))
+        self._put(f"/{v}/actuators", "hil_bridge_msgs/msg/Actuators", t_ns, f.actuators(utc, v, a))
         self._maybe_flush(t_ns)
 
     def service(self, t_ns: int) -> None:
@@ -421,6 +558,8 @@ class BagRecorder(Peer):
             out["error"] = self.error
         if self.unmapped:
             out["unmapped_samples"] = dict(self.unmapped)
+        if self.unencodable:
+            out["unencodable"] = dict(self.unencodable)
         return {"record": out}
 
 

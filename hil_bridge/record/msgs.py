@@ -206,11 +206,15 @@ class MsgFactory:
             UsblSample: self._usbl,
         }
 
+    def next_seq(self) -> int:
+        """The next ROS 1 ``header.seq`` (one sequence over all the messages of a bag)."""
+        self._seq += 1
+        return self._seq
+
     def header(self, utc_ns: int, frame: str) -> Any:
         stamp = self._Time(sec=utc_ns // 1_000_000_000, nanosec=utc_ns % 1_000_000_000)
         if self.ros1:
-            self._seq += 1
-            return self._Header(seq=self._seq, stamp=stamp, frame_id=frame)
+            return self._Header(seq=self.next_seq(), stamp=stamp, frame_id=frame)
         return self._Header(stamp=stamp, frame_id=frame)
 
     def v3(self, x: float, y: float, z: float) -> Any:
