@@ -218,24 +218,18 @@ class BagWriter:
         w = self._writer
         st = w.storage
         ch = st.chunk
-        if t_ns < st.message_start_time:
-            st.message_start_time = t_ns
-        if t_ns > st.message_end_time:
-            st.message_end_time = t_ns
-        if t_ns < ch.message_start_time:
-            ch.message_start_time = t_ns
-        if t_ns > ch.message_end_time:
-            ch.message_end_time = t_ns
+        st.message_start_time = min(st.message_start_time, t_ns)
+        st.message_end_time = max(st.message_end_time, t_ns)
+        ch.message_start_time = min(ch.message_start_time, t_ns)
+        ch.message_end_time = max(ch.message_end_time, t_ns)
         st.channel_stats[cid] += 1
         bio = ch.bio
         ch.msgs[cid].append((t_ns, bio.tell()))
         bio.write(_MCAP_MESSAGE.pack(5, _MCAP_MESSAGE_FIXED + len(data), cid, 0, t_ns, t_ns))
         bio.write(data)
         w.counts[cid] += 1
-        if t_ns < w.min_timestamp:
-            w.min_timestamp = t_ns
-        if t_ns > w.max_timestamp:
-            w.max_timestamp = t_ns
+        w.min_timestamp = min(w.min_timestamp, t_ns)
+        w.max_timestamp = max(w.max_timestamp, t_ns)
         if bio.tell() > _MCAP_CHUNK_BYTES:
             self._mcap_close_chunk()
 

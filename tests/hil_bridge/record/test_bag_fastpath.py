@@ -30,8 +30,8 @@ def _messages() -> list[tuple[str, str, int, Any] | None]:
                     m.actuators(utc0 + t, "glider", (1.0, 2.0, 3.0, 4.0))))
         big = 400 if c == 3 else 2
         for k in range(big):
-            out.append(("/raw/dvl", "hil_bridge_msgs/msg/RawBytes", utc0 + t + k,
-                        m.raw(utc0 + t + k, "dvl", k % 3, seq=k, sim_ns=t + k, wall_ns=5, data=bytes([k % 251]) * 4000)))
+            raw = m.raw(utc0 + t + k, "dvl", k % 3, seq=k, sim_ns=t + k, wall_ns=5, data=bytes([k % 251]) * 4000)
+            out.append(("/raw/dvl", "hil_bridge_msgs/msg/RawBytes", utc0 + t + k, raw))
         out.append(None)
     return out
 
@@ -46,8 +46,9 @@ def test_fast_mcap_file_is_rosbags_own_bytes(tmp_path: Path) -> None:
     conns: dict[str, Any] = {}
     for item in msgs:
         if item is None:
-            if ref.storage.chunk.bio.tell():
-                ref.storage.close_chunk()
+            st: Any = ref.storage  # rosbags' McapWriter (what the recorder's flush closes too)
+            if st.chunk.bio.tell():
+                st.close_chunk()
             continue
         topic, msgtype, t, msg = item
         if topic not in conns:
