@@ -22,6 +22,15 @@ What goes in (topics; types in :mod:`hil_bridge.record.msgs`, definitions stored
 Timestamps: the bag time and every ``header.stamp`` are the simulation time as UTC (start UTC plus
 simulation time since the start).
 
+Speed: the hot types (every sample, truth, setpoints, actuators, raw bytes, CAN frames) are packed by
+:mod:`hil_bridge.record.cdr` straight into bytes (the same bytes rosbags would serialise; layouts from
+the typestore's definitions); only the run info and events are built as rosbags objects. For MCAP the
+message is appended to rosbags' open chunk and the chunk closed by :meth:`BagWriter._mcap_append` and
+:meth:`BagWriter._mcap_close_chunk`, which write what rosbags 0.11's ``Writer.write`` and
+``McapWriter.close_chunk`` write (a test compares the whole file with one rosbags wrote); rosbags still
+opens the bag and writes its summary, footer and ``metadata.yaml``. SQLite3 and ROS 1 go through
+rosbags' ``Writer.write`` with the packed bytes.
+
 Crash safety. MCAP (the default): the rosbags writer collects messages in a chunk; the recorder
 closes the chunk and flushes the file each simulated second, so after a SIGKILL the file holds every
 message written before the last second boundary as complete chunk records (the schemas and channels

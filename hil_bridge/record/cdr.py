@@ -47,7 +47,7 @@ from sim_core.samples import (
     UsblSample,
 )
 
-__all__ = ["CDR_LE_HEADER", "FastMessages", "Field", "Packer", "flatten"]
+__all__ = ["CDR_LE_HEADER", "HOT_TYPES", "FastMessages", "Field", "Packer", "flatten"]
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 """The RTPS encapsulation of plain CDR, little endian (rosbags' ``serialize_cdr`` default)."""
@@ -79,7 +79,8 @@ def flatten(ts: Any, msgtype: str) -> tuple[Field, ...]:
         return Field("p", _CODES[name])
 
     def walk(name: str) -> None:
-        for _, (node, detail) in ts.get_msgdef(name).fields:
+        # the parsed field lists (``get_msgdef`` would also generate rosbags' serialiser code for each)
+        for _, (node, detail) in ts.fielddefs[name][1]:
             if node == Nodetype.BASE:
                 out.append(base(detail[0]))
             elif node == Nodetype.NAME:
@@ -189,6 +190,12 @@ class Packer:
         return self._s.pack(*self._pre, *values[:h], *self._blob, *values[h:], len(data)) + data
 
 
+HOT_TYPES = ("sensor_msgs/msg/NavSatFix", "sensor_msgs/msg/Imu", "sensor_msgs/msg/FluidPressure",
+             "sensor_msgs/msg/Temperature", "sensor_msgs/msg/Range", "marine_acoustic_msgs/msg/Dvl",
+             "hil_bridge_msgs/msg/Heading", "hil_bridge_msgs/msg/UsblFix", "hil_bridge_msgs/msg/RawBytes",
+             "hil_bridge_msgs/msg/CanFrame", "hil_bridge_msgs/msg/Actuators", "nav_msgs/msg/Odometry")
+"""The types :class:`FastMessages` packs (everything the recorder writes but ``Event`` and ``String``)."""
+
 _Z4 = (0.0,) * 4
 _Z9 = (0.0,) * 9
 _Z12 = (0.0,) * 12
@@ -211,6 +218,8 @@ class FastMessages:
         self._next_seq = next_seq
         self._fields: dict[str, tuple[Field, ...]] = {}
         self._packers: dict[tuple[str, tuple[str, ...]], Packer] = {}
+        for msgtype in HOT_TYPES:  # now, not at the first message of the run
+            self._fields[msgtype] = flatten(ts, msgtype)
         self.converters: dict[type, Callable[[str, int, Any], list[tuple[str, str, bytes]]]] = {
             GpsSample: self._gps,
             ImuSample: self._imu,
