@@ -222,23 +222,30 @@ class BagWriter:
     def _mcap_append(self, cid: int, t_ns: int, data: bytes) -> None:
         """What rosbags' ``Writer.write`` and ``McapWriter.write`` (0.11) do for an uncompressed message, in
         one struct call: the record appended to the open chunk, its index entry, the time spans and counts
-        (the closing summary and metadata.yaml come from them). ``test_bag`` checks the file is the same
-        bytes as rosbags' own ``Writer.write`` makes."""
+        (the closing summary and metadata.yaml come from them). ``test_bag_fastpath`` checks the file is
+        the same bytes as rosbags' own ``Writer.write`` makes."""
+        # (compares, not min()/max() calls: this runs for every message)
         w = self._writer
         st = w.storage
         ch = st.chunk
-        st.message_start_time = min(st.message_start_time, t_ns)
-        st.message_end_time = max(st.message_end_time, t_ns)
-        ch.message_start_time = min(ch.message_start_time, t_ns)
-        ch.message_end_time = max(ch.message_end_time, t_ns)
+        if t_ns < ch.message_start_time:
+            ch.message_start_time = t_ns
+            if t_ns < st.message_start_time:  # noqa: PLR1730
+                st.message_start_time = t_ns
+            if t_ns < w.min_timestamp:  # noqa: PLR1730
+                w.min_timestamp = t_ns
+        if t_ns > ch.message_end_time:
+            ch.message_end_time = t_ns
+            if t_ns > st.message_end_time:  # noqa: PLR1730
+                st.message_end_time = t_ns
+            if t_ns > w.max_timestamp:  # noqa: PLR1730
+                w.max_timestamp = t_ns
         st.channel_stats[cid] += 1
+        w.counts[cid] += 1
         bio = ch.bio
         ch.msgs[cid].append((t_ns, bio.tell()))
         bio.write(_MCAP_MESSAGE.pack(5, _MCAP_MESSAGE_FIXED + len(data), cid, 0, t_ns, t_ns))
         bio.write(data)
-        w.counts[cid] += 1
-        w.min_timestamp = min(w.min_timestamp, t_ns)
-        w.max_timestamp = max(w.max_timestamp, t_ns)
         if bio.tell() > _MCAP_CHUNK_BYTES:
             self._mcap_close_chunk()
 

@@ -33,6 +33,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from rosbags.interfaces import Nodetype
 
 from hil_bridge.record.msgs import quat_enu_flu
@@ -355,7 +356,7 @@ class FastMessages:
             *self._stamp(utc_ns), float(pump), float(battery), float(rudder), float(thr))
 
     def odometry(self, utc_ns: int, vehicle: str, eta: Any, nu: Any) -> bytes:
-        n, e, d, roll, pitch, yaw = (float(x) for x in eta[:6])
-        u, v, w, p, q, r = (float(x) for x in nu[:6])
+        n, e, d, roll, pitch, yaw = np.asarray(eta, dtype=float)[:6].tolist()
+        u, v, w, p, q, r = np.asarray(nu, dtype=float)[:6].tolist()
         return self.packer("nav_msgs/msg/Odometry", ("map", f"{vehicle}/base_link")).pack(
             *self._stamp(utc_ns), e, n, -d, *quat_enu_flu(roll, pitch, yaw), *_Z36, u, -v, -w, p, -q, -r, *_Z36)

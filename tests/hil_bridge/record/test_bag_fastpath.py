@@ -100,3 +100,42 @@ def test_recorder_bag_decodes_in_mcap_ros2_support(tmp_path: Path) -> None:
     assert seen["/glider/dvl/dvl"].beam_velocity[3] == 0.4000000059604645  # float32
     assert seen["/glider/gps/fix"].header.frame_id == "gps"
     assert r.summary()["record"]["lost"] == 0
+
+
+def test_a_value_the_packing_refuses_is_counted_not_a_crash(tmp_path: Path) -> None:
+    """A range beyond float32 (struct refuses it, and so does rosbags' serialiser): that one message is
+    counted as lost and named in the summary; the rest of the cycle and the run are recorded."""
+    from dataclasses import replace
+
+    from rosbags.highlevel import AnyReader
+
+    from sim_core.samples import AltimeterSample
+
+    clk = Clock()
+    lines: list[str] = []
+    ctx = context(tmp_path, clk, lines)
+    r = BagRecorder(tmp_path / "bag", "mcap", min_free_mb=1)
+    r.open(ctx)
+    for c in (1, 2):
+        clk.t = c * 4 * NS
+        items = [Delivered(clk.t, "glider", n, s) for n, s in samples(clk.t)]
+        if c == 2:
+            items = [Delivered(d.t_ns, d.vehicle, d.sensor, replace(d.sample, range_m=1e300))
+                     if isinstance(d.sample, AltimeterSample) else d for d in items]
+        r.on_samples(clk.t, items)
+        r.on_cycle(clk.t, state(clk.t))
+    r.close()
+    rec = r.summary()["record"]
+    ranges = []
+    with AnyReader([tmp_path / "bag"]) as rd:
+        topics = {c.topic for c in rd.connections}
+        for con, _, raw in rd.messages():
+            if con.topic == "/glider/altimeter/range":
+                ranges.append(rd.deserialize(raw, con.msgtype).range)
+    if rec["lost"]:  # rosbags refused it too
+        assert rec == {**rec, "lost": 1, "unencodable": {"sensor_msgs/msg/Range": 1}}
+        assert len(ranges) == 1 and any("Range message cannot be serialised" in line for line in lines)
+    else:  # rosbags made it +inf
+        assert ranges[1] == float("inf")
+    # the run info, 13 messages a cycle (7 from the samples, odometry and fix of 2 vehicles, setpoints, actuators)
+    assert "/glider/dvl/dvl" in topics and rec["messages"] == 1 + 2 * 13 - rec["lost"]
