@@ -255,6 +255,7 @@ class BagWriter:
         ChunkIndex (0x08) kept for the summary (https://mcap.dev/spec). Same bytes (``test_bag``)."""
         from collections import defaultdict
         from io import BytesIO
+        from itertools import chain
 
         st = self._writer.storage
         ch = st.chunk
@@ -271,7 +272,7 @@ class BagWriter:
         for cid, msgs in ch.msgs.items():
             k = len(msgs)
             offsets += (cid, pos)
-            rec = struct.pack(f"<BQHI{2 * k}Q", 7, 6 + 16 * k, cid, 16 * k, *(x for m in msgs for x in m))
+            rec = struct.pack(f"<BQHI{2 * k}Q", 7, 6 + 16 * k, cid, 16 * k, *chain.from_iterable(msgs))
             parts.append(rec)
             pos += len(rec)
         out.write(b"".join(parts))
