@@ -4,11 +4,16 @@ process (the way an operator runs it; rig ``soak`` is the loopback rig with its 
 reports (Ctrl-C: the figures so far, ``soak_complete`` false):
 
 * ``soak_sim_days``, ``soak_wall_s``, ``soak_rtf``: how far it got and how fast;
-* ``soak_rss_mb_first_hour``, ``soak_rss_mb_end``, ``soak_rss_growth_pct``: resident memory of the run's
-  process tree (the bridge and the loopback flight computer) after the first simulated hour against the
-  end (goal: growth under 10 %). The first hour's sample is the one taken when the run had spent
-  1/168 of its wall time (its rate is steady at max speed), the end's the last before the final simulated
-  hour (not one taken while the run closes), read from ``/proc``;
+* ``soak_rss``: resident memory (``/proc/PID/status`` VmRSS) of the bridge process and of the loopback flight
+  computer process, each on its own and added up, at simulated 1 h, 6 h, 1 d, 3 d (those inside the run) and at
+  the ``end``. The simulated time of a sample is the flight computer's (``t_s`` in its status file, written at
+  every phase change: a few simulated minutes apart), so a point is the first sample at or after that simulated
+  time, whatever the start-up cost in wall time. ``end`` is the last sample taken while the flight computer was
+  still running (never one taken while the run closes, after it exited); for the week it is the 7 d point.
+* ``soak_rss_mb_first_hour``, ``soak_rss_mb_end``, ``soak_rss_growth_pct``: the two processes' sum at 1 h and at
+  the end, and its growth (goal: under 10 %); ``soak_rss_growth_pct_bridge``, ``soak_rss_growth_pct_fc`` each
+  process's own; ``soak_rss_growth_pct_after_6h``: the sum's growth from 6 h to the end (after the warm-up:
+  the fault cycle's first pass uses each fault's code path once in its first six hours);
 * ``soak_faults_injected`` (and per fault): what the fault peer reported;
 * ``soak_conservation``: per port, bytes written = bytes the flight computer read + bytes counted as
   dropped (``balance`` 0), from the summary's ``streams``;
@@ -28,17 +33,37 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from hil_bridge.paths import PROFILES_DIR
 
-__all__ = ["SOAK_FAULTS", "conservation", "run", "soak", "tree_rss_kb", "unexplained_decode_errors"]
+__all__ = ["POINTS_H", "SOAK_FAULTS", "RssSample", "conservation", "rss_kb", "rss_points", "run", "soak", "tree_rss_kb",
+           "unexplained_decode_errors"]
 
 SOAK_FAULTS = PROFILES_DIR / "faults" / "soak.toml"
 SOAK_RIG = "soak"
 """device_profiles/rigs/soak.toml: the loopback rig with its mission repeating (``repeat = true``)."""
 DAY_S = 86400.0
+POINTS_H = (1.0, 6.0, 24.0, 72.0)
+"""The simulated hours at which ``soak_rss`` reports memory (those inside the run), besides the end."""
+
+
+@dataclass(frozen=True)
+class RssSample:
+    """One memory sample of the soak's processes."""
+
+    wall_s: float
+    """Wall seconds since the run started."""
+    sim_s: float | None
+    """The flight computer's simulated time (s) at that moment; None before its first status."""
+    bridge_kb: int
+    """VmRSS of the bridge (``hil-bridge run``) process, kB."""
+    fc_kb: int
+    """VmRSS of the loopback flight computer process, kB; 0 when it is not (or no longer) running."""
+    other_kb: int = 0
+    """Any other descendant of the bridge, kB."""
 
 
 def _children(pid: int) -> list[int]:
@@ -52,25 +77,101 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def rss_kb(pid: int) -> int:
+    """Resident memory (kB) of one process, from ``/proc``; 0 once it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
 def tree_rss_kb(pid: int) -> int:
     """Resident memory (kB) of ``pid`` and all its descendants, from ``/proc``; 0 once it is gone."""
-    total = 0
+    return sum(rss_kb(p) for p in _tree(pid))
+
+
+def _tree(pid: int) -> list[int]:
+    out: list[int] = []
     todo = [pid]
-    seen: set[int] = set()
     while todo:
         p = todo.pop()
-        if p in seen:
+        if p in out:
             continue
-        seen.add(p)
-        try:
-            for line in Path(f"/proc/{p}/status").read_text().splitlines():
-                if line.startswith("VmRSS:"):
-                    total += int(line.split()[1])
-                    break
-        except OSError:
-            continue
+        out.append(p)
         todo.extend(_children(p))
-    return total
+    return out
+
+
+def _fc_status(path: Path) -> dict[str, Any]:
+    try:
+        return dict(json.loads(path.read_text()))
+    except (OSError, ValueError):
+        return {}
+
+
+def sample(pid: int, status_path: Path, wall_s: float) -> RssSample:
+    """One :class:`RssSample` of the bridge ``pid`` and its flight computer (whose status file names its pid)."""
+    st = _fc_status(status_path)
+    fc_pid = st.get("pid")
+    t = st.get("t_s")
+    sim_s = float(t) if isinstance(t, (int, float)) and t == t else None  # noqa: PLR0124 (NaN)
+    bridge = rss_kb(pid)
+    fc = 0
+    other = 0
+    for p in _tree(pid)[1:]:
+        if p == fc_pid:
+            fc = rss_kb(p)
+        else:
+            other += rss_kb(p)
+    return RssSample(wall_s, sim_s, bridge, fc, other)
+
+
+def _mb(kb: int) -> float:
+    return round(kb / 1024, 1)
+
+
+def _row(s: RssSample) -> dict[str, Any]:
+    return {"sim_h": round((s.sim_s or 0.0) / 3600, 2), "wall_s": round(s.wall_s, 1), "bridge_mb": _mb(s.bridge_kb),
+            "fc_mb": _mb(s.fc_kb), "total_mb": _mb(_total(s))}
+
+
+def _total(s: RssSample) -> int:
+    return s.bridge_kb + s.fc_kb + s.other_kb
+
+
+def _pct(a: int, b: int) -> float | None:
+    return round(100.0 * (b - a) / a, 2) if a > 0 else None
+
+
+def rss_points(samples: list[RssSample], duration_s: float) -> dict[str, Any]:
+    """The memory figures of the module docstring from the samples: ``soak_rss`` (a row per point: 1h, 6h, 1d, 3d
+    inside the run, and ``end``) and the growth figures. Only samples with both processes running count (before
+    the flight computer started, the sum would lack it; after it exited, likewise)."""
+    live = [s for s in samples if s.sim_s is not None and s.fc_kb > 0 and s.bridge_kb > 0]
+    if not live:
+        return {"soak_rss": None}
+    rows: dict[str, RssSample] = {}
+    for h in POINTS_H:
+        if h * 3600.0 >= duration_s - 1.0:
+            break
+        hit = next((s for s in live if s.sim_s is not None and s.sim_s >= h * 3600.0), None)
+        if hit is not None:
+            rows[f"{h / 24:g}d" if h >= 24 else f"{h:g}h"] = hit
+    rows["end"] = live[-1]
+    out: dict[str, Any] = {"soak_rss": {k: _row(v) for k, v in rows.items()}}
+    first = rows.get("1h")
+    end = rows["end"]
+    if first is not None and first is not end:
+        out.update(soak_rss_mb_first_hour=_mb(_total(first)), soak_rss_mb_end=_mb(_total(end)),
+                   soak_rss_growth_pct=_pct(_total(first), _total(end)),
+                   soak_rss_growth_pct_bridge=_pct(first.bridge_kb, end.bridge_kb),
+                   soak_rss_growth_pct_fc=_pct(first.fc_kb, end.fc_kb))
+        if "6h" in rows and rows["6h"] is not end:
+            out["soak_rss_growth_pct_after_6h"] = _pct(_total(rows["6h"]), _total(end))
+    return out
 
 
 def conservation(summary: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -115,14 +216,15 @@ def soak(days: float, *, rig: str = SOAK_RIG, faults: Path = SOAK_FAULTS, seed: 
                "--seed", str(seed), "--faults", str(faults), "--summary", str(summary_path),
                "--run-dir", str(Path(tmp) / "run")]
         err_path = Path(tmp) / "stderr.txt"
-        samples: list[tuple[float, int]] = []
+        samples: list[RssSample] = []
+        status_path = Path(tmp) / "run" / "fc_status.json"
         with err_path.open("w") as err:
             t0 = time.monotonic()
             proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL)
             while proc.poll() is None:
-                rss = tree_rss_kb(proc.pid)
-                if rss:
-                    samples.append((time.monotonic() - t0, rss))
+                smp = sample(proc.pid, status_path, time.monotonic() - t0)
+                if smp.bridge_kb:
+                    samples.append(smp)
                 time.sleep(sample_s)
             wall = time.monotonic() - t0
         interrupted = proc.returncode == 130 and summary_path.exists()  # Ctrl-C: the figures so far
@@ -138,14 +240,7 @@ def soak(days: float, *, rig: str = SOAK_RIG, faults: Path = SOAK_FAULTS, seed: 
         "soak_wall_s": round(wall, 1),
         "soak_rtf": summary.get("rtf"),
     }
-    if samples and sim_s > 3600.0:
-        first_hour_wall = wall * 3600.0 / sim_s
-        first = next((r for t, r in samples if t >= first_hour_wall), samples[0][1])
-        # the end: the last sample before the final simulated hour (the very last ones may be taken while the run
-        # closes, after the flight computer exited, which would understate the end)
-        end = next((r for t, r in reversed(samples) if t <= wall - first_hour_wall), samples[-1][1])
-        out.update(soak_rss_mb_first_hour=round(first / 1024, 1), soak_rss_mb_end=round(end / 1024, 1),
-                   soak_rss_growth_pct=round(100.0 * (end - first) / first, 2))
+    out.update(rss_points(samples, days * DAY_S))
     f = summary.get("faults") or {}
     out["soak_faults_injected"] = f.get("injected")
     out["soak_faults_by_kind"] = f.get("by_fault")

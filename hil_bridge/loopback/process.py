@@ -310,6 +310,7 @@ class FlightComputer:
             "phase": c.phase.value,
             "done": c.phase is Phase.DONE,
             "ticks": self.ticks,
+            "t_s": self.nav.t_s,  # the simulated time of the last tick (the soak bench samples memory against it)
             "commands": self.commands,
             "link_errors": self.link_errors,
             "ended_by": self.ended_by,

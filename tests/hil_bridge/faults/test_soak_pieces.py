@@ -6,7 +6,14 @@ import os
 import subprocess
 import sys
 
-from hil_bridge.benchmarks.soak import SOAK_FAULTS, conservation, tree_rss_kb, unexplained_decode_errors
+from hil_bridge.benchmarks.soak import (
+    SOAK_FAULTS,
+    RssSample,
+    conservation,
+    rss_points,
+    tree_rss_kb,
+    unexplained_decode_errors,
+)
 from hil_bridge.faults.peer import rig_ports
 from hil_bridge.faults.script import load_fault_script
 from hil_bridge.rig import load_rig
@@ -23,6 +30,32 @@ def test_rss_of_a_process_tree_counts_the_children() -> None:
         child.stdin.close()
         child.wait(10)
     assert tree_rss_kb(child.pid) == 0  # gone
+
+
+def test_memory_points_are_taken_at_simulated_times_with_both_processes_running() -> None:
+    h = 3600.0
+    samples = [
+        RssSample(1.0, None, 200_000, 0),          # start-up: no flight computer yet
+        RssSample(5.0, 0.5 * h, 270_000, 0),       # its status is there, its process not sampled yet
+        RssSample(6.0, 0.9 * h, 271_000, 47_000),
+        RssSample(7.0, 1.2 * h, 272_000, 47_000),  # the first at or after 1 h
+        RssSample(9.0, 6.0 * h, 274_000, 47_100),
+        RssSample(20.0, 23.9 * h, 275_000, 47_100),  # the last with the flight computer running
+        RssSample(21.0, 24.0 * h, 250_000, 0),     # closing: the flight computer has exited
+    ]
+    r = rss_points(samples, 24 * h)
+    assert list(r["soak_rss"]) == ["1h", "6h", "end"]  # 1 d is the run's end: reported as "end" only
+    assert r["soak_rss"]["1h"] == {"sim_h": 1.2, "wall_s": 7.0, "bridge_mb": 265.6, "fc_mb": 45.9, "total_mb": 311.5}
+    assert r["soak_rss"]["end"]["sim_h"] == 23.9
+    assert r["soak_rss_mb_first_hour"] == 311.5 and r["soak_rss_mb_end"] == 314.6
+    assert r["soak_rss_growth_pct"] == round(100 * (322_100 - 319_000) / 319_000, 2)
+    assert r["soak_rss_growth_pct_bridge"] == round(100 * 3000 / 272_000, 2)
+    assert r["soak_rss_growth_pct_fc"] == round(100 * 100 / 47_000, 2)
+    assert r["soak_rss_growth_pct_after_6h"] == 0.31
+    assert rss_points(samples[:2], 24 * h) == {"soak_rss": None}  # never both running: no figure, not a guess
+    week = rss_points([*samples[:-1], RssSample(30.0, 80 * h, 276_000, 47_200)], 7 * 24 * h)
+    assert list(week["soak_rss"]) == ["1h", "6h", "1d", "3d", "end"]
+    assert week["soak_rss"]["3d"]["sim_h"] == 80.0
 
 
 def test_conservation_balances_or_names_what_is_missing() -> None:
