@@ -14,7 +14,6 @@ fix, and each stream's decode counts as the flight computer saw them.
 
 from __future__ import annotations
 
-import bisect
 import contextlib
 import dataclasses
 import json
@@ -27,6 +26,8 @@ from array import array
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, ClassVar
 
+import numpy as np
+
 from hil_bridge.errors import HilBridgeError
 from hil_bridge.run.peer import CycleState, Peer, RunContext
 from hil_bridge.timing import Mode
@@ -36,13 +37,17 @@ if TYPE_CHECKING:
     from hil_bridge.rig import Rig
     from hil_bridge.run.registry import RunSpec
 
-__all__ = ["LoopbackSupervisor", "make_peers"]
+__all__ = ["LoopbackSupervisor", "TrueTrack", "make_peers"]
 
 NS = 1_000_000_000
 START_TIMEOUT_S = 20.0
 DRAIN_S = 2.0
 EXIT_WAIT_S = 3.0
 LINK_PORT = "flight_computer"
+TRACK_FILE = "truth_track.f64"
+"""In the run folder: the true track, rows of three native float64 (t_s, north_m, east_m), one per cycle."""
+TRACK_BLOCK = 4096
+"""Rows buffered in memory before they are appended to TRACK_FILE (96 kB)."""
 
 
 class LoopbackSupervisor(Peer):
@@ -59,15 +64,16 @@ class LoopbackSupervisor(Peer):
         self._log: IO[bytes] | None = None
         self._deadline = 0.0
         self._gone_logged = False
-        # the true track, one entry per cycle for scoring: flat arrays of doubles (24 bytes a cycle, 3.6 MB for a
-        # simulated week of 4 s cycles; lists of tuples cost about six times that, visible in the soak's RSS)
-        self._t = array("d")
-        self._n = array("d")
-        self._e = array("d")
+        self.track: TrueTrack | None = None
+        """The true track for scoring, streamed to TRACK_FILE in the run folder (see :class:`TrueTrack`)."""
 
     @property
     def status_path(self) -> Path:
         return self.context.run_dir / "fc_status.json"
+
+    @property
+    def track_path(self) -> Path:
+        return self.context.run_dir / TRACK_FILE
 
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
@@ -90,6 +96,7 @@ class LoopbackSupervisor(Peer):
         with contextlib.suppress(FileNotFoundError):
             self.status_path.unlink()
         self._log = open(ctx.run_dir / "fc.log", "wb")  # noqa: SIM115 (lives as long as the process)
+        self.track = TrueTrack(self.track_path)
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "hil_bridge.loopback.process", str(cfg_path)],
             stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
@@ -120,9 +127,8 @@ class LoopbackSupervisor(Peer):
                              "the watchdog takes over")
 
     def on_cycle(self, t_ns: int, state: CycleState) -> None:
-        self._t.append(t_ns / NS)
-        self._n.append(float(state.eta[0]))
-        self._e.append(float(state.eta[1]))
+        if self.track is not None:
+            self.track.append(t_ns / NS, float(state.eta[0]), float(state.eta[1]))
 
     def _status(self) -> dict[str, Any]:
         try:
@@ -131,10 +137,7 @@ class LoopbackSupervisor(Peer):
             return {}
 
     def _truth_ne(self, t_s: float) -> tuple[float, float]:
-        if not self._t:
-            return (math.nan, math.nan)
-        k = min(bisect.bisect_left(self._t, t_s), len(self._t) - 1)
-        return self._n[k], self._e[k]
+        return self.track.at(t_s) if self.track is not None else (math.nan, math.nan)
 
     def summary(self) -> dict[str, Any]:
         ctx = self.context
@@ -194,6 +197,64 @@ class LoopbackSupervisor(Peer):
         if self._log is not None:
             self._log.close()
             self._log = None
+        if self.track is not None:
+            self.track.close()  # still readable: the summary is built after close()
+
+
+class TrueTrack:
+    """The true track (t_s, north_m, east_m), one row per cycle, appended to ``path`` (rows of three native float64)
+    in blocks of ``block`` rows: memory stays flat however long the run. Held in memory it grew by 24 bytes a
+    cycle, 3.6 MB a simulated week of 4 s cycles, the one thing in the bridge that grew with the run's length.
+    :meth:`at` reads the file back (once, then again only after new rows), for the summary's scoring."""
+
+    def __init__(self, path: Path, block: int = TRACK_BLOCK) -> None:
+        self.path = path
+        self.block = max(1, int(block))
+        self._buf = array("d")
+        self._file: IO[bytes] | None = open(path, "wb")  # noqa: SIM115 (appended every cycle, closed in close())
+        self._rows: np.ndarray[Any, np.dtype[np.float64]] | None = None
+
+    @property
+    def rows_in_memory(self) -> int:
+        """Rows buffered, not yet in the file (at most ``block``)."""
+        return len(self._buf) // 3
+
+    def append(self, t_s: float, north_m: float, east_m: float) -> None:
+        self._buf.extend((t_s, north_m, east_m))
+        if len(self._buf) >= 3 * self.block:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._file is not None and self._buf:
+            self._buf.tofile(self._file)
+            self._file.flush()
+            del self._buf[:]
+        self._rows = None
+
+    def rows(self) -> np.ndarray[Any, np.dtype[np.float64]]:
+        """The whole track so far, [n, 3]."""
+        if self._rows is None:
+            self._flush()
+            try:
+                flat = np.fromfile(self.path, dtype=np.float64)
+            except (OSError, ValueError):
+                flat = np.empty(0)
+            self._rows = np.concatenate([flat, np.frombuffer(self._buf, dtype=np.float64)]).reshape(-1, 3)
+        return self._rows
+
+    def at(self, t_s: float) -> tuple[float, float]:
+        """(north_m, east_m) at the first cycle at or after ``t_s`` (the last one after the end); NaN when empty."""
+        track = self.rows()
+        if not len(track):
+            return (math.nan, math.nan)
+        k = min(int(np.searchsorted(track[:, 0], t_s, side="left")), len(track) - 1)
+        return float(track[k, 1]), float(track[k, 2])
+
+    def close(self) -> None:
+        self._flush()
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
 
 def make_peers(spec: RunSpec) -> list[Peer]:

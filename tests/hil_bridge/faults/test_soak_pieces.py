@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 from hil_bridge.benchmarks.soak import (
     SOAK_FAULTS,
@@ -16,6 +18,7 @@ from hil_bridge.benchmarks.soak import (
 )
 from hil_bridge.faults.peer import rig_ports
 from hil_bridge.faults.script import load_fault_script
+from hil_bridge.loopback.supervisor import TrueTrack
 from hil_bridge.rig import load_rig
 
 
@@ -79,3 +82,21 @@ def test_the_soak_fault_cycle_fits_the_loopback_rig() -> None:
     script.check_targets(rig_ports(load_rig("loopback")))
     assert script.repeat_s == 6 * 3600
     assert {f.level for f in script.faults} == {"sample", "byte", "link"}
+
+
+def test_the_true_track_goes_to_its_file_and_memory_stays_flat(tmp_path: Path) -> None:
+    track = TrueTrack(tmp_path / "track.f64", block=100)
+    assert math.isnan(track.at(5.0)[0])  # nothing yet
+    held = []
+    for k in range(1050):  # 1050 cycles of 4 s
+        track.append(4.0 * k, float(k), -float(k))
+        held.append(track.rows_in_memory)
+    assert max(held) <= 100
+    assert (tmp_path / "track.f64").stat().st_size == 1000 * 3 * 8  # ten blocks written, 50 rows still buffered
+    assert track.at(8.0) == (2.0, -2.0)
+    assert track.at(9.0) == (3.0, -3.0)  # the first cycle at or after
+    assert track.at(1e9) == (1049.0, -1049.0)  # after the end: the last
+    track.append(4200.0, 5.0, 5.0)  # rows after a read are seen by the next
+    track.close()
+    assert track.at(4200.0) == (5.0, 5.0)  # readable after close (the summary is built then)
+    assert (tmp_path / "track.f64").stat().st_size == 1051 * 3 * 8
