@@ -63,11 +63,13 @@ from hil_bridge.mission import Mission
 from hil_bridge.paths import PROFILES_DIR, resolve_profile
 from hil_bridge.timing import Mode
 
-__all__ = ["FlightComputerSpec", "InstrumentSpec", "Rig", "Start", "VesselSpec", "load_rig", "places_itself",
-           "shipped_rigs"]
+__all__ = ["FlightComputerSpec", "InstrumentSpec", "Rig", "Start", "TelemetrySpec", "VesselSpec", "load_rig",
+           "places_itself", "shipped_rigs"]
 
 _TOP = {"name", "description", "mode", "environment", "seed", "start_time", "duration", "vehicle", "instrument",
-        "vessel", "flight_computer", "mission", "fault", "seabed_depth_m"}
+        "vessel", "flight_computer", "mission", "fault", "seabed_depth_m", "replay", "telemetry"}
+_TELEMETRY = {"zenoh", "name", "state_rate_hz", "listen", "connect", "mode", "scout", "cdr", "track", "foxglove",
+              "foxglove_host"}
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,34 @@ class FlightComputerSpec:
 
 
 @dataclass(frozen=True)
+class TelemetrySpec:
+    """A rig's ``[telemetry]`` table: what ``--zenoh`` and ``--foxglove`` say on the command line, kept with
+    the rig (the command line wins where it says something)."""
+
+    zenoh: bool = False
+    """Publish the run on zenoh (as ``--zenoh``)."""
+    name: str | None = None
+    """The ``<rig>`` of the keys ``hil/<rig>/...`` (default the rig's name; one per bridge process of a fleet)."""
+    state_rate_hz: float = 1.0
+    """Vehicle states per simulated second (Hz)."""
+    listen: str | None = None
+    """The endpoint the zenoh session listens on (None: ``tcp/127.0.0.1:17447``)."""
+    connect: tuple[str, ...] = ()
+    """Zenoh peers or routers to connect to."""
+    mode: str = "peer"
+    """The zenoh session's mode: ``peer`` or ``client`` (a client needs ``connect``: its router)."""
+    scout: bool = False
+    """Multicast scouting (off unless asked)."""
+    cdr: bool = True
+    """CDR copies of the JSON (ROS message types) beside it."""
+    track: tuple[str, ...] = ()
+    """Other bridges' vehicles this world holds (``RIG/VEHICLE[=ID]``, as ``--zenoh-track``)."""
+    foxglove_port: int | None = None
+    """Serve the Foxglove live view on this TCP port (None: not served; as ``--foxglove PORT``)."""
+    foxglove_host: str = "127.0.0.1"
+
+
+@dataclass(frozen=True)
 class Rig:
     """A validated rig."""
 
@@ -131,6 +161,11 @@ class Rig:
     """The rig's ``[[fault]]`` tables (hil_bridge/faults/script.py), checked against its ports."""
     seabed_depth_m: float | None = None
     """A flat seabed at this depth (m) where the environment names no seabed (or there is none)."""
+    replay_map: Mapping[str, str] = field(default_factory=dict)
+    """The ``[replay] map``: a bag's topic to the instrument that re-encodes it in a decoded replay
+    (``hil-bridge replay --map`` replaces it)."""
+    telemetry: TelemetrySpec = field(default_factory=TelemetrySpec)
+    """The ``[telemetry]`` table (defaults: no zenoh, no Foxglove)."""
 
     def require_start(self, what: str) -> Start:
         """The start, or a one-line error for ``what`` needs one (a rig placed by its flight computer)."""
@@ -453,7 +488,69 @@ def load_rig(name_or_path: str | Path) -> Rig:
         mission=mission,
         faults=_faults(raw, source, instruments, fc),
         seabed_depth_m=seabed_depth,
+        replay_map=_replay(c, raw, instruments),
+        telemetry=_telemetry(c, raw),
     )
+
+
+def _replay(c: _Checker, raw: Mapping[str, Any], instruments: list[InstrumentSpec]) -> dict[str, str]:
+    """``[replay] map = { "/fix" = "gps", ... }``: every instrument named must be one of the rig's."""
+    t = c.table(raw, "replay", {"map"})
+    m = t.get("map", {})
+    if not isinstance(m, dict):
+        raise c.fail("replay.map", 'a table of topic = "instrument" (e.g. { "/fix" = "gps" })', m)
+    names = [s.name for s in instruments]
+    out: dict[str, str] = {}
+    for topic, inst in m.items():
+        if not isinstance(inst, str) or not inst:
+            raise c.fail(f"replay.map.{topic}", "an instrument name", inst)
+        if not topic.startswith("/"):
+            raise c.fail(f"replay.map.{topic}", "a topic starting with /", topic)
+        if inst not in names:
+            raise ConfigError(f"{c.source}: replay.map.{topic}: the rig has no instrument {inst!r} "
+                              f"(it has: {', '.join(names) or 'none'})")
+        out[topic] = inst
+    return out
+
+
+def _telemetry(c: _Checker, raw: Mapping[str, Any]) -> TelemetrySpec:
+    t = c.table(raw, "telemetry", _TELEMETRY)
+    if not t:
+        return TelemetrySpec()
+
+    def texts(key: str) -> tuple[str, ...]:
+        v = t.get(key, [])
+        if isinstance(v, str):
+            v = [v]
+        if not isinstance(v, list) or not all(isinstance(x, str) and x for x in v):
+            raise c.fail(f"telemetry.{key}", "a list of non-empty strings", v)
+        return tuple(v)
+
+    name = c.text(t, "name", "telemetry.name") if "name" in t else None
+    if name is not None and any(ch in name for ch in "/*$#?"):
+        raise c.fail("telemetry.name", "one key chunk (no / * $ # ?)", name)
+    mode = c.text(t, "mode", "telemetry.mode", "peer")
+    if mode not in ("peer", "client"):
+        raise c.fail("telemetry.mode", "peer or client", mode)
+    connect = texts("connect")
+    if mode == "client" and not connect:
+        raise c.fail("telemetry.connect", "the router a client connects to (mode = \"client\")", [])
+    fox = t.get("foxglove", False)
+    if fox is True:
+        port: int | None = 8765
+    elif fox is False:
+        port = None
+    elif isinstance(fox, int) and 0 <= fox <= 65535:
+        port = fox
+    else:
+        raise c.fail("telemetry.foxglove", "true, false or a TCP port", fox)
+    return TelemetrySpec(
+        zenoh=c.flag(t, "zenoh", "telemetry.zenoh", False), name=name,
+        state_rate_hz=c.number(t, "state_rate_hz", "telemetry.state_rate_hz", 1.0, lo=1e-3, hi=1000.0, unit="Hz"),
+        listen=c.text(t, "listen", "telemetry.listen") if "listen" in t else None, connect=connect, mode=mode,
+        scout=c.flag(t, "scout", "telemetry.scout", False), cdr=c.flag(t, "cdr", "telemetry.cdr", True),
+        track=texts("track"), foxglove_port=port,
+        foxglove_host=c.text(t, "foxglove_host", "telemetry.foxglove_host", "127.0.0.1"))
 
 
 def _faults(raw: Mapping[str, Any], source: str, instruments: list[InstrumentSpec],

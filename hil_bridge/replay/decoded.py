@@ -213,7 +213,8 @@ class BagSampleSource:
     """A bag as the run's :class:`~hil_bridge.run.source.SampleSource` (see the module docstring).
 
     ``instruments``: the rig's instrument name to (vehicle, the sample class its codec needs);
-    ``mapping``: topic to instrument (empty: :func:`auto_map`).
+    ``mapping``: topic to instrument (empty: :func:`auto_map`); ``labels``: where a topic's mapping comes from,
+    for the error messages (default ``--map``; a rig's ``[replay]`` map says its file).
     """
 
     path: Path
@@ -225,6 +226,7 @@ class BagSampleSource:
     routes: list[Route] = field(default_factory=list)
     unknown: Counter[str] = field(default_factory=Counter)
     stopped: str | None = None
+    labels: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._t = self.t0_ns
@@ -240,15 +242,16 @@ class BagSampleSource:
             want = {k: v[1] for k, v in self.instruments.items()}
             mapping = dict(self.mapping) or auto_map(topics, want)
             for topic, inst in mapping.items():
+                where = f"{self.labels.get(topic, '--map')} {topic}={inst}"
                 if inst not in self.instruments:
-                    raise ConfigError(f"--map {topic}={inst}: the rig has no instrument {inst!r} "
+                    raise ConfigError(f"{where}: the rig has no instrument {inst!r} "
                                       f"(it has: {', '.join(sorted(self.instruments)) or 'none'})")
                 if topic not in topics:
-                    raise ConfigError(f"--map {topic}={inst}: the bag has no topic {topic!r}")
+                    raise ConfigError(f"{where}: the bag has no topic {topic!r}")
                 msgtype = topics[topic][0]
                 vehicle, st = self.instruments[inst]
                 if st not in CONVERTIBLE.get(msgtype, ()):
-                    raise ConfigError(f"--map {topic}={inst}: a {msgtype} cannot feed {inst} (it needs {st.__name__})")
+                    raise ConfigError(f"{where}: a {msgtype} cannot feed {inst} (it needs {st.__name__})")
                 self.routes.append(Route(topic, vehicle, inst, st))
             if not self.routes:
                 raise ConfigError(f"{self.path}: no topic maps to an instrument of the rig (give --map TOPIC=NAME)")

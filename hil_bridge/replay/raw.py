@@ -5,38 +5,48 @@ Sources: the ``/raw/<port>`` and ``/can/<port>`` topics of a bag the bridge reco
 SENT are replayed in their recorded order (simulation time, then the recording's sequence number);
 items it RECEIVED are kept as the reference a flight-software regression compares with.
 
-:class:`RawReplayer` drives opened transports (the command uses it until the run loop takes the
-replay as a peer, :class:`RawReplayPeer`):
+The replay is a run of :class:`~hil_bridge.run.loop.RunLoop` (built by :mod:`hil_bridge.replay.build`):
+:class:`RawSource` is its sample source (each recorded item is a "sample" of vehicle ``replay``,
+sensor ``<port>``, due at its recorded simulation time) and :class:`RawReplayPeer` writes the items it
+is delivered to the rig's ports. The loop's time mode does the pacing, as in a run:
 
-* ``realtime`` / ``speed`` K: each item goes out when the wall clock reaches its recorded simulation
-  time divided by K (sleep, then spin the last 200 us, per ``shared/specs/interfaces.md``);
-* ``max``: as fast as each port's reader takes it (an item waits while the port has no room for it,
-  up to ``timeout_s``, then is sent anyway and dropped and counted by the transport);
-* ``lockstep``: as ``max``, and after each ``$HBTIM`` tick on the flight-computer port the replay
-  waits until the flight computer has answered that tick with ``$HBACT`` (or ``timeout_s``: a
-  one-line :class:`~hil_bridge.errors.LinkTimeoutError`).
+* ``realtime`` / ``speed`` K: the loop's wall pacer delivers each item when the wall clock reaches its
+  recorded time divided by K (sleep, then spin the last 200 us, per ``shared/specs/interfaces.md``);
+  the peer measures how late each item went out (:meth:`RawReplayPeer.lateness_us`);
+* ``max``: a control cycle's items at once, as fast as each port's reader takes them (an item waits
+  in the peer while its port has no room and the peer holds the loop for ``flow``; when the loop gives
+  up waiting, it is sent anyway, dropped and counted by the transport);
+* ``lockstep``: as ``max``, and after each ``$HBTIM`` tick on the flight-computer port the peer sends
+  nothing more and holds the loop (``lockstep``) until the flight computer has answered that tick with
+  ``$HBACT``; the loop's lockstep timeout makes a silent flight computer a one-line
+  :class:`~hil_bridge.errors.LinkTimeoutError`.
 """
 
 from __future__ import annotations
 
 import re
-import select
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections import deque
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hil_bridge.errors import ConfigError, DecodeError, LinkTimeoutError
-from hil_bridge.run.peer import CycleState, Hold, Peer, RunContext
+from hil_bridge.errors import ConfigError, DecodeError
+from hil_bridge.run.peer import CycleState, Delivered, Hold, Peer, RunContext
 from hil_bridge.run.source import SampleSource
 from hil_bridge.transports.base import Transport
 from hil_bridge.transports.can_bus import CanFrame
 from sim_core.vehicles.base import ActuatorSetpoints
 
-__all__ = ["IdleSource", "RawItem", "RawRecording", "RawReplayPeer", "RawReplayer", "raw_from_bag", "raw_from_taps"]
+__all__ = ["REPLAY_VEHICLE", "RawItem", "RawRecording", "RawReplayPeer", "RawSource", "raw_from_bag",
+           "raw_from_taps"]
 
 SENT, RECEIVED, DROPPED = 0, 1, 2
+REPLAY_VEHICLE = "replay"
+"""The vehicle name of the samples a :class:`RawSource` delivers (their sensor is the port's name)."""
+DRAIN_S = 10.0
+"""How long the end of a replay waits for the ports' queued bytes to reach their readers."""
 _TICK = re.compile(rb"\$HBTIM,(\d+),")
 _ACT = re.compile(rb"\$HBACT,\d+,(\d*),")
 
@@ -130,261 +140,60 @@ def raw_from_taps(paths: Iterable[Path]) -> RawRecording:
     return rec
 
 
-@dataclass
-class ReplayResult:
-    items: int = 0
-    bytes: int = 0
-    dropped: int = 0
-    ticks: int = 0
-    per_port: dict[str, int] = field(default_factory=dict)
-    received: dict[str, bytearray] = field(default_factory=dict)
-    t_first_ns: int | None = None
-    t_last_ns: int | None = None
-    wall_s: float = 0.0
-    lateness_ns: list[int] = field(default_factory=list)
-    """Paced modes: how late each item went out after its due wall time (ns)."""
 
-    def lateness_us(self) -> dict[str, float]:
-        """p50, p90, p99 and max of :attr:`lateness_ns` in microseconds (paced modes)."""
-        if not self.lateness_ns:
-            return {}
-        v = sorted(self.lateness_ns)
-
-        def q(p: float) -> float:
-            return round(v[min(len(v) - 1, int(p * len(v)))] / 1e3, 1)
-
-        return {"p50": q(0.5), "p90": q(0.9), "p99": q(0.99), "max": round(v[-1] / 1e3, 1)}
-
-
-class RawReplayer:
-    """Sends a :class:`RawRecording` on opened transports (see the module docstring for the modes)."""
-
-    def __init__(self, rec: RawRecording, ports: Mapping[str, Transport[Any]], *, mode: str = "max",
-                 speed: float = 1.0, timeout_s: float = 10.0, fc_port: str | None = None,
-                 on_received: Callable[[str, bytes | CanFrame], None] | None = None,
-                 clock: Any = None) -> None:
-        if mode not in ("realtime", "speed", "max", "lockstep"):
-            raise ConfigError(f"replay mode {mode!r}: expected realtime, speed, max or lockstep")
-        missing = sorted({i.port for i in rec.sent} - set(ports))
-        if missing and not ports:
-            raise ConfigError(f"replay: no port of the recording ({', '.join(rec.ports)}) is open")
-        self.rec = rec
-        self.ports = ports
-        self.mode = mode
-        self.speed = 1.0 if mode == "realtime" else float(speed)
-        if self.speed <= 0:
-            raise ConfigError(f"--speed {speed}: expected a number > 0")
-        self.timeout_s = timeout_s
-        self.fc_port = fc_port if fc_port is not None else (rec.fc_port() if mode == "lockstep" else None)
-        if mode == "lockstep" and self.fc_port is None:
-            raise ConfigError("--lockstep: the recording has no flight-computer port ($HBTIM ticks)")
-        self.skipped_ports = missing
-        self.result = ReplayResult()
-        self._on_received = on_received
-        self._clock = clock
-        """An object whose ``t_ns`` the replay sets to each item's recorded simulation time (a --record bag)."""
-        self._fc_buf = bytearray()
-        self._answered: set[int] = set()
-
-    # ------------------------------------------------------------------ input
-    def _drain(self) -> None:
-        for name, p in self.ports.items():
-            p.pump()
-            while (item := p.recv()) is not None:
-                if isinstance(item, bytes | bytearray):
-                    self.result.received.setdefault(name, bytearray()).extend(item)
-                    if name == self.fc_port:
-                        self._fc_buf.extend(item)
-                if self._on_received is not None:
-                    self._on_received(name, item)
-        if self._fc_buf:
-            cut = self._fc_buf.rfind(b"\n")
-            if cut >= 0:
-                for m in _ACT.finditer(bytes(self._fc_buf[: cut + 1])):
-                    if m.group(1):
-                        self._answered.add(int(m.group(1)))
-                del self._fc_buf[: cut + 1]
-
-    def _wait_fds(self, timeout_s: float) -> None:
-        fds = [fd for p in self.ports.values() if (fd := p.fileno()) is not None]
-        if fds:
-            select.select(fds, [], [], max(0.0, timeout_s))
-        else:
-            time.sleep(max(0.0, timeout_s))
-
-    # ------------------------------------------------------------------ output
-    def _send(self, item: RawItem) -> None:
-        port = self.ports.get(item.port)
-        if port is None:
-            return
-        n = len(item.data.data) if isinstance(item.data, CanFrame) else len(item.data)
-        if self.mode in ("max", "lockstep"):
-            room = port.room()
-            if room is not None and room < n:  # the reader is behind: let it catch up (bounded)
-                deadline = time.monotonic() + self.timeout_s
-                while room is not None and room < n and time.monotonic() < deadline:
-                    self._drain()
-                    self._wait_fds(0.0005)
-                    port.pump()
-                    room = port.room()
-        ok = port.send(item.data)
-        r = self.result
-        r.items += 1
-        r.bytes += n
-        r.per_port[item.port] = r.per_port.get(item.port, 0) + n
-        if not ok:
-            r.dropped += 1
-
-    def _wait_answer(self, t_ms: int) -> None:
-        deadline = time.monotonic() + self.timeout_s
-        while t_ms not in self._answered:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise LinkTimeoutError(f"replay --lockstep: no $HBACT for the tick at t={t_ms} ms within "
-                                       f"{self.timeout_s:g} s on port {self.fc_port}")
-            self._drain()
-            self._wait_fds(min(left, 0.05))
-
-    def run(self, wall_clock: Callable[[], int] = time.monotonic_ns,
-            sleep: Callable[[float], None] = time.sleep) -> ReplayResult:
-        """Replay everything; returns what went out (and what came back on each port)."""
-        r = self.result
-        items = self.rec.sent
-        if not items:
-            return r
-        t0 = items[0].t_sim_ns
-        r.t_first_ns = t0
-        w0 = wall_clock()
-        paced = self.mode in ("realtime", "speed")
-        for item in items:
-            if paced:
-                due = w0 + int((item.t_sim_ns - t0) / self.speed)
-                while (left := due - wall_clock()) > 200_000:
-                    self._drain()
-                    sleep(min((left - 200_000) / 1e9, 0.05))
-                while (now := wall_clock()) < due:
-                    pass
-                r.lateness_ns.append(now - due)
-            if self._clock is not None:
-                self._clock.t_ns = item.t_sim_ns
-            self._send(item)
-            r.t_last_ns = item.t_sim_ns
-            if self.mode == "lockstep" and item.port == self.fc_port and isinstance(item.data, bytes):
-                for m in _TICK.finditer(item.data):
-                    r.ticks += 1
-                    self._wait_answer(int(m.group(1)))
-        # let the last bytes reach their readers
-        end = time.monotonic() + self.timeout_s
-        while time.monotonic() < end:
-            for p in self.ports.values():
-                p.pump()
-            if all(p.backlog() == 0 for p in self.ports.values()):
-                break
-            self._drain()
-            self._wait_fds(0.002)
-        self._drain()
-        r.wall_s = (wall_clock() - w0) / 1e9
-        return r
-
-
-class RawReplayPeer(Peer):
-    """Raw replay as a peer of the run loop: opens ``ports`` (name to URL) and sends each recorded item when
-    the run's simulation time reaches it (the loop's own clock and mode do the pacing). The loop's
-    source is then an idle one advancing time (no samples): see the report on what the loop must provide."""
-
-    kind = "replay"
-
-    def __init__(self, rec: RawRecording, ports: Mapping[str, str], name: str = "replay") -> None:
-        super().__init__(name)
-        self.rec = rec
-        self.urls = dict(ports)
-        self._i = 0
-        self._t0 = rec.sent[0].t_sim_ns if rec.sent else 0
-        self._replayer: RawReplayer | None = None
-        self._behind: str | None = None
-
-    def open(self, ctx: RunContext) -> None:
-        super().open(ctx)
-        opened = {name: ctx.open_port(name, url) for name, url in self.urls.items()}
-        self._replayer = RawReplayer(self.rec, opened, mode="max")
-
-    def service(self, t_ns: int) -> None:
-        """Send every item the run's time has reached, as far as each reader has room (never blocks)."""
-        rp = self._replayer
-        if rp is None:
-            return
-        rp._drain()
-        items = self.rec.sent
-        self._behind = None
-        while self._i < len(items) and items[self._i].t_sim_ns - self._t0 <= t_ns - self.context.t0_ns:
-            item = items[self._i]
-            port = rp.ports.get(item.port)
-            if port is not None:
-                n = len(item.data.data) if isinstance(item.data, CanFrame) else len(item.data)
-                room = port.room()
-                if room is not None and room < n:
-                    self._behind = item.port
-                    return
-                rp._send(item)
-            self._i += 1
-        if self._i >= len(items):
-            self.ended = "replay finished"
-
-    def holds(self, t_ns: int) -> Hold | None:
-        if self._behind is not None:
-            return Hold("flow", f"replay: the reader of {self._behind} is behind")
-        return None
-
-    def waitables(self) -> list[int]:
-        rp = self._replayer
-        return [] if rp is None else [fd for p in rp.ports.values() if (fd := p.fileno()) is not None]
-
-    def summary(self) -> dict[str, Any]:
-        rp = self._replayer
-        if rp is None:
-            return {}
-        r = rp.result
-        return {"replay": {"source": self.rec.source, "items": r.items, "bytes": r.bytes, "dropped": r.dropped,
-                           "stopped": self.rec.stopped}}
-
-    def close(self) -> None:
-        rp = self._replayer
-        if rp is not None:
-            for p in rp.ports.values():
-                p.close()
+def _size(data: bytes | CanFrame) -> int:
+    return len(data.data) if isinstance(data, CanFrame) else len(data)
 
 
 @dataclass
-class _EmptyStep:
+class _Step:
     t_start_ns: int
     t_end_ns: int
+    items: list[tuple[int, str, str, Any]]
 
     def samples(self) -> Iterator[tuple[int, str, str, Any]]:
-        return iter(())
+        return iter(self.items)
 
 
-@dataclass
-class IdleSource:
-    """The run's :class:`~hil_bridge.run.source.SampleSource` for a raw replay: time goes on, nothing is
-    sampled (every byte comes from the recording through :class:`RawReplayPeer`)."""
+class RawSource:
+    """A recording's sent items as the run's :class:`~hil_bridge.run.source.SampleSource`: each item is
+    delivered at its recorded simulation time as a sample of vehicle :data:`REPLAY_VEHICLE`, sensor
+    ``<port>`` (the item itself). Time starts at the first item; nothing follows the setpoints."""
 
-    t0_ns: int = 0
-    vehicle: str = "glider"
-
-    def __post_init__(self) -> None:
+    def __init__(self, rec: RawRecording, vehicle: str = "glider") -> None:
+        self.items = rec.sent
+        self.vehicle = vehicle
+        self.t0_ns = self.items[0].t_sim_ns if self.items else 0
         self._t = self.t0_ns
+        self._i = 0
 
     @property
     def t_ns(self) -> int:
         return self._t
 
-    def advance(self, duration_ns: int) -> _EmptyStep:
-        start = self._t
-        self._t += duration_ns
-        return _EmptyStep(start, self._t)
+    @property
+    def end_ns(self) -> int:
+        """The time of the last item (the replay's length is ``end_ns - t0_ns``)."""
+        return self.items[-1].t_sim_ns if self.items else self.t0_ns
+
+    @property
+    def finished(self) -> bool:
+        return self._i >= len(self.items)
+
+    def advance(self, duration_ns: int) -> _Step:
+        start, end = self._t, self._t + duration_ns
+        items, i, n = self.items, self._i, len(self.items)
+        out = []
+        while i < n and items[i].t_sim_ns < end:
+            it = items[i]
+            out.append((it.t_sim_ns, REPLAY_VEHICLE, it.port, it))
+            i += 1
+        self._i = i
+        self._t = end
+        return _Step(start, end, out)
 
     def apply(self, setpoints: ActuatorSetpoints) -> None:
-        """Nothing to steer: ignored."""
+        """A recording cannot follow setpoints: ignored."""
 
     def state(self, setpoints: ActuatorSetpoints) -> CycleState:
         import numpy as np
@@ -395,6 +204,201 @@ class IdleSource:
         return {}
 
 
-def _is_a_sample_source(s: IdleSource) -> SampleSource:
-    """mypy checks here that :class:`IdleSource` is a SampleSource."""
+class _ReplayClock:
+    """The replay's simulation time for what stamps the ports' traffic (a ``--record`` bag of the replay):
+    the recorded time of the item being sent, else the source's time."""
+
+    def __init__(self, source: RawSource) -> None:
+        self.source = source
+        self.t_ns: int | None = None
+
+    def __call__(self) -> int:
+        return self.source.t_ns if self.t_ns is None else self.t_ns
+
+
+class RawReplayPeer(Peer):
+    """Raw replay as a peer of the run loop (see the module docstring): opens ``ports`` (name to URL),
+    writes each recorded item it is delivered to the port of its name, and reads what comes back
+    (:attr:`received`; in lockstep the flight computer's ``$HBACT`` answers release the ticks).
+
+    ``total``: how many items the source will deliver; the peer ends the run once every one has gone
+    out (and, in lockstep, every tick has been answered)."""
+
+    kind = "replay"
+
+    def __init__(self, ports: Mapping[str, str], *, total: int, fc_port: str | None = None, lockstep: bool = False,
+                 source: str = "", stopped: str | None = None, clock: _ReplayClock | None = None,
+                 name: str = "replay") -> None:
+        super().__init__(name)
+        if lockstep and fc_port is None:
+            raise ConfigError("--lockstep: the recording has no flight-computer port ($HBTIM ticks)")
+        self.urls = dict(ports)
+        self.subscriptions = frozenset((REPLAY_VEHICLE, p) for p in self.urls)
+        self.total = total
+        self.fc_port = fc_port
+        self.lockstep = lockstep
+        self.source, self.stopped = source, stopped
+        self.clock = clock
+        self.ports: dict[str, Transport[Any]] = {}
+        self.received: dict[str, bytearray] = {}
+        self.items = self.bytes = self.dropped = self.ticks = self.skipped = 0
+        self.per_port: dict[str, int] = {}
+        self.lateness_ns: list[int] = []
+        """Wall-locked modes: how late each item went out after its due wall time (ns)."""
+        self.t_first_ns: int | None = None
+        self.t_last_ns: int | None = None
+        self._queue: deque[RawItem] = deque()
+        self._awaiting: set[int] = set()
+        self._answered: set[int] = set()
+        self._fc_buf = bytearray()
+        self._behind: str | None = None
+        self._force = False
+        self._speed = 1.0
+
+    def open(self, ctx: RunContext) -> None:
+        super().open(ctx)
+        self._speed = ctx.speed if ctx.pacing_clock is not None and ctx.speed > 0 else 1.0
+        for name, url in self.urls.items():
+            self.ports[name] = ctx.open_port(name, url)
+        if self.total == 0:
+            self.ended = "replay finished"
+
+    # ------------------------------------------------------------------ input
+    def _drain(self) -> None:
+        for name, p in self.ports.items():
+            p.pump()
+            while (item := p.recv()) is not None:
+                if isinstance(item, bytes | bytearray):
+                    self.received.setdefault(name, bytearray()).extend(item)
+                    if name == self.fc_port:
+                        self._fc_buf.extend(item)
+        if self._fc_buf:
+            cut = self._fc_buf.rfind(b"\n")
+            if cut >= 0:
+                for m in _ACT.finditer(bytes(self._fc_buf[: cut + 1])):
+                    if m.group(1):
+                        t = int(m.group(1))
+                        self._answered.add(t)
+                        self._awaiting.discard(t)
+                del self._fc_buf[: cut + 1]
+
+    # ------------------------------------------------------------------ output
+    def _send_queued(self) -> None:
+        """Send what is queued, in order, as far as each reader has room and no tick awaits its answer."""
+        q = self._queue
+        self._behind = None
+        while q and not self._awaiting:
+            item = q[0]
+            port = self.ports[item.port]
+            n = _size(item.data)
+            if not self._force:
+                room = port.room()
+                if room is not None and room < n:
+                    port.pump()
+                    room = port.room()
+                    if room is not None and room < n:
+                        self._behind = item.port
+                        return
+            q.popleft()
+            self._send(port, item, n)
+        if not q:
+            self._force = False
+
+    def _send(self, port: Transport[Any], item: RawItem, n: int) -> None:
+        if self.clock is not None:
+            self.clock.t_ns = item.t_sim_ns
+        ok = port.send(item.data)
+        self.items += 1
+        self.bytes += n
+        self.per_port[item.port] = self.per_port.get(item.port, 0) + n
+        if not ok:
+            self.dropped += 1
+        if self.t_first_ns is None:
+            self.t_first_ns = item.t_sim_ns
+        self.t_last_ns = item.t_sim_ns
+        if item.port == self.fc_port and isinstance(item.data, bytes):
+            for m in _TICK.finditer(item.data):
+                self.ticks += 1
+                t = int(m.group(1))
+                if self.lockstep and t not in self._answered:
+                    self._awaiting.add(t)
+
+    def _check_end(self) -> None:
+        if self.ended is None and not self._queue and not self._awaiting and self.items + self.skipped >= self.total:
+            self.ended = "replay finished"
+
+    # ------------------------------------------------------------------ the loop's hooks
+    def on_samples(self, t_ns: int, items: Sequence[Delivered]) -> None:
+        ctx = self.context
+        clock = ctx.pacing_clock
+        if clock is not None:
+            late = round((clock() - t_ns) / self._speed)
+            self.lateness_ns.extend([max(0, late)] * len(items))
+        for d in items:
+            item = d.sample
+            if isinstance(item, RawItem) and item.port in self.ports:
+                self._queue.append(item)
+            else:
+                self.skipped += 1
+        self._send_queued()
+        self._check_end()
+
+    def service(self, t_ns: int) -> None:
+        self._drain()
+        if self._queue:
+            self._send_queued()
+        self._check_end()
+
+    def holds(self, t_ns: int) -> Hold | None:
+        if self._awaiting:
+            t = min(self._awaiting)
+            return Hold("lockstep", f"no $HBACT answer to the tick at t={t} ms on port {self.fc_port}")
+        if self._behind is not None:
+            return Hold("flow", f"replay: the reader of {self._behind} is behind")
+        return None
+
+    def release(self, hold: Hold) -> None:
+        if hold.kind == "flow":  # the reader stays behind: send anyway (dropped and counted by the transport)
+            self._force = True
+
+    def waitables(self) -> list[int]:
+        return [fd for p in self.ports.values() if (fd := p.fileno()) is not None]
+
+    def on_end(self, t_ns: int, reason: str) -> None:
+        """Let the queued bytes reach their readers (bounded by :data:`DRAIN_S`) before the ports close."""
+        end = time.monotonic() + DRAIN_S
+        while time.monotonic() < end:
+            for p in self.ports.values():
+                p.pump()
+            if all(p.backlog() == 0 for p in self.ports.values()):
+                break
+            self._drain()
+            time.sleep(0.002)
+        self._drain()
+
+    def lateness_us(self) -> dict[str, float]:
+        """p50, p90, p99 and max of :attr:`lateness_ns` in microseconds (wall-locked modes)."""
+        if not self.lateness_ns:
+            return {}
+        v = sorted(self.lateness_ns)
+
+        def q(p: float) -> float:
+            return round(v[min(len(v) - 1, int(p * len(v)))] / 1e3, 1)
+
+        return {"p50": q(0.5), "p90": q(0.9), "p99": q(0.99), "max": round(v[-1] / 1e3, 1)}
+
+    def summary(self) -> dict[str, Any]:
+        return {"replay": {"source": self.source, "items": self.items, "bytes": self.bytes, "dropped": self.dropped,
+                           "per_port": dict(self.per_port), "ticks": self.ticks, "stopped": self.stopped,
+                           "sim_seconds": ((self.t_last_ns or 0) - (self.t_first_ns or 0)) / 1e9,
+                           "lateness_us": self.lateness_us()}}
+
+    def close(self) -> None:
+        for p in self.ports.values():
+            p.close()
+
+
+def _is_a_sample_source(s: RawSource) -> SampleSource:
+    """mypy checks here that :class:`RawSource` is a SampleSource."""
     return s
+

@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 
 from hil_bridge.record.bag import BagRecorder
-from hil_bridge.replay.raw import RawReplayer, raw_from_bag, raw_from_taps
+from hil_bridge.replay.build import ReplayOptions, build_raw_ports, run_replay
+from hil_bridge.replay.raw import raw_from_bag, raw_from_taps
 from hil_bridge.run.peer import RunContext
+from hil_bridge.timing import Mode
 from hil_bridge.transports.tap import Direction, Tap, read_tap
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -82,20 +84,18 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, bytes, by
     return tmp, (tmp / "readA" / "ttyGPS.bin").read_bytes(), (tmp / "readA" / "ttyDVL.bin").read_bytes()
 
 
-def _replay(tmp: Path, source: Any, mode: str = "max", speed: float = 1.0) -> tuple[Path, Any]:
+def _replay(tmp: Path, source: Any, mode: str = "max", speed: float = 1.0) -> tuple[Path, dict[str, Any]]:
+    """The replay as the command runs it: the run loop, the recording as its source, the ports as peers."""
     clk = Clock()
-    ctx = context(tmp / "run", clk)
-    (tmp / "run").mkdir(parents=True)
-    ctx.transport_hooks.append(lambda name, t: Tap(t, tmp / "cap" / f"{name}.tap", clk))
-    ports = _open(ctx)
+    built = build_raw_ports(source, PORTS, ReplayOptions(mode=Mode(mode), speed=speed, run_dir=tmp / "run",
+                                                         wait_for_readers_s=10.0, log=lambda s: None))
+    built.context.transport_hooks.append(lambda name, t: Tap(t, tmp / "cap" / f"{name}.tap", clk))
     total = sum(len(i.data) for i in source.sent)
-    reader = _reader(tmp / "run", tmp / "read", total)
-    _wait_peer(ports)
-    result = RawReplayer(source, ports, mode=mode, speed=speed).run()
-    reader.wait(30)
-    for p in ports.values():
-        p.close()
-    return tmp, result
+    readers: list[subprocess.Popen[str]] = []
+    summary, report = run_replay(built, on_open=lambda ctx: readers.append(_reader(tmp / "run", tmp / "read", total)))
+    assert report is None and summary["error"] is None and summary["ended_by"] == "replay finished"
+    readers[0].wait(30)
+    return tmp, summary["replay"]
 
 
 def _sent(tap: Path) -> list[bytes]:
@@ -107,7 +107,7 @@ def test_replay_of_a_bag_equals_the_recording(recording: tuple[Path, bytes, byte
     rec = raw_from_bag(src / "bag")
     assert rec.stopped is None and len(rec.sent) == 450
     out, result = _replay(tmp_path, rec)
-    assert result.dropped == 0 and result.items == 450
+    assert result["dropped"] == 0 and result["items"] == 450
     # the capture of the replay equals the capture of the recording, item by item, on each port
     for name in ("gps", "dvl"):
         assert _sent(out / "cap" / f"{name}.tap") == _sent(src / "cap" / f"{name}.tap")
@@ -120,7 +120,7 @@ def test_replay_of_tap_captures_equals_the_recording(recording: tuple[Path, byte
     src, gps, dvl = recording
     rec = raw_from_taps(sorted((src / "cap").glob("*.tap")))
     out, result = _replay(tmp_path, rec, mode="speed", speed=200.0)
-    assert result.dropped == 0
+    assert result["dropped"] == 0 and result["items"] == 450 and result["lateness_us"]["p50"] >= 0
     assert (out / "read" / "ttyGPS.bin").read_bytes() == gps
     assert (out / "read" / "ttyDVL.bin").read_bytes() == dvl
     assert [i.t_sim_ns for i in rec.sent] == sorted(i.t_sim_ns for i in rec.sent)
@@ -146,33 +146,29 @@ def test_a_bag_without_raw_bytes_is_one_line(tmp_path: Path) -> None:
         raw_from_bag(path)
 
 
-def test_raw_replay_as_a_peer_sends_each_item_when_the_run_reaches_it(recording: tuple[Path, bytes, bytes],
-                                                                      tmp_path: Path) -> None:
-    from hil_bridge.replay.raw import RawReplayPeer
+def test_raw_replay_in_the_run_loop_sends_each_item_in_the_cycle_that_reaches_it(
+        recording: tuple[Path, bytes, bytes], tmp_path: Path) -> None:
+    """Max speed: the loop delivers a control cycle's items at once; none goes out before its cycle."""
+    from hil_bridge.rig import load_rig
 
     src, gps, dvl = recording
     rec = raw_from_bag(src / "bag")
-    clk = Clock()
-    (tmp_path / "run").mkdir()
-    ctx = context(tmp_path / "run", clk)
-    peer = RawReplayPeer(rec, PORTS)
-    peer.open(ctx)
-    reader = _reader(tmp_path / "run", tmp_path / "read", len(gps) + len(dvl))
-    ports = ctx.ports
-    _wait_peer(ports)
-    sent_at: list[int] = []
-    while peer.ended is None:
-        before = peer.summary()["replay"]["items"]
-        peer.service(clk.t)
-        while peer.holds(clk.t) is not None:  # as the loop does: wait on the readers, service again
-            time.sleep(0.001)
-            peer.service(clk.t)
-        sent_at.extend([clk.t] * (peer.summary()["replay"]["items"] - before))
-        clk.t += 4 * NS
-    reader.wait(30)
-    peer.close()
-    # items go out in the cycle that reaches their recorded time, never before
-    assert [t // (4 * NS) for t in sent_at] == [-(-i.t_sim_ns // (4 * NS)) for i in rec.sent]
+    rig = load_rig("loopback")  # 4 s control cycles
+    built = build_raw_ports(rec, PORTS, ReplayOptions(mode=Mode.MAX, run_dir=tmp_path / "run", wait_for_readers_s=10.0,
+                                                      log=lambda s: None), rig=rig)
+    period = built.context.period_ns
+    assert period == 4 * NS
+    source = built.source
+    built.context.transport_hooks.append(lambda name, t: Tap(t, tmp_path / "cap" / f"{name}.tap", lambda: source.t_ns))
+    readers: list[subprocess.Popen[str]] = []
+    summary, _ = run_replay(built, on_open=lambda ctx: readers.append(
+        _reader(tmp_path / "run", tmp_path / "read", len(gps) + len(dvl))))
+    readers[0].wait(30)
+    assert summary["ended_by"] == "replay finished" and summary["replay"]["dropped"] == 0
+    # each item went out while the loop was at the end of the cycle holding its recorded time, never before
+    for name in ("gps", "dvl"):
+        sent = [r for r in read_tap(tmp_path / "cap" / f"{name}.tap") if r.direction == Direction.SENT]
+        want = [(i.t_sim_ns // period + 1) * period for i in rec.sent if i.port == name]
+        assert [r.t_sim_ns for r in sent] == want
     assert (tmp_path / "read" / "ttyGPS.bin").read_bytes() == gps
     assert (tmp_path / "read" / "ttyDVL.bin").read_bytes() == dvl
-    assert peer.summary()["replay"]["dropped"] == 0
