@@ -112,13 +112,16 @@ def _inprocess_cycle_us(with_instruments: bool, cycles: int) -> float:
         raise RuntimeError(f"overhead run failed: {s['error']} {s['actuator_commands']}")
     return cpu / cycles * 1e6
 def _replay_recorded(bag: Path) -> dict[str, Any]:
-    """The recording's raw bytes back onto ptys at max speed, read by another process (load excluded)."""
+    """The recording's raw bytes back onto ptys at max speed as ``hil-bridge replay`` does (the run loop),
+    read by another process (load excluded; wall time: the loop's plus the end's wait for the reader)."""
     import subprocess
     import sys
-    import time
 
-    from hil_bridge.benchmarks.record import _READER, _Clock, _ctx
-    from hil_bridge.replay.raw import RawReplayer, raw_from_bag
+    from hil_bridge.benchmarks.record import _READER
+    from hil_bridge.replay.build import ReplayOptions, build_raw_ports, run_replay
+    from hil_bridge.replay.raw import raw_from_bag
+    from hil_bridge.rig import load_rig
+    from hil_bridge.timing import Mode
 
     rec = raw_from_bag(bag)
     devices = {"gps": "ttyGPS", "dvl": "ttyDVL", "altimeter": "ttyALT", "pressure": "ttyPRS", "usbl": "ttyUSBL",
@@ -126,31 +129,26 @@ def _replay_recorded(bag: Path) -> dict[str, Any]:
     names = [n for n in devices if n in rec.ports]
     with tempfile.TemporaryDirectory(prefix="hil-bench-replay-") as d:
         sub = Path(d)
-        ctx = _ctx(sub, _Clock())
-        ports = {n: ctx.open_port(n, f"pty://{devices[n]}?max_backlog=65536") for n in names}
-        total = sum(len(i.data) for i in rec.sent if i.port in ports and isinstance(i.data, bytes | bytearray))
-        reader = subprocess.Popen([sys.executable, "-c", _READER, str(total), *(str(sub / devices[n]) for n in names)],
-                                  stdout=subprocess.PIPE, text=True)
-        assert reader.stdout is not None
-        reader.stdout.readline()
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and any(p.room() is None for p in ports.values()):
-            for p in ports.values():
-                p.pump()
-            time.sleep(0.01)
-        result = RawReplayer(rec, ports, mode="max").run()
-        deadline = time.monotonic() + 10  # what is still queued in the ports reaches the reader before they close
-        while time.monotonic() < deadline and any(p.backlog() for p in ports.values()):
-            for p in ports.values():
-                p.pump()
-            time.sleep(0.001)
-        got = int(reader.communicate(timeout=120)[0].strip() or 0)
-        for p in ports.values():
-            p.close()
-    sim_s = ((result.t_last_ns or 0) - (result.t_first_ns or 0)) / 1e9
-    return {"rtf_replay_raw_recorded": round(sim_s / result.wall_s), "replay_raw_recorded_sim_s": round(sim_s),
-            "replay_raw_recorded_bytes": total, "replay_raw_recorded_bytes_read": got,
-            "replay_raw_recorded_dropped": result.dropped}
+        urls = {n: f"pty://{devices[n]}?max_backlog=65536" for n in names}
+        total = sum(len(i.data) for i in rec.sent if i.port in urls and isinstance(i.data, bytes | bytearray))
+        built = build_raw_ports(rec, urls, ReplayOptions(mode=Mode.MAX, run_dir=sub, wait_for_readers_s=10.0,
+                                                         log=lambda s: None), rig=load_rig("loopback"))
+        readers: list[subprocess.Popen[str]] = []
+
+        def start_reader(_ctx: Any) -> None:
+            p = subprocess.Popen([sys.executable, "-c", _READER, str(total), *(str(sub / devices[n]) for n in names)],
+                                 stdout=subprocess.PIPE, text=True)
+            assert p.stdout is not None
+            p.stdout.readline()
+            readers.append(p)
+
+        summary, _ = run_replay(built, on_open=start_reader)
+        got = int(readers[0].communicate(timeout=120)[0].strip() or 0)
+    r = summary["replay"]
+    sim_s = r["sim_seconds"]
+    return {"rtf_replay_raw_recorded": round(sim_s / (summary["wall_seconds"] + r["drain_s"])),
+            "replay_raw_recorded_sim_s": round(sim_s), "replay_raw_recorded_bytes": total,
+            "replay_raw_recorded_bytes_read": got, "replay_raw_recorded_dropped": r["dropped"]}
 
 
 def run(quick: bool) -> dict[str, Any]:

@@ -189,35 +189,40 @@ def _synthetic_recording(hours: float) -> Any:
 
 
 def _replay(quick: bool, tmp: Path, *, realtime_s: float | None = None) -> dict[str, Any]:
-    from hil_bridge.replay.raw import RawReplayer
+    """The synthetic recording replayed as ``hil-bridge replay`` does (the run loop, the loopback rig's 4 s
+    cycles) onto ptys read by a separate process. Wall time: the loop's, plus the end's wait for the
+    queued bytes to reach the reader."""
+    from hil_bridge.replay.build import ReplayOptions, build_raw_ports, run_replay
+    from hil_bridge.rig import load_rig
+    from hil_bridge.timing import Mode
 
     hours = (realtime_s / 3600) if realtime_s else (1 / 6 if quick else 2.0)
     rec = _synthetic_recording(hours)
-    clk = _Clock()
     sub = tmp / ("realtime" if realtime_s else "replay")
-    ctx = _ctx(sub, clk)
-    sub.mkdir()
     names = {"gps": "ttyGPS", "dvl": "ttyDVL", "altimeter": "ttyALT", "pressure": "ttyPRS", "flight_computer": "ttyFC"}
-    ports = {n: ctx.open_port(n, f"pty://{dev}?max_backlog=65536") for n, dev in names.items()}
+    urls = {n: f"pty://{dev}?max_backlog=65536" for n, dev in names.items()}
     total = sum(len(i.data) for i in rec.sent if isinstance(i.data, bytes))
-    reader = subprocess.Popen([sys.executable, "-c", _READER, str(total),
-                               *(str(sub / d) for d in names.values())], stdout=subprocess.PIPE, text=True)
-    assert reader.stdout is not None
-    reader.stdout.readline()
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(p.room() is None for p in ports.values()):
-        for p in ports.values():
-            p.pump()
-        time.sleep(0.01)
-    result = RawReplayer(rec, ports, mode="realtime" if realtime_s else "max").run()
-    got = int(reader.communicate(timeout=60)[0].strip() or 0)
-    for p in ports.values():
-        p.close()
+    opts = ReplayOptions(mode=Mode.REALTIME if realtime_s else Mode.MAX, run_dir=sub, wait_for_readers_s=10.0,
+                         log=lambda s: None)
+    built = build_raw_ports(rec, urls, opts, rig=load_rig("loopback"))
+    readers: list[subprocess.Popen[str]] = []
+
+    def start_reader(_ctx: Any) -> None:
+        p = subprocess.Popen([sys.executable, "-c", _READER, str(total), *(str(sub / d) for d in names.values())],
+                             stdout=subprocess.PIPE, text=True)
+        assert p.stdout is not None
+        p.stdout.readline()
+        readers.append(p)
+
+    summary, _ = run_replay(built, on_open=start_reader)
+    got = int(readers[0].communicate(timeout=60)[0].strip() or 0)
+    r = summary["replay"]
     if realtime_s:
-        return {"replay_realtime_lateness_us": result.lateness_us(), "replay_realtime_items": result.items}
+        return {"replay_realtime_lateness_us": r["lateness_us"], "replay_realtime_items": r["items"]}
     sim_s = hours * 3600
-    return {"rtf_replay_raw": round(sim_s / result.wall_s), "replay_raw_hours": round(hours, 3),
-            "replay_raw_bytes": total, "replay_raw_bytes_read": got, "replay_raw_dropped": result.dropped}
+    wall = summary["wall_seconds"] + r["drain_s"]
+    return {"rtf_replay_raw": round(sim_s / wall), "replay_raw_hours": round(hours, 3),
+            "replay_raw_bytes": total, "replay_raw_bytes_read": got, "replay_raw_dropped": r["dropped"]}
 
 
 def _replay_load(quick: bool, tmp: Path) -> dict[str, Any]:

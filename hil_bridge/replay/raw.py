@@ -254,6 +254,8 @@ class RawReplayPeer(Peer):
         self._behind: str | None = None
         self._force = False
         self._speed = 1.0
+        self.drain_s = 0.0
+        """Wall time the end spent letting queued bytes reach their readers (benchmarks add it to the loop's)."""
 
     def open(self, ctx: RunContext) -> None:
         super().open(ctx)
@@ -366,6 +368,7 @@ class RawReplayPeer(Peer):
 
     def on_end(self, t_ns: int, reason: str) -> None:
         """Let the queued bytes reach their readers (bounded by :data:`DRAIN_S`) before the ports close."""
+        t0 = time.perf_counter()
         end = time.monotonic() + DRAIN_S
         while time.monotonic() < end:
             for p in self.ports.values():
@@ -375,6 +378,7 @@ class RawReplayPeer(Peer):
             self._drain()
             time.sleep(0.002)
         self._drain()
+        self.drain_s = time.perf_counter() - t0
 
     def lateness_us(self) -> dict[str, float]:
         """p50, p90, p99 and max of :attr:`lateness_ns` in microseconds (wall-locked modes)."""
@@ -391,7 +395,7 @@ class RawReplayPeer(Peer):
         return {"replay": {"source": self.source, "items": self.items, "bytes": self.bytes, "dropped": self.dropped,
                            "per_port": dict(self.per_port), "ticks": self.ticks, "stopped": self.stopped,
                            "sim_seconds": ((self.t_last_ns or 0) - (self.t_first_ns or 0)) / 1e9,
-                           "lateness_us": self.lateness_us()}}
+                           "lateness_us": self.lateness_us(), "drain_s": round(self.drain_s, 4)}}
 
     def close(self) -> None:
         for p in self.ports.values():
