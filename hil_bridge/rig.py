@@ -41,7 +41,18 @@ and without ``[vehicle].start``.
     waypoints = [[47.505, -52.995], [47.505, -52.985]]
     dive_depth_m = 40.0
 
-Every error is one line naming the file and the field.
+    [telemetry]                         # optional: what --zenoh / --foxglove say (the command line wins)
+    zenoh = true                        # publish on zenoh without --zenoh (--no-zenoh turns it off)
+    name = "glider1"                    # the <rig> of the keys hil/<rig>/... (default: name)
+    state_rate_hz = 1.0                 # vehicle states per simulated second
+    listen = "tcp/127.0.0.1:17447"      # connect = [...], mode = "peer" | "client", scout = false, cdr = true
+    track = ["glider2/glider=2"]        # other bridges' vehicles the vessel's USBL tracks
+    foxglove = 8765                     # the Foxglove live view's port (true: 8765); foxglove_host
+
+    [replay]                            # optional: hil-bridge replay's topic-to-instrument map of a field bag
+    map = { "/fix" = "gps", "/depth" = "pressure" }   # (a --map on the command line replaces it)
+
+device_profiles/rigs/loopback-live.toml uses and comments both tables. Every error is one line naming the file and the field.
 """
 
 from __future__ import annotations

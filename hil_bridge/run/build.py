@@ -222,9 +222,11 @@ def build_world(rig: Rig, options: RunOptions, seed: int, period_s: float) -> tu
 
 
 def remote_targets(rig: Rig, options: RunOptions) -> dict[str, int]:
-    """The remote vehicles the vessel's USBL tracks (``extra["remote_vehicles"]``: ``RIG/VEHICLE[=ID]``
-    strings, transponder ids 2, 3, ... unless given; this rig's own glider is 1)."""
-    items = list(options.extra.get("remote_vehicles") or [])
+    """The remote vehicles the vessel's USBL tracks (``--zenoh-track``, else the rig's ``[telemetry] track``:
+    ``RIG/VEHICLE[=ID]`` strings, transponder ids 2, 3, ... unless given; this rig's own glider is 1)."""
+    from hil_bridge.telemetry.zenoh_peer import zenoh_settings
+
+    items = list(zenoh_settings(rig, options.extra).track)
     if not items:
         return {}
     if rig.vessel is None or not any(sensor_vehicle(i.profile.sensor_kind) == VESSEL for i in rig.instruments):

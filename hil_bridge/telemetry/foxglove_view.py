@@ -51,15 +51,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("live view (Foxglove)")
     g.add_argument("--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
                    help="serve a Foxglove live view on ws://127.0.0.1:PORT (default 8765)")
-    g.add_argument("--foxglove-host", default="127.0.0.1", metavar="HOST", help="address to bind (default 127.0.0.1)")
+    g.add_argument("--foxglove-host", default=None, metavar="HOST", help="address to bind (default 127.0.0.1)")
 
 
 def make_peers(spec: Any) -> list[Peer]:
+    """``--foxglove [PORT]``, else the rig's ``[telemetry] foxglove`` (and ``foxglove_host``)."""
     extra = getattr(spec, "extra", {}) or {}
+    tel = getattr(getattr(spec, "rig", None), "telemetry", None)
     port = extra.get("foxglove")
+    if port is None and tel is not None:
+        port = tel.foxglove_port
     if port is None:
         return []
-    return [FoxgloveView(port=int(port), host=str(extra.get("foxglove_host", "127.0.0.1")))]
+    host = extra.get("foxglove_host") or (tel.foxglove_host if tel is not None else "127.0.0.1")
+    return [FoxgloveView(port=int(port), host=str(host))]
 
 
 def _num(v: float) -> float | None:

@@ -30,7 +30,7 @@ from hil_bridge.links.actuators import ActuatorInput
 from hil_bridge.links.line_protocol import AckStatus, ActuatorCommand
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import CycleState, FlightComputer, Hold, RunContext
-from hil_bridge.telemetry.zenoh_peer import DEFAULT_LISTEN, open_session
+from hil_bridge.telemetry.zenoh_peer import DEFAULT_LISTEN, open_session, zenoh_settings
 from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = ["ZenohFlightComputer", "make_link"]
@@ -41,9 +41,8 @@ _MODE = {"realtime": "R", "speed": "S", "max": "M", "lockstep": "L"}
 
 
 def make_link(spec: Any, fc: Any) -> FlightComputer:
-    extra = getattr(spec, "extra", {}) or {}
-    return ZenohFlightComputer(fc.profile, listen=str(extra.get("zenoh_listen", DEFAULT_LISTEN)),
-                               connect=list(extra.get("zenoh_connect", []) or []))
+    z = zenoh_settings(getattr(spec, "rig", None), getattr(spec, "extra", {}))
+    return ZenohFlightComputer(fc.profile, listen=z.listen, connect=list(z.connect))
 
 
 def command_from_json(payload: bytes) -> ActuatorCommand:

@@ -1,7 +1,10 @@
 """``--zenoh``: live telemetry of the run over a real zenoh session, commands back, status on request.
 
 Session: zenoh peer mode, listening on ``tcp/127.0.0.1:17447`` (``--zenoh-listen``), multicast
-scouting off (``--zenoh-scout`` turns it on), ``--zenoh-connect`` to other peers or a router. When
+scouting off (``--zenoh-scout`` turns it on), ``--zenoh-connect`` to other peers or a router
+(``--zenoh-mode client``: only to its router, listening nowhere). A rig's ``[telemetry]`` table says
+the same (``zenoh = true`` publishes without ``--zenoh``; :class:`ZenohSettings`); the command line
+wins where it says something. When
 the listening port is taken (another bridge on this machine listens there), the session connects to
 it instead and listens on a free port: several bridges on one machine find each other with no option.
 
@@ -44,29 +47,35 @@ import json
 import math
 import threading
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from hil_bridge.errors import ConfigError
 from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, Peer, RunContext
 
-__all__ = ["ZenohPeer", "add_arguments", "make_peers", "open_session"]
+__all__ = ["ZenohPeer", "ZenohSettings", "add_arguments", "make_peers", "open_session", "zenoh_settings"]
 
 NS = 1_000_000_000
 DEFAULT_LISTEN = "tcp/127.0.0.1:17447"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    g = parser.add_argument_group("live telemetry (zenoh)")
-    g.add_argument("--zenoh", action="store_true", help="publish the run on zenoh (keys hil/<rig>/<vehicle>/...)")
-    g.add_argument("--zenoh-listen", default=DEFAULT_LISTEN, metavar="ENDPOINT",
+    g = parser.add_argument_group("live telemetry (zenoh; a rig's [telemetry] table says the same, these win)")
+    g.add_argument("--zenoh", action=argparse.BooleanOptionalAction, default=None,
+                   help="publish the run on zenoh (keys hil/<rig>/<vehicle>/...); --no-zenoh: not even if the rig "
+                        "says so")
+    g.add_argument("--zenoh-listen", default=None, metavar="ENDPOINT",
                    help=f"where the zenoh peer listens (default {DEFAULT_LISTEN})")
     g.add_argument("--zenoh-connect", action="append", default=[], metavar="ENDPOINT",
                    help="a zenoh peer or router to connect to (repeatable)")
-    g.add_argument("--zenoh-rate", type=float, default=1.0, metavar="HZ",
+    g.add_argument("--zenoh-mode", choices=("peer", "client"), default=None,
+                   help="the session's mode (default peer; a client connects to its router, --zenoh-connect)")
+    g.add_argument("--zenoh-rate", type=float, default=None, metavar="HZ",
                    help="vehicle states per simulated second (default 1)")
-    g.add_argument("--zenoh-scout", action="store_true", help="turn multicast scouting on (off by default)")
-    g.add_argument("--zenoh-no-cdr", action="store_true", help="publish JSON only (no CDR copies)")
+    g.add_argument("--zenoh-scout", action=argparse.BooleanOptionalAction, default=None,
+                   help="turn multicast scouting on (off by default)")
+    g.add_argument("--zenoh-no-cdr", action="store_true", default=None, help="publish JSON only (no CDR copies)")
     g.add_argument("--zenoh-name", metavar="NAME", default=None,
                    help="the <rig> of the keys (default: the rig's name; one per bridge process of a fleet)")
     g.add_argument("--zenoh-track", action="append", default=[], dest="remote_vehicles",
@@ -75,28 +84,79 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "the vessel's USBL tracks it as transponder ID (default 2, 3, ...); implies --zenoh")
 
 
+@dataclass(frozen=True)
+class ZenohSettings:
+    """The zenoh options of one run: the command line's where it gives them, else the rig's ``[telemetry]``
+    (:class:`~hil_bridge.rig.TelemetrySpec`), else the defaults."""
+
+    enabled: bool = False
+    listen: str = DEFAULT_LISTEN
+    connect: tuple[str, ...] = ()
+    mode: str = "peer"
+    rate_hz: float = 1.0
+    scout: bool = False
+    cdr: bool = True
+    name: str | None = None
+    track: tuple[str, ...] = ()
+    """``RIG/VEHICLE[=ID]`` of other bridges this world holds (empty when zenoh is off)."""
+
+
+def zenoh_settings(rig: Any, extra: Mapping[str, Any] | None) -> ZenohSettings:
+    """Resolve :class:`ZenohSettings` for ``rig`` and the command line's ``extra`` (argparse dests)."""
+    from hil_bridge.rig import TelemetrySpec
+
+    x = dict(extra or {})
+    tel = getattr(rig, "telemetry", None) or TelemetrySpec()
+
+    def pick(key: str, default: Any) -> Any:
+        v = x.get(key)
+        return default if v is None or v == [] else v
+
+    track = tuple(str(v) for v in pick("remote_vehicles", list(tel.track)))
+    on = x.get("zenoh")
+    enabled = bool(tel.zenoh or track) if on is None else bool(on)
+    no_cdr = x.get("zenoh_no_cdr")
+    return ZenohSettings(
+        enabled=enabled, listen=str(pick("zenoh_listen", tel.listen or DEFAULT_LISTEN)),
+        connect=tuple(str(v) for v in pick("zenoh_connect", list(tel.connect))), mode=str(pick("zenoh_mode", tel.mode)),
+        rate_hz=float(pick("zenoh_rate", tel.state_rate_hz)), scout=bool(pick("zenoh_scout", tel.scout)),
+        cdr=tel.cdr if no_cdr is None else not no_cdr, name=pick("zenoh_name", tel.name),
+        track=track if enabled else ())
+
+
 def make_peers(spec: Any) -> list[Peer]:
-    extra = getattr(spec, "extra", {}) or {}
-    if not extra.get("zenoh") and not extra.get("remote_vehicles"):
+    z = zenoh_settings(getattr(spec, "rig", None), getattr(spec, "extra", {}))
+    if not z.enabled:
         return []
-    return [ZenohPeer(listen=str(extra.get("zenoh_listen", DEFAULT_LISTEN)),
-                      connect=list(extra.get("zenoh_connect", []) or []),
-                      rate_hz=float(extra.get("zenoh_rate", 1.0)), scout=bool(extra.get("zenoh_scout", False)),
-                      cdr=not extra.get("zenoh_no_cdr", False), prefix_name=extra.get("zenoh_name"))]
+    return [ZenohPeer(listen=z.listen, connect=z.connect, rate_hz=z.rate_hz, scout=z.scout, cdr=z.cdr,
+                      prefix_name=z.name, mode=z.mode)]
 
 
-def _config(listen: Sequence[str], connect: Sequence[str], scout: bool) -> Any:
+def _config(listen: Sequence[str], connect: Sequence[str], scout: bool, mode: str = "peer") -> Any:
     import zenoh
 
-    cfg = {"mode": "peer", "listen": {"endpoints": list(listen)}, "connect": {"endpoints": list(connect)},
-           "scouting": {"multicast": {"enabled": scout}}}
+    cfg: dict[str, Any] = {"mode": mode, "connect": {"endpoints": list(connect)},
+                           "scouting": {"multicast": {"enabled": scout}}}
+    if mode == "peer":
+        cfg["listen"] = {"endpoints": list(listen)}
     return zenoh.Config.from_json5(json.dumps(cfg))
 
 
-def open_session(listen: str = DEFAULT_LISTEN, connect: Sequence[str] = (), scout: bool = False) -> Any:
-    """A zenoh peer session as the module docstring says (listen, or join the bridge already listening there)."""
+def open_session(listen: str = DEFAULT_LISTEN, connect: Sequence[str] = (), scout: bool = False,
+                 mode: str = "peer") -> Any:
+    """A zenoh session as the module docstring says: a peer listens, or joins the bridge already listening
+    there; a client connects to its router (``connect``) and listens nowhere."""
     import zenoh
 
+    if mode not in ("peer", "client"):
+        raise ConfigError(f"--zenoh-mode {mode!r}: expected peer or client")
+    if mode == "client":
+        if not connect:
+            raise ConfigError("--zenoh-mode client: give the router to connect to (--zenoh-connect ENDPOINT)")
+        try:
+            return zenoh.open(_config([], connect, scout, "client"))
+        except zenoh.ZError as exc:
+            raise ConfigError(f"--zenoh: cannot open a client session to {', '.join(connect)}: {exc}") from None
     try:
         return zenoh.open(_config([listen] if listen else [], connect, scout))
     except zenoh.ZError as first:
@@ -136,8 +196,10 @@ class ZenohPeer(Peer):
     subscriptions = ALL_SAMPLES
 
     def __init__(self, *, listen: str = DEFAULT_LISTEN, connect: Sequence[str] = (), rate_hz: float = 1.0,
-                 scout: bool = False, cdr: bool = True, name: str = "zenoh", prefix_name: str | None = None) -> None:
+                 scout: bool = False, cdr: bool = True, name: str = "zenoh", prefix_name: str | None = None,
+                 mode: str = "peer") -> None:
         super().__init__(name)
+        self.mode = mode
         if prefix_name is not None and (not prefix_name or any(c in prefix_name for c in "/*$#?")):
             raise ConfigError(f"--zenoh-name {prefix_name!r}: expected one key chunk (no / * $ # ?)")
         self.prefix_name = prefix_name
@@ -172,7 +234,7 @@ class ZenohPeer(Peer):
         import zenoh
 
         self._prefix = f"hil/{self.prefix_name or ctx.rig_name}"
-        self.session = open_session(self.listen, self.connect, self.scout)
+        self.session = open_session(self.listen, self.connect, self.scout, self.mode)
         s = self.session
         self._decls.append(s.declare_subscriber(f"{self._prefix}/*/cmd/*", self._on_command))
         self._decls.append(s.declare_subscriber("hil/*/*/state", self._on_remote_state))
