@@ -52,7 +52,9 @@ and without ``[vehicle].start``.
     [replay]                            # optional: hil-bridge replay's topic-to-instrument map of a field bag
     map = { "/fix" = "gps", "/depth" = "pressure" }   # (a --map on the command line replaces it)
 
-device_profiles/rigs/loopback-live.toml uses and comments both tables. Every error is one line naming the file and the field.
+device_profiles/rigs/loopback-live.toml uses and comments both tables.
+
+Every error is one line naming the file and the field.
 """
 
 from __future__ import annotations

@@ -33,7 +33,7 @@ from typing import Any
 
 from hil_bridge.errors import ConfigError
 from hil_bridge.record.bag import BagRecorder
-from hil_bridge.replay.raw import RawRecording, RawReplayPeer, RawSource, _ReplayClock
+from hil_bridge.replay.raw import RawRecording, RawReplayPeer, RawSource, ReplayClock
 from hil_bridge.run.peer import CycleState, Peer, RunContext
 from hil_bridge.timing import Mode
 from sim_core.environment.geodesy import LocalFrame
@@ -163,15 +163,14 @@ class FlightSoftware(Peer):
 
 
 # ---------------------------------------------------------------------------------------- building
-def _context(rig: Any, opts: ReplayOptions, period_ns: int, t0_ns: int, clock: Callable[[], int],
-             log: Callable[[str], None]) -> RunContext:
+def _context(rig: Any, opts: ReplayOptions, t0_ns: int, clock: Callable[[], int]) -> RunContext:
     start = rig.require_start("replay") if rig is not None else None
     frame = LocalFrame(start.lat_deg, start.lon_deg) if start is not None else LocalFrame(0.0, 0.0)
     opts.run_dir.mkdir(parents=True, exist_ok=True)
-    return RunContext(mode=opts.mode, speed=opts.speed if opts.mode is Mode.SPEED else 1.0, period_ns=period_ns,
+    return RunContext(mode=opts.mode, speed=opts.speed if opts.mode is Mode.SPEED else 1.0, period_ns=_period_ns(rig),
                       frame=frame, start_utc=datetime.now(UTC), t0_ns=t0_ns, run_dir=opts.run_dir.resolve(), seed=0,
                       rig_name=rig.name if rig is not None else "replay",
-                      rig_source=rig.source if rig is not None else "", sim_clock=clock, log=log)
+                      rig_source=rig.source if rig is not None else "", sim_clock=clock, log=opts.log)
 
 
 def _period_ns(rig: Any) -> int:
@@ -200,12 +199,12 @@ def build_raw_ports(rec: RawRecording, urls: Mapping[str, str], opts: ReplayOpti
     if rec.sent and not any(i.port in names for i in rec.sent):
         raise ConfigError(f"replay: no port of the recording ({', '.join(rec.ports)}) is a port of the rig")
     source = RawSource(rec)
-    clock = _ReplayClock(source)
+    clock = ReplayClock(source)
     total = sum(1 for i in rec.sent if i.port in urls)  # the loop delivers the peer only its ports' items
     replay = RawReplayPeer({n: urls[n] for n in names}, total=total, fc_port=fc_port, lockstep=lockstep,
                            source=rec.source, stopped=rec.stopped, clock=clock)
     peers: list[Peer] = [*_recorder(opts), replay, *(extra_peers or []), Readers(opts.wait_for_readers_s)]
-    ctx = _context(rig, opts, _period_ns(rig), source.t0_ns, clock, opts.log)
+    ctx = _context(rig, opts, source.t0_ns, clock)
     return BuiltReplay(source, peers, ctx, None, opts.timeout_s, replay, rec)
 
 
@@ -256,7 +255,7 @@ def build_decoded(rig: Any, bag: Path, mapping: Mapping[str, str], opts: ReplayO
     names = {r.instrument for r in src.routes}
     ports: list[Peer] = [InstrumentPort(i) for i in rig.instruments if i.name in names]
     peers: list[Peer] = [*_recorder(opts), *ports, SourceEnd(src), Readers(opts.wait_for_readers_s)]
-    ctx = _context(rig, opts, _period_ns(rig), src.t0_ns, lambda: src.t_ns, opts.log)
+    ctx = _context(rig, opts, src.t0_ns, lambda: src.t_ns)
     return BuiltReplay(src, peers, ctx, None, opts.timeout_s)
 
 

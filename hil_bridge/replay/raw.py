@@ -39,7 +39,7 @@ from hil_bridge.transports.base import Transport
 from hil_bridge.transports.can_bus import CanFrame
 from sim_core.vehicles.base import ActuatorSetpoints
 
-__all__ = ["REPLAY_VEHICLE", "RawItem", "RawRecording", "RawReplayPeer", "RawSource", "raw_from_bag",
+__all__ = ["REPLAY_VEHICLE", "RawItem", "RawRecording", "RawReplayPeer", "RawSource", "ReplayClock", "raw_from_bag",
            "raw_from_taps"]
 
 SENT, RECEIVED, DROPPED = 0, 1, 2
@@ -204,7 +204,7 @@ class RawSource:
         return {}
 
 
-class _ReplayClock:
+class ReplayClock:
     """The replay's simulation time for what stamps the ports' traffic (a ``--record`` bag of the replay):
     the recorded time of the item being sent, else the source's time."""
 
@@ -227,7 +227,7 @@ class RawReplayPeer(Peer):
     kind = "replay"
 
     def __init__(self, ports: Mapping[str, str], *, total: int, fc_port: str | None = None, lockstep: bool = False,
-                 source: str = "", stopped: str | None = None, clock: _ReplayClock | None = None,
+                 source: str = "", stopped: str | None = None, clock: ReplayClock | None = None,
                  name: str = "replay") -> None:
         super().__init__(name)
         if lockstep and fc_port is None:

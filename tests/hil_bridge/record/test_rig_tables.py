@@ -8,6 +8,7 @@ parses the NMEA). Bad tables are one line naming the file and the key.
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 import socket
@@ -162,7 +163,7 @@ def test_a_rig_with_telemetry_publishes_on_zenoh_without_the_option(tmp_path: Pa
     # one state per 8 simulated seconds (state_rate_hz; the control cycle is 4 s)
     assert len(states) >= 4 and all(s["lat"] == pytest.approx(47.5, abs=0.01) for s in states)
     t = [s["t_s"] for s in states][1:]
-    assert all(round(b - a, 3) == 8.0 for a, b in zip(t, t[1:], strict=False)), t
+    assert all(round(b - a, 3) == 8.0 for a, b in itertools.pairwise(t)), t
     assert "hil/tabled/glider/gps" in sub.got and "hil/tabled/ship/state" in sub.got
     assert not any(k.endswith("/cdr") for k in sub.got)  # cdr = false
 
@@ -210,4 +211,5 @@ def test_a_rig_map_of_a_topic_the_bag_lacks_says_the_rig(tmp_path: Path) -> None
     rig = _rig(tmp_path, '[replay]\nmap = { "/gps/fix" = "gps" }\n')
     done = _cli("replay", str(bag), str(rig), "--run-dir", str(tmp_path / "run"))
     line = _one_line(done.stderr)
-    assert done.returncode == 2 and re.search(r"tables\.toml: replay\.map /gps/fix=gps: the bag has no topic", line), line
+    assert done.returncode == 2, done.stderr
+    assert re.search(r"tables\.toml: replay\.map /gps/fix=gps: the bag has no topic", line), line
