@@ -25,6 +25,7 @@ is delivered to the rig's ports. The loop's time mode does the pacing, as in a r
 from __future__ import annotations
 
 import re
+import select
 import time
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -254,6 +255,9 @@ class RawReplayPeer(Peer):
         self._behind: str | None = None
         self._force = False
         self._speed = 1.0
+        self._paced = False
+        self._fds: dict[int, str] = {}
+        self._no_fd: list[str] = []
         self.drain_s = 0.0
         """Wall time the end spent letting queued bytes reach their readers (benchmarks add it to the loop's)."""
 
@@ -262,13 +266,28 @@ class RawReplayPeer(Peer):
         self._speed = ctx.speed if ctx.pacing_clock is not None and ctx.speed > 0 else 1.0
         for name, url in self.urls.items():
             self.ports[name] = ctx.open_port(name, url)
+        self._paced = ctx.pacing_clock is not None
+        self._fds = {fd: name for name, p in self.ports.items() if (fd := p.fileno()) is not None}
+        self._no_fd = [name for name in self.ports if name not in self._fds.values()]
         if self.total == 0:
             self.ended = "replay finished"
 
     # ------------------------------------------------------------------ input
-    def _drain(self) -> None:
-        for name, p in self.ports.items():
-            p.pump()
+    def _drain(self, everything: bool = False) -> None:
+        """Read what came back. Unpaced, only the ports select() finds readable (a replay at max speed
+        services its peers twice a cycle: pumping every port each time would cost more than the writes);
+        paced (or ``everything``), every port is pumped too, which releases its paced bytes."""
+        ports = self.ports
+        if everything or self._paced:
+            names: Iterable[str] = ports
+            for p in ports.values():
+                p.pump()
+        else:
+            fds = self._fds
+            names = [fds[fd] for fd in select.select(list(fds), [], [], 0)[0]] if fds else []
+            names += self._no_fd  # transports without a descriptor: asked every time
+        for name in names:
+            p = ports[name]
             while (item := p.recv()) is not None:
                 if isinstance(item, bytes | bytearray):
                     self.received.setdefault(name, bytearray()).extend(item)
@@ -375,9 +394,9 @@ class RawReplayPeer(Peer):
                 p.pump()
             if all(p.backlog() == 0 for p in self.ports.values()):
                 break
-            self._drain()
+            self._drain(everything=True)
             time.sleep(0.002)
-        self._drain()
+        self._drain(everything=True)
         self.drain_s = time.perf_counter() - t0
 
     def lateness_us(self) -> dict[str, float]:
