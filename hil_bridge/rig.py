@@ -47,6 +47,7 @@ and without ``[vehicle].start``.
     state_rate_hz = 1.0                 # vehicle states per simulated second
     listen = "tcp/127.0.0.1:17447"      # connect = [...], mode = "peer" | "client", scout = false, cdr = true
     track = ["glider2/glider=2"]        # other bridges' vehicles the vessel's USBL tracks
+    ros2_domain = 0                     # also as ROS 2 rmw_zenoh publishes (keys, attachment, liveliness)
     foxglove = 8765                     # the Foxglove live view's port (true: 8765); foxglove_host
 
     [replay]                            # optional: hil-bridge replay's topic-to-instrument map of a field bag
@@ -82,7 +83,7 @@ __all__ = ["FlightComputerSpec", "InstrumentSpec", "Rig", "Start", "TelemetrySpe
 _TOP = {"name", "description", "mode", "environment", "seed", "start_time", "duration", "vehicle", "instrument",
         "vessel", "flight_computer", "mission", "fault", "seabed_depth_m", "replay", "telemetry"}
 _TELEMETRY = {"zenoh", "name", "state_rate_hz", "listen", "connect", "mode", "scout", "cdr", "track", "foxglove",
-              "foxglove_host"}
+              "foxglove_host", "ros2_domain"}
 
 
 @dataclass(frozen=True)
@@ -141,6 +142,8 @@ class TelemetrySpec:
     """CDR copies of the JSON (ROS message types) beside it."""
     track: tuple[str, ...] = ()
     """Other bridges' vehicles this world holds (``RIG/VEHICLE[=ID]``, as ``--zenoh-track``)."""
+    ros2_domain: int | None = None
+    """Also publish as ROS 2 rmw_zenoh does, in this ROS domain (None: not; as ``--zenoh-ros2 DOMAIN``)."""
     foxglove_port: int | None = None
     """Serve the Foxglove live view on this TCP port (None: not served; as ``--foxglove PORT``)."""
     foxglove_host: str = "127.0.0.1"
@@ -526,6 +529,15 @@ def _replay(c: _Checker, raw: Mapping[str, Any], instruments: list[InstrumentSpe
     return out
 
 
+def _domain(c: _Checker, t: Mapping[str, Any]) -> int | None:
+    v = t.get("ros2_domain")
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 232:
+        raise c.fail("telemetry.ros2_domain", "a ROS domain id, a whole number in [0, 232]", v)
+    return v
+
+
 def _telemetry(c: _Checker, raw: Mapping[str, Any]) -> TelemetrySpec:
     t = c.table(raw, "telemetry", _TELEMETRY)
     if not t:
@@ -562,7 +574,7 @@ def _telemetry(c: _Checker, raw: Mapping[str, Any]) -> TelemetrySpec:
         state_rate_hz=c.number(t, "state_rate_hz", "telemetry.state_rate_hz", 1.0, lo=1e-3, hi=1000.0, unit="Hz"),
         listen=c.text(t, "listen", "telemetry.listen") if "listen" in t else None, connect=connect, mode=mode,
         scout=c.flag(t, "scout", "telemetry.scout", False), cdr=c.flag(t, "cdr", "telemetry.cdr", True),
-        track=texts("track"), foxglove_port=port,
+        track=texts("track"), foxglove_port=port, ros2_domain=_domain(c, t),
         foxglove_host=c.text(t, "foxglove_host", "telemetry.foxglove_host", "127.0.0.1"))
 
 

@@ -76,6 +76,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--zenoh-scout", action=argparse.BooleanOptionalAction, default=None,
                    help="turn multicast scouting on (off by default)")
     g.add_argument("--zenoh-no-cdr", action="store_true", default=None, help="publish JSON only (no CDR copies)")
+    g.add_argument("--zenoh-ros2", nargs="?", type=int, const=0, default=None, metavar="DOMAIN",
+                   help="also publish the CDR copies as ROS 2 rmw_zenoh does (keys DOMAIN/<topic>/<type>/<hash>, "
+                        "attachment, liveliness), in ROS domain DOMAIN (default 0)")
     g.add_argument("--zenoh-name", metavar="NAME", default=None,
                    help="the <rig> of the keys (default: the rig's name; one per bridge process of a fleet)")
     g.add_argument("--zenoh-track", action="append", default=[], dest="remote_vehicles",
@@ -99,6 +102,8 @@ class ZenohSettings:
     name: str | None = None
     track: tuple[str, ...] = ()
     """``RIG/VEHICLE[=ID]`` of other bridges this world holds (empty when zenoh is off)."""
+    ros2_domain: int | None = None
+    """The ROS domain of the rmw_zenoh layout (:mod:`hil_bridge.telemetry.rmw`), None: not published."""
 
 
 def zenoh_settings(rig: Any, extra: Mapping[str, Any] | None) -> ZenohSettings:
@@ -121,7 +126,7 @@ def zenoh_settings(rig: Any, extra: Mapping[str, Any] | None) -> ZenohSettings:
         connect=tuple(str(v) for v in pick("zenoh_connect", list(tel.connect))), mode=str(pick("zenoh_mode", tel.mode)),
         rate_hz=float(pick("zenoh_rate", tel.state_rate_hz)), scout=bool(pick("zenoh_scout", tel.scout)),
         cdr=tel.cdr if no_cdr is None else not no_cdr, name=pick("zenoh_name", tel.name),
-        track=track if enabled else ())
+        track=track if enabled else (), ros2_domain=pick("zenoh_ros2", tel.ros2_domain))
 
 
 def make_peers(spec: Any) -> list[Peer]:
@@ -129,7 +134,7 @@ def make_peers(spec: Any) -> list[Peer]:
     if not z.enabled:
         return []
     return [ZenohPeer(listen=z.listen, connect=z.connect, rate_hz=z.rate_hz, scout=z.scout, cdr=z.cdr,
-                      prefix_name=z.name, mode=z.mode)]
+                      prefix_name=z.name, mode=z.mode, ros2_domain=z.ros2_domain)]
 
 
 def _config(listen: Sequence[str], connect: Sequence[str], scout: bool, mode: str = "peer") -> Any:
@@ -197,9 +202,12 @@ class ZenohPeer(Peer):
 
     def __init__(self, *, listen: str = DEFAULT_LISTEN, connect: Sequence[str] = (), rate_hz: float = 1.0,
                  scout: bool = False, cdr: bool = True, name: str = "zenoh", prefix_name: str | None = None,
-                 mode: str = "peer") -> None:
+                 mode: str = "peer", ros2_domain: int | None = None) -> None:
         super().__init__(name)
         self.mode = mode
+        self.ros2_domain = ros2_domain
+        """Also publish the CDR copies as ROS 2 rmw_zenoh does, in this ROS domain (:mod:`.rmw`); None: not."""
+        self._rmw: Any = None
         if prefix_name is not None and (not prefix_name or any(c in prefix_name for c in "/*$#?")):
             raise ConfigError(f"--zenoh-name {prefix_name!r}: expected one key chunk (no / * $ # ?)")
         self.prefix_name = prefix_name
@@ -244,6 +252,12 @@ class ZenohPeer(Peer):
             from hil_bridge.record.msgs import MsgFactory, make_typestore
 
             self._msgs = MsgFactory(make_typestore())
+            if self.ros2_domain is not None:
+                from hil_bridge.telemetry.rmw import RmwPublishers
+
+                self._rmw = RmwPublishers(s, self._msgs.ts, f"hil_bridge_{self._prefix[4:]}", self.ros2_domain)
+        elif self.ros2_domain is not None:
+            raise ConfigError("--zenoh-ros2: the ROS 2 layout publishes the CDR copies (drop --zenoh-no-cdr)")
         self._next_state_ns = ctx.t0_ns
         self._log = ctx.log
         ctx.log = self._logged
@@ -252,6 +266,8 @@ class ZenohPeer(Peer):
         s, self.session = self.session, None
         if s is None:
             return
+        if self._rmw is not None:
+            self._rmw.close()
         for d in [*self._decls, *self._pubs.values()]:
             with contextlib.suppress(Exception):  # the session may already be going down
                 d.undeclare()
@@ -273,13 +289,19 @@ class ZenohPeer(Peer):
     def _put_json(self, key: str, obj: Any) -> None:
         self._pub(key, self._json).put(json.dumps(obj, separators=(",", ":")).encode())
 
-    def _put_cdr(self, key: str, msgtype: str, msg: Any) -> None:
+    def _put_cdr(self, key: str, msgtype: str, msg: Any, utc_ns: int = 0) -> None:
         import zenoh
 
         p = self._pubs.get(key)
         if p is None:
             p = self._pub(key, zenoh.Encoding.APPLICATION_CDR.with_schema(msgtype))
-        p.put(bytes(self._msgs.serialize(msg, msgtype)))
+        data = bytes(self._msgs.serialize(msg, msgtype))
+        p.put(data)
+        if self._rmw is not None:  # hil/<rig>/<vehicle>/.../cdr as the ROS 2 topic /<rig>/<vehicle>/...
+            from hil_bridge.telemetry.rmw import ros_name
+
+            topic = "/" + "/".join(ros_name(c) for c in key[4:-4].split("/"))
+            self._rmw.put(topic, msgtype, data, utc_ns)
 
     def _utc(self, t_ns: int) -> int:
         ctx = self.context
@@ -293,7 +315,7 @@ class ZenohPeer(Peer):
             self._pub(base, self._json).put(sample_json(d.sample, d.t_ns / NS))
             if self._msgs is not None:
                 for suffix, msgtype, msg in self._msgs.sample(d.sensor, self._utc(d.t_ns), d.sample):
-                    self._put_cdr(f"{base}/{suffix}/cdr", msgtype, msg)
+                    self._put_cdr(f"{base}/{suffix}/cdr", msgtype, msg, self._utc(d.t_ns))
             self.counts["samples"] += 1
 
     def on_cycle(self, t_ns: int, state: CycleState) -> None:
@@ -318,7 +340,7 @@ class ZenohPeer(Peer):
             self._put_json(f"{self._prefix}/{name}/state", body)
             if self._msgs is not None:
                 self._put_cdr(f"{self._prefix}/{name}/state/cdr", "nav_msgs/msg/Odometry",
-                              self._msgs.odometry(self._utc(t_ns), name, eta, nu))
+                              self._msgs.odometry(self._utc(t_ns), name, eta, nu), self._utc(t_ns))
             with self._lock:
                 self.last_state[name] = body
             self.counts["states"] += 1
