@@ -38,7 +38,8 @@ def test_key_and_attachment_layout() -> None:
     assert len(a) == 33 and a[:8] == (7).to_bytes(8, "little") and a[16] == 16 and a[17:] == bytes(range(16))
     tok = publisher_token(3, "zid", node_id=0, entity_id=2, node="n", topic="/r/glider/gps/fix",
                           msgtype="sensor_msgs/msg/NavSatFix", type_hash="RIHS01_ab")
-    assert tok == "@ros2_lv/3/zid/0/2/MP/%/%/n/%r%glider%gps%fix/sensor_msgs::msg::dds_::NavSatFix_/RIHS01_ab/2::,10:,:,:,,"
+    assert tok == ("@ros2_lv/3/zid/0/2/MP/%/%/n/%r%glider%gps%fix/sensor_msgs::msg::dds_::NavSatFix_/RIHS01_ab/"
+                   "2::,10:,:,:,,")
 
 
 CLIENT = r"""
