@@ -69,6 +69,7 @@ def _one_line(err: str) -> str:
     ("[telemetry]\nname = \"a/b\"\n", "telemetry.name: expected one key chunk"),
     ("[replay]\nmap = { \"/fix\" = \"sonar\" }\n", "replay.map./fix: the rig has no instrument 'sonar'"),
     ("[replay]\nmap = \"/fix=gps\"\n", "replay.map: expected a table"),
+    ("[telemetry]\nros2_domain = 300\n", "telemetry.ros2_domain: expected a ROS domain id"),
 ])
 def test_bad_tables_are_one_line_naming_the_key(tmp_path: Path, tables: str, needle: str) -> None:
     path = _rig(tmp_path, tables)
@@ -102,6 +103,9 @@ def test_the_command_line_wins_over_the_rig(tmp_path: Path) -> None:
                              "remote_vehicles": ["x/glider"]})
     assert (z.rate_hz, z.name, z.listen, z.track) == (5.0, "g2", "tcp/127.0.0.1:7000", ("x/glider",))
     assert not zenoh_settings(rig, {"zenoh": False}).enabled  # --no-zenoh
+    assert zenoh_settings(rig, {}).ros2_domain is None and zenoh_settings(rig, {"zenoh_ros2": 0}).ros2_domain == 0
+    ros = load_rig(_rig(tmp_path, "[telemetry]\nzenoh = true\nros2_domain = 5\n", name="ros"))
+    assert zenoh_settings(ros, {}).ros2_domain == 5 and zenoh_settings(ros, {"zenoh_ros2": 2}).ros2_domain == 2
     plain = load_rig("loopback")
     assert not zenoh_settings(plain, {}).enabled and zenoh_settings(plain, {}).listen == DEFAULT_LISTEN
     assert zenoh_settings(plain, {"zenoh": True}).enabled
