@@ -149,6 +149,8 @@ class FlightSoftware(Peer):
         self.sup.open(ctx)
 
     def ready(self) -> bool:
+        for p in self.context.ports.values():  # the ports notice the process opening them when pumped
+            p.pump()
         return self.sup.ready()
 
     def service(self, t_ns: int) -> None:
