@@ -62,7 +62,7 @@ from struct import error as struct_error
 from typing import Any, Generic, TypeVar
 
 from hil_bridge.errors import ConfigError, DecodeError
-from hil_bridge.record.cdr import FastMessages
+from hil_bridge.record.cdr import PACK_ERRORS, FastMessages
 from hil_bridge.record.msgs import RUN_INFO_TOPIC, MsgFactory, make_typestore
 from hil_bridge.run.peer import ALL_SAMPLES, CycleState, Delivered, Peer, RunContext
 from hil_bridge.transports.base import Transport, Wrapper
@@ -81,7 +81,7 @@ _MCAP_MESSAGE_FIXED = _MCAP_MESSAGE.size - 9
 _MCAP_CHUNK_HEAD = struct.Struct("<BQQQQIIQ")
 _MCAP_CHUNK_BYTES = 2**20  # rosbags' McapWriter closes a chunk past this size
 # what a sample the struct packing refuses raises (the recorder then serialises it through rosbags)
-_PACK_ERRORS = (struct_error, OverflowError, TypeError, ValueError, IndexError)
+_PACK_ERRORS = PACK_ERRORS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

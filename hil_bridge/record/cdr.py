@@ -205,6 +205,10 @@ _M4 = (-1.0,) * 4
 _M9 = (-1.0,) * 9
 
 
+PACK_ERRORS = (struct.error, OverflowError, TypeError, ValueError, IndexError)
+"""What :meth:`FastMessages.sample` raises on a value the packing refuses (then take rosbags' path)."""
+
+
 class FastMessages:
     """Serialised messages (bytes for the bag) of the recorder's types, the same bytes as building them
     with :class:`~hil_bridge.record.msgs.MsgFactory` and serialising them with rosbags.

@@ -233,6 +233,7 @@ class ZenohPeer(Peer):
         self.remote: dict[str, dict[str, Any]] = {}
         """``<rig>/<vehicle>`` of other rigs to their latest state (JSON as published)."""
         self._msgs: Any = None
+        self._fast: Any = None
         self._log: Callable[[str], None] | None = None
         self._prefix = ""
 
@@ -249,9 +250,11 @@ class ZenohPeer(Peer):
         self._decls.append(s.declare_queryable(f"{self._prefix}/status", self._on_query))
         self._json = zenoh.Encoding.APPLICATION_JSON
         if self.cdr:
+            from hil_bridge.record.cdr import FastMessages
             from hil_bridge.record.msgs import MsgFactory, make_typestore
 
             self._msgs = MsgFactory(make_typestore())
+            self._fast = FastMessages(self._msgs.ts, False, self._msgs.next_seq)  # the recorder's packed CDR
             if self.ros2_domain is not None:
                 from hil_bridge.telemetry.rmw import RmwPublishers
 
@@ -289,13 +292,27 @@ class ZenohPeer(Peer):
     def _put_json(self, key: str, obj: Any) -> None:
         self._pub(key, self._json).put(json.dumps(obj, separators=(",", ":")).encode())
 
-    def _put_cdr(self, key: str, msgtype: str, msg: Any, utc_ns: int = 0) -> None:
+    def _cdr_sample(self, sensor: str, utc_ns: int, sample: Any) -> list[tuple[str, str, bytes]]:
+        """The sample's ROS messages as CDR: packed directly (the recorder's bytes), rosbags where that refuses."""
+        from hil_bridge.record.cdr import PACK_ERRORS
+
+        try:
+            return self._fast.sample(sensor, utc_ns, sample)
+        except PACK_ERRORS:
+            out = []
+            for suffix, msgtype, msg in self._msgs.sample(sensor, utc_ns, sample):
+                try:
+                    out.append((suffix, msgtype, bytes(self._msgs.serialize(msg, msgtype))))
+                except Exception:  # counted and skipped: telemetry never stops the run
+                    self.counts["unencodable"] = self.counts.get("unencodable", 0) + 1
+            return out
+
+    def _put_cdr(self, key: str, msgtype: str, data: bytes, utc_ns: int = 0) -> None:
         import zenoh
 
         p = self._pubs.get(key)
         if p is None:
             p = self._pub(key, zenoh.Encoding.APPLICATION_CDR.with_schema(msgtype))
-        data = bytes(self._msgs.serialize(msg, msgtype))
         p.put(data)
         if self._rmw is not None:  # hil/<rig>/<vehicle>/.../cdr as the ROS 2 topic /<rig>/<vehicle>/...
             from hil_bridge.telemetry.rmw import ros_name
@@ -314,8 +331,9 @@ class ZenohPeer(Peer):
             base = f"{self._prefix}/{d.vehicle}/{d.sensor}"
             self._pub(base, self._json).put(sample_json(d.sample, d.t_ns / NS))
             if self._msgs is not None:
-                for suffix, msgtype, msg in self._msgs.sample(d.sensor, self._utc(d.t_ns), d.sample):
-                    self._put_cdr(f"{base}/{suffix}/cdr", msgtype, msg, self._utc(d.t_ns))
+                utc = self._utc(d.t_ns)
+                for suffix, msgtype, data in self._cdr_sample(d.sensor, utc, d.sample):
+                    self._put_cdr(f"{base}/{suffix}/cdr", msgtype, data, utc)
             self.counts["samples"] += 1
 
     def on_cycle(self, t_ns: int, state: CycleState) -> None:
@@ -340,7 +358,7 @@ class ZenohPeer(Peer):
             self._put_json(f"{self._prefix}/{name}/state", body)
             if self._msgs is not None:
                 self._put_cdr(f"{self._prefix}/{name}/state/cdr", "nav_msgs/msg/Odometry",
-                              self._msgs.odometry(self._utc(t_ns), name, eta, nu), self._utc(t_ns))
+                              self._fast.odometry(self._utc(t_ns), name, eta, nu), self._utc(t_ns))
             with self._lock:
                 self.last_state[name] = body
             self.counts["states"] += 1
