@@ -99,15 +99,27 @@ def batches(indices: list[int], size: int) -> list[list[int]]:
 def run_serial(spec: CampaignSpec, indices: list[int] | None = None,
                progress: Callable[[int], None] | None = None) -> dict[int, dict[str, Any]]:
     """Every run (batch after batch, ``spec.batch``) in this process (the reference for determinism and
-    overhead)."""
+    overhead). Ctrl-C stops it after the runs already complete (returned; the one it interrupted is not)."""
     out: dict[int, dict[str, Any]] = {}
     d = spec.as_dict()
-    for group in batches(list(indices if indices is not None else range(spec.runs)), spec.batch):
-        for i, r in zip(group, run_batch(d, group), strict=True):
-            out[i] = r
-        if progress is not None:
-            progress(len(out))
+    try:
+        for group in batches(list(indices if indices is not None else range(spec.runs)), spec.batch):
+            got = run_batch(d, group)  # a batch's runs are on a helper thread: Ctrl-C raises here
+            stopped = [r for r in got if r["row"].get("ended_by") in STOP_REASONS]
+            for i, r in zip(group, got, strict=True):
+                if r not in stopped:
+                    out[i] = r
+            if progress is not None:
+                progress(len(out))
+            if stopped:  # a run alone takes Ctrl-C in its own loop and ends "SIGINT": the campaign stops there
+                break
+    except KeyboardInterrupt:
+        pass
     return out
+
+
+STOP_REASONS = frozenset({"SIGINT", "SIGTERM"})
+"""A run's ``ended_by`` when the user stopped it: not a result, and the campaign stops."""
 
 
 def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None = None, dashboard: bool = False,
@@ -149,22 +161,27 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
         duplicates = 0
         failed: dict[int, str] = {}
         ac = as_completed(futures, with_results=False)
-        for fut in ac:
-            group = by_key[fut.key]
-            workers_seen |= set(client.scheduler_info()["workers"])
-            if fut.status == "error":
-                for i in group:
-                    failed[i] = repr(fut.exception())
-                continue
-            for i, r in zip(group, fut.result(), strict=True):
-                if i in results:
-                    duplicates += 1
+        interrupted = False
+        try:
+            for fut in ac:
+                group = by_key[fut.key]
+                workers_seen |= set(client.scheduler_info()["workers"])
+                if fut.status == "error":
+                    for i in group:
+                        failed[i] = repr(fut.exception())
                     continue
-                results[i] = r
-                if on_result is not None:
-                    on_result(i, results[i])
-            if progress is not None:
-                progress(len(results))
+                for i, r in zip(group, fut.result(), strict=True):
+                    if i in results:
+                        duplicates += 1
+                        continue
+                    results[i] = r
+                    if on_result is not None:
+                        on_result(i, results[i])
+                if progress is not None:
+                    progress(len(results))
+        except KeyboardInterrupt:  # Ctrl-C: keep what is done, cancel the rest
+            interrupted = True
+            client.cancel([f for f in futures if not f.done()])
         if progress is not None:
             progress(len(results), final=True)
 
@@ -177,6 +194,7 @@ def run_campaign(spec: CampaignSpec, *, workers: int = 2, scheduler: str | None 
         rerun = sorted(i for k, n in susp.items() if n > 0 for i in by_key[k])
         summary = {
             "runs": spec.runs, "batch": spec.batch, "tasks": len(groups), "completed": len(results),
+            "interrupted": interrupted,
             "failed": len(failed), "failures": failed,
             "missing": sorted(set(range(spec.runs)) - set(results) - set(failed)),
             "counted_twice": duplicates, "rerun_after_worker_loss": len(rerun), "rerun_indices": rerun,

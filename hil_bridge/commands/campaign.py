@@ -65,8 +65,9 @@ def run(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         results = run_serial(spec, progress=prog)
         prog(len(results), final=True)
-        summary = {"runs": spec.runs, "batch": spec.batch, "completed": len(results), "failed": 0, "missing": [],
-                   "counted_twice": 0,
+        missing = sorted(set(range(spec.runs)) - set(results))
+        summary = {"runs": spec.runs, "batch": spec.batch, "completed": len(results), "interrupted": bool(missing),
+                   "failed": 0, "missing": missing, "counted_twice": 0,
                    "rerun_after_worker_loss": 0, "scheduler": "serial (this process)",
                    "wall_s": round(time.perf_counter() - t0, 3)}
     else:
@@ -75,5 +76,8 @@ def run(args: argparse.Namespace) -> int:
     write_outputs(out, spec, results, summary, plots=not args.no_plots)
     st = statistics(results)
     print(json.dumps({"out": str(out), "execution": summary, "statistics": st}, indent=1, default=str))
+    if summary.get("interrupted"):
+        log(f"campaign interrupted: {len(results)} of {spec.runs} runs complete, their results are in {out}")
+        return 130
     lost = summary.get("missing") or summary.get("failed")
     return 1 if lost else 0
