@@ -312,8 +312,12 @@ class ScriptedArduSub(threading.Thread):
                 continue
             r = self._sitl_parse(lines[-1])
             if r is None:
+                # SITL (SIM_JSON.cpp recv_fdm, 90700977): "Did not contain all mandatory fields", the frame
+                # does not advance, and its next loop sends the same frame_count again at once
                 self.parse_failures += 1
-                return None
+                tries += 1
+                _sendto(sock, pkt, dest)
+                continue
             if self.replies and r.timestamp <= self.replies[-1].timestamp:
                 self.stale_replies += 1  # a second copy of an earlier reply (we re-sent its frame): no step
                 continue

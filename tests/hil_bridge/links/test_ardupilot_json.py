@@ -117,3 +117,29 @@ def test_the_formatted_reply_is_the_compact_json_of_the_state() -> None:
             obj["rng_1"] = float(rng) if math.isfinite(rng) else 0.0
         assert got == b"\n" + json.dumps(obj, separators=(",", ":")).encode() + b"\n"
         assert json.loads(got) == obj
+
+
+def test_scripted_sitl_resends_its_frame_after_a_reply_it_cannot_parse() -> None:
+    """As SITL (SIM_JSON.cpp recv_fdm): a reply without the mandatory keys in SITL's form (here the
+    default ``": "`` separators) does not advance the frame; the same frame_count comes again at once."""
+    phys = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    phys.bind(("127.0.0.1", 0))
+    phys.settimeout(10)
+    sub = ScriptedArduSub(phys.getsockname()[1], ArduSubScript(frames=2, resend_s=5.0))
+    sub.start()
+    counts = []
+    try:
+        for i in range(3):
+            data, addr = phys.recvfrom(100)
+            got = parse_servo_packet(data)
+            assert not isinstance(got, str)
+            counts.append(got.frame_count)
+            state = {"timestamp": (got.frame_count + 1) / 1200, "imu": {"gyro": [0, 0, 0], "accel_body": [0, 0, -9.8]},
+                     "position": [0, 0, 1], "velocity": [0, 0, 0], "attitude": [0, 0, 0]}
+            sep = (", ", ": ") if i == 0 else (",", ":")
+            phys.sendto(("\n" + json.dumps(state, separators=sep) + "\n").encode(), addr)
+        sub.join(5)
+    finally:
+        phys.close()
+    assert counts == [0, 0, 1]
+    assert sub.parse_failures == 1 and sub.error is None and len(sub.replies) == 2

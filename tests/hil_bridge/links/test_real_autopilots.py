@@ -2,154 +2,255 @@
 
 * ``HIL_ARDUSUB=/path/to/ardusub`` (ArduSub SITL, e.g. ``build/sitl/bin/ardusub``), with
   ``HIL_ARDUSUB_PARM`` (default ``../shared/tools/ardupilot/sub.parm``, upstream's
-  ``Tools/autotest/default_params/sub.parm``);
+  ``Tools/autotest/default_params/sub.parm``): ``hil-bridge run ardusub-sitl`` as a process and ArduSub
+  started with the README's command line against the run folder's ptys;
 * ``HIL_PX4=/path/to/px4/build/px4_sitl_default`` (``bin/px4`` and ``etc`` inside), with
   ``HIL_PX4_AIRFRAME`` (default 1038, the glider airframe observed to arm).
 
 Without them each test skips and says why; the same sequences run against the scripted peers in
-``test_px4_link.py`` and ``test_ardupilot_json.py``. The physics is :class:`~hil_bridge.links.peer_loop.HeaveModel`
-behind the link's hooks (the run loop drives the 6-DOF world in ``hil-bridge run ardusub-sitl``).
+``test_px4_link.py``, ``test_ardupilot_json.py`` and ``test_run_autopilots.py``. The PX4 test's physics
+is :class:`~hil_bridge.links.peer_loop.HeaveModel` behind the link's hooks.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
+import signal
+import socket
 import subprocess
+import sys
 import threading
 import time
-import tty
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from hil_bridge.codecs.nmea0183 import Options, encode_dbt, encode_dpt, encode_gga, encode_rmc
-from hil_bridge.links.ardupilot_json import ArduPilotJsonLink
 from hil_bridge.links.peer_loop import HeaveModel, PeerLoop, make_context
 from hil_bridge.links.profile import load_flight_computer
 from hil_bridge.links.px4 import Px4Link
-from sim_core.samples import AltimeterSample, GpsSample
+from hil_bridge.paths import PROFILES_DIR as PROFILES
 
 ARDUSUB = os.environ.get("HIL_ARDUSUB")
 PX4 = os.environ.get("HIL_PX4")
 REPO = Path(__file__).resolve().parents[3]
 GLIDER_PARM = REPO / "device_profiles" / "flight_computers" / "ardusub-glider.parm"
-LAT, LON = 47.5, -53.0
+LAT, LON = 47.5, -53.0  # the ardusub-sitl rig's start: ArduSub's --home (altitude 0, the surface)
+ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+HOLD_S = 60.0
+"""ALT_HOLD is held this long (ArduSub's seconds) after the dive."""
+HOLD_SETTLE_S = 20.0
+HOLD_TOL_M = 1.0
+"""Depth within this of ALT_HOLD's target from HOLD_SETTLE_S on: filled in from the real run (note2)."""
 
 
-def _raw_pty(link: Path) -> tuple[int, int]:
-    m, s = os.openpty()
-    tty.setraw(m)
-    tty.setraw(s)
-    link.symlink_to(os.ttyname(s))
-    os.set_blocking(m, False)
-    return m, s
+def _free_instance() -> int:
+    """An ArduPilot ``-I N`` whose ports are free here (TCP 5760+10N..5763+10N, UDP 9002+10N, 5501+10N)."""
+    for n in range(1, 50):
+        try:
+            for kind, port in ((socket.SOCK_STREAM, 5760), (socket.SOCK_STREAM, 5762), (socket.SOCK_STREAM, 5763),
+                               (socket.SOCK_DGRAM, 9002), (socket.SOCK_DGRAM, 5501)):
+                with socket.socket(socket.AF_INET, kind) as s:
+                    s.bind(("127.0.0.1", port + 10 * n))
+        except OSError:
+            continue
+        return n
+    raise RuntimeError("no free ArduPilot SITL instance ports")
 
 
-def _write(fd: int, data: bytes) -> None:
-    with contextlib.suppress(BlockingIOError, OSError):  # not read yet: dropped, as the pty transport does
-        os.write(fd, data)
+def _csv(path: Path) -> dict[str, list[float]]:
+    rows = path.read_text().splitlines()
+    head = rows[0].split(",")
+    cols: dict[str, list[float]] = {h: [] for h in head}
+    for r in rows[1:]:
+        for h, x in zip(head, r.split(","), strict=True):
+            cols[h].append(float(x) if x not in ("", "nan") else math.nan)
+    return cols
+
+
+class _SubGcs(threading.Thread):
+    """The ground station of the ArduSub test: pymavlink on SITL's SERIAL0 (TCP 5760 + 10 N; SITL waits for
+    it before its vehicle code starts). Times are ArduSub's own (``time_boot_ms``), not the wall clock:
+    the run is lockstep, so SITL's clock is the simulation's."""
+
+    def __init__(self, port: int, dive_to_m: float, hold_s: float, alive: Callable[[], bool]) -> None:
+        super().__init__(daemon=True)
+        self.port, self.dive_to_m, self.hold_s, self.alive = port, dive_to_m, hold_s, alive
+        self.seen: dict[str, Any] = {"statustext": [], "depth": []}
+        self.done = threading.Event()
+
+    def _depth(self, m: Any) -> None:
+        self.seen["depth"].append((m.time_boot_ms / 1e3, -m.relative_alt / 1e3, self.seen.get("mode", "")))
+
+    def _pump(self, mav: Any, types: list[str], timeout_s: float) -> Any:
+        """Read messages (noting depth, status texts, GPS, range) until one of ``types`` or the timeout."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            m = mav.recv_match(blocking=True, timeout=0.5)
+            if m is None:
+                continue
+            t = m.get_type()
+            if t == "GLOBAL_POSITION_INT":
+                self._depth(m)
+            elif t == "STATUSTEXT":
+                self.seen["statustext"].append(m.text)
+            elif t == "GPS_RAW_INT" and m.fix_type >= 3 and "gps" not in self.seen:
+                self.seen["gps"] = m.to_dict()
+            elif t in ("RANGEFINDER", "DISTANCE_SENSOR") and "range" not in self.seen:
+                d = m.distance if t == "RANGEFINDER" else m.current_distance / 100.0
+                if d > 0.0:
+                    self.seen["range"] = (t, d, self.seen["depth"][-1][0] if self.seen["depth"] else None)
+            elif t == "HEARTBEAT" and m.get_srcSystem() == mav.target_system:
+                self.seen["armed"] = bool(m.base_mode & 128)
+            if t in types:
+                return m
+        return None
+
+    def _boot_s(self) -> float:
+        return self.seen["depth"][-1][0] if self.seen["depth"] else 0.0
+
+    def run(self) -> None:
+        from pymavlink import mavutil
+
+        try:
+            end = time.monotonic() + 120  # SITL opens its port once it has started up
+            while True:
+                assert self.alive(), "ArduSub SITL exited before its MAVLink port opened (see sitl.log)"
+                with socket.socket() as probe:
+                    if probe.connect_ex(("127.0.0.1", self.port)) == 0:
+                        break
+                assert time.monotonic() < end, f"no MAVLink on TCP {self.port} within 120 s"
+                time.sleep(0.5)
+            mav = mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=255)
+            mav.wait_heartbeat(timeout=120)
+            mav.mav.request_data_stream_send(mav.target_system, mav.target_component,
+                                             mavutil.mavlink.MAV_DATA_STREAM_ALL, 4, 1)
+            end = time.monotonic() + 240  # the receiver acquires 20 s after surfacing; SITL boots first
+            while time.monotonic() < end and not ("gps" in self.seen and "range" in self.seen):
+                self._pump(mav, [], 1.0)
+            self.seen["mode"] = "MANUAL"
+            mav.set_mode("MANUAL")
+            end = time.monotonic() + 120
+            while time.monotonic() < end and not self.seen.get("armed"):
+                mav.mav.command_long_send(mav.target_system, mav.target_component,
+                                          mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+                self._pump(mav, ["HEARTBEAT"], 2.0)
+            if not self.seen.get("armed"):
+                return
+            self.seen["armed_at_s"] = self._boot_s()
+            # dive in MANUAL: full down on the vertical thrusters (z 0 of 0..1000) -> the pump to negative
+            t0, wall_end = self._boot_s(), time.monotonic() + 600  # the wall cap only for a SITL that stalls
+            while ((not self.seen["depth"] or self.seen["depth"][-1][1] < self.dive_to_m) and self._boot_s() - t0 < 120
+                   and self.alive() and time.monotonic() < wall_end):
+                mav.mav.manual_control_send(mav.target_system, 0, 0, 0, 0, 0)
+                self._pump(mav, ["GLOBAL_POSITION_INT"], 1.0)
+            self.seen["mode"] = "ALT_HOLD"
+            mav.set_mode("ALT_HOLD")
+            self.seen["hold_from_s"] = self._boot_s()
+            wall_end = time.monotonic() + 600
+            while (self._boot_s() - self.seen["hold_from_s"] < self.hold_s and self.alive()
+                   and time.monotonic() < wall_end):
+                mav.mav.manual_control_send(mav.target_system, 0, 0, 500, 0, 0)  # sticks centred: hold
+                self._pump(mav, ["GLOBAL_POSITION_INT"], 1.0)
+            mav.mav.command_long_send(mav.target_system, mav.target_component,
+                                      mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
+            self._pump(mav, [], 1.0)
+        except Exception as exc:
+            self.seen["error"] = repr(exc)
+        finally:
+            self.done.set()
 
 
 @pytest.mark.skipif(not ARDUSUB, reason="HIL_ARDUSUB is not set: no ArduSub SITL binary to run")
-def test_real_ardusub_gps_fix_rangefinder_arming_and_depth_hold(tmp_path: Path) -> None:
-    from pymavlink import mavutil
-
+def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
+    """``hil-bridge run ardusub-sitl`` as a process, ArduSub SITL started with the README's command line
+    against its run folder: JSON physics, its own NMEA GPS and rangefinder drivers on the rig's ptys,
+    a pymavlink ground station that waits for a 3D fix and a range, arms, dives and holds depth."""
     parm = Path(os.environ.get("HIL_ARDUSUB_PARM", REPO.parent / "shared" / "tools" / "ardupilot" / "sub.parm"))
     assert parm.is_file(), f"ArduSub defaults file {parm} (set HIL_ARDUSUB_PARM)"
-    gps_m, _gps_s = _raw_pty(tmp_path / "ttyGPS")
-    snd_m, _snd_s = _raw_pty(tmp_path / "ttySND")
-    prof = load_flight_computer("ardusub-json")
-    link = ArduPilotJsonLink("ardupilot", prof, "udp://127.0.0.1:9002?listen")
-    model = HeaveModel(depth_m=0.0, seabed_m=60.0)
-    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), model, hold_timeout_s=30)
-    link.open(loop.ctx)
-    cmd = [str(ARDUSUB), "--model", "JSON:127.0.0.1", "--speedup", "1", "-I0", "-w",
-           "--home", f"{LAT},{LON},0,0", "--defaults", f"{parm},{GLIDER_PARM}",
-           f"--serial3=uart:{tmp_path / 'ttyGPS'}:9600", f"--serial5=uart:{tmp_path / 'ttySND'}:4800"]
-    log = (tmp_path / "sitl.log").open("w")
-    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT)
-    seen: dict[str, Any] = {}
-    done = threading.Event()
-
-    def gcs() -> None:
-        try:
-            mav = None
-            for _ in range(60):
-                try:
-                    mav = mavutil.mavlink_connection("tcp:127.0.0.1:5760", source_system=255)
-                    break
-                except OSError:
-                    time.sleep(0.5)
-            assert mav is not None
-            mav.wait_heartbeat(timeout=60)
-            mav.mav.request_data_stream_send(mav.target_system, mav.target_component,
-                                             mavutil.mavlink.MAV_DATA_STREAM_ALL, 5, 1)
-            end = time.monotonic() + 90
-            while time.monotonic() < end and not ("gps" in seen and "range" in seen):
-                m = mav.recv_match(type=["GPS_RAW_INT", "RANGEFINDER", "DISTANCE_SENSOR"], blocking=True, timeout=1)
-                if m is not None and m.get_type() == "GPS_RAW_INT" and m.fix_type >= 3:
-                    seen["gps"] = m
-                elif m is not None and m.get_type() in ("RANGEFINDER", "DISTANCE_SENSOR"):
-                    seen["range"] = m
-            mav.set_mode("MANUAL")
-            for _ in range(10):
-                mav.mav.command_long_send(mav.target_system, mav.target_component,
-                                          mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
-                ack = mav.recv_match(type="COMMAND_ACK", blocking=True, timeout=3)
-                if ack is not None and ack.result == 0:
-                    seen["armed"] = True
-                    break
-                time.sleep(2)
-            end = time.monotonic() + 8  # dive: vertical thrusters down (z < 500) -> pump out
-            while time.monotonic() < end:
-                mav.mav.manual_control_send(mav.target_system, 0, 0, 200, 0, 0)
-                time.sleep(0.05)
-            mav.set_mode("ALT_HOLD")
-            seen["hold_depth"] = model.depth_m
-            seen["pump_at_hold"] = model.pump_cc
-            end = time.monotonic() + 40
-            while time.monotonic() < end:
-                mav.mav.manual_control_send(mav.target_system, 0, 0, 500, 0, 0)
-                time.sleep(0.05)
-            seen["final_depth"] = model.depth_m
-            seen["pump_moves"] = abs(model.pump_cc - seen["pump_at_hold"])
-        except Exception as exc:
-            seen["error"] = repr(exc)
-        finally:
-            done.set()
-
-    t = threading.Thread(target=gcs, daemon=True)
-    t.start()
+    n = _free_instance()
+    prof = (PROFILES / "flight_computers" / "ardusub-json.toml").read_text()
+    assert "instance = 0 " in prof
+    (tmp_path / "ardusub-json.toml").write_text(prof.replace("instance = 0 ", f"instance = {n} "))
+    rig = (PROFILES / "rigs" / "ardusub-sitl.toml").read_text()
+    assert 'profile = "ardusub-json"' in rig
+    (tmp_path / "rig.toml").write_text(rig.replace('profile = "ardusub-json"',
+                                                   f'profile = "{tmp_path / "ardusub-json.toml"}"'))
+    run_dir, cap, summary = tmp_path / "run", tmp_path / "cap", tmp_path / "summary.json"
+    blog = (tmp_path / "bridge.log").open("w")
+    bridge = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "run", str(tmp_path / "rig.toml"),
+                               "--no-progress", "--run-dir", str(run_dir), "--keep", "--summary", str(summary),
+                               "--capture", str(cap), "--duration", "900s", "--lockstep-timeout", "60"],
+                              cwd=REPO, env=ENV, stdout=blog, stderr=subprocess.STDOUT)
+    sitl_dir = tmp_path / "sitl"
+    sitl_dir.mkdir()
+    slog = (tmp_path / "sitl.log").open("w")
+    sitl: subprocess.Popen[bytes] | None = None
+    gcs = _SubGcs(5760 + 10 * n, dive_to_m=3.0, hold_s=HOLD_S,
+                  alive=lambda: sitl is not None and sitl.poll() is None and bridge.poll() is None)
     try:
-        opts = Options(talker="GP")
-        snd = Options(talker="SD")
-        last_s = -1
-        while not done.is_set() and proc.poll() is None:
-            loop.cycle(until=done.is_set)
-            sec = loop.t_ns // 1_000_000_000
-            if sec != last_s:  # once a simulated second: GGA + RMC (fix at the surface) and DPT + DBT
-                last_s = sec
-                utc = loop.ctx.start_utc_ns + loop.t_ns
-                fix = 1 if model.depth_m < 0.2 else 0
-                g = GpsSample(loop.t_ns, utc, LAT, LON, fix_quality=fix, num_sats=10, hdop=0.8)
-                _write(gps_m, encode_gga(g, opts) + encode_rmc(g, opts))
-                a = AltimeterSample(loop.t_ns, model.seabed_m - model.depth_m)
-                _write(snd_m, encode_dpt(a, snd) + encode_dbt(a, snd))
+        for _ in range(600):  # the rig's ptys appear once the bridge has opened its ports
+            if (run_dir / "ttyGPS").exists() and (run_dir / "ttySND").exists():
+                break
+            assert bridge.poll() is None, (tmp_path / "bridge.log").read_text()[-3000:]
+            time.sleep(0.1)
+        # the README's command line (start position of the rig, altitude 0: the water surface)
+        sitl = subprocess.Popen([str(ARDUSUB), "--model", "JSON:127.0.0.1", "--speedup", "1", f"-I{n}", "-w",
+                                 "--home", f"{LAT},{LON},0,45", "--defaults", f"{parm},{GLIDER_PARM}",
+                                 f"--serial3=uart:{run_dir / 'ttyGPS'}:9600",
+                                 f"--serial5=uart:{run_dir / 'ttySND'}:4800"],
+                                cwd=sitl_dir, stdout=slog, stderr=subprocess.STDOUT)
+        gcs.start()
+        gcs.done.wait(900)
     finally:
-        proc.terminate()
-        proc.wait(10)
-        log.close()
-        loop.finish()
+        if bridge.poll() is None:
+            bridge.send_signal(signal.SIGTERM)  # ends the run with its summary
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            bridge.wait(60)
+        if sitl is not None:
+            sitl.terminate()
+            sitl.wait(10)
+        if bridge.poll() is None:
+            bridge.kill()
+        blog.close()
+        slog.close()
+    seen = gcs.seen
+    (tmp_path / "seen.json").write_text(json.dumps(seen, indent=1, default=str))
     assert "error" not in seen, seen.get("error")
-    assert "gps" in seen, "no 3D fix from our NMEA in GPS_RAW_INT"
+    assert summary.exists(), (tmp_path / "bridge.log").read_text()[-3000:]
+    s = json.loads(summary.read_text())
+    link = s["links"]["ardupilot"]
+    assert link["frame_rate_hz"] == 1200 and link["port"] == f"127.0.0.1:{9002 + 10 * n}"
+    assert link["counts"].get("bad_size", 0) == 0 and link["counts"].get("bad_magic", 0) == 0
+    # one JSON reply per servo frame: SITL's clock is the bridge's frames (lockstep by construction)
+    assert link["frames"] >= 1200 * s["sim_seconds"] - 240 - 1200
+    # its NMEA GPS driver: a 3D fix from our GGA/RMC, at the rig's start position
+    gps = seen.get("gps")
+    assert gps is not None, f"no 3D fix in GPS_RAW_INT; SITL said {seen['statustext'][-10:]}"
+    assert gps["lat"] / 1e7 == pytest.approx(LAT, abs=1e-3) and gps["lon"] / 1e7 == pytest.approx(LON, abs=1e-3)
+    # its NMEA rangefinder: our DPT/DBT, i.e. the altimeter's range (seabed depth minus depth, +-0.5 m)
+    truth = _csv(cap / "truth.csv")
     assert "range" in seen, "ArduSub's NMEA rangefinder reported nothing"
-    assert seen.get("armed"), "ArduSub did not arm"
-    # depth hold on buoyancy alone: the pump (20 cc/s in the heave model) is slow, and ALT_HOLD's
-    # target is the depth at the switch; within 1.5 m after 40 s, and the pump must have moved
-    assert seen["pump_moves"] > 10.0
-    assert abs(seen["final_depth"] - seen["hold_depth"]) < 1.5
+    _kind, rng, _t = seen["range"]
+    alt = [b - d for b, d in zip(truth["seabed_depth_m"], truth["depth_m"], strict=True)]
+    assert min(alt) - 0.5 < rng < max(alt) + 0.5
+    assert seen.get("armed"), f"ArduSub did not arm; SITL said {seen['statustext'][-10:]}"
+    # depth hold on buoyancy alone: see HOLD_TOL_M
+    hold = [(t, d) for t, d, mode in seen["depth"] if mode == "ALT_HOLD"]
+    assert hold and hold[-1][0] - hold[0][0] >= HOLD_S - 2
+    target = hold[0][1]
+    late = [d for t, d in hold if t >= hold[0][0] + HOLD_SETTLE_S]
+    assert late and max(abs(d - target) for d in late) < HOLD_TOL_M, (target, min(late), max(late))
+    # ... and it is the buoyancy that held it: the pump moved, and ArduSub's depth is the glider's
+    act = _csv(cap / "actuators.csv")
+    t_hold = [t for t in act["t_s"] if t >= 0]
+    pump = [p for t, p in zip(act["t_s"], act["cmd_pump_cc"], strict=True) if t >= 0]
+    assert t_hold and max(pump) - min(pump) > 50.0
+    assert abs(truth["depth_m"][-1] - seen["depth"][-1][1]) < 0.5
 
 
 @pytest.mark.skipif(not PX4, reason="HIL_PX4 is not set: no PX4 SITL build directory to run")
