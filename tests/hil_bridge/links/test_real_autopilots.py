@@ -82,6 +82,7 @@ class _SubGcs(threading.Thread):
         self.port, self.dive_to_m, self.hold_s, self.alive = port, dive_to_m, hold_s, alive
         self.seen: dict[str, Any] = {"statustext": [], "depth": []}
         self.done = threading.Event()
+        self._last_hb = 0.0
 
     def _depth(self, m: Any) -> None:
         self.seen["depth"].append((m.time_boot_ms / 1e3, -m.relative_alt / 1e3, self.seen.get("mode", "")))
@@ -90,6 +91,9 @@ class _SubGcs(threading.Thread):
         """Read messages (noting depth, status texts, GPS, range) until one of ``types`` or the timeout."""
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
+            if time.monotonic() - self._last_hb > 1.0:  # a GCS heartbeat once a second, as QGroundControl's
+                self._last_hb = time.monotonic()
+                mav.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
             m = mav.recv_match(blocking=True, timeout=0.5)
             if m is None:
                 continue
@@ -117,15 +121,16 @@ class _SubGcs(threading.Thread):
         from pymavlink import mavutil
 
         try:
-            end = time.monotonic() + 120  # SITL opens its port once it has started up
-            while True:
+            # SITL opens its port once it has started up; no probe connection first: SITL takes its first
+            # TCP client as the one it waits for
+            end, mav = time.monotonic() + 120, None
+            while mav is None:
                 assert self.alive(), "ArduSub SITL exited before its MAVLink port opened (see sitl.log)"
-                with socket.socket() as probe:
-                    if probe.connect_ex(("127.0.0.1", self.port)) == 0:
-                        break
                 assert time.monotonic() < end, f"no MAVLink on TCP {self.port} within 120 s"
-                time.sleep(0.5)
-            mav = mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=255)
+                try:
+                    mav = mavutil.mavlink_connection(f"tcp:127.0.0.1:{self.port}", source_system=255, retries=0)
+                except OSError:
+                    time.sleep(0.5)
             mav.wait_heartbeat(timeout=120)
             mav.mav.request_data_stream_send(mav.target_system, mav.target_component,
                                              mavutil.mavlink.MAV_DATA_STREAM_ALL, 4, 1)
