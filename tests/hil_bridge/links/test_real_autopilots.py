@@ -216,9 +216,13 @@ def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
             bridge.send_signal(signal.SIGTERM)  # ends the run with its summary
         with contextlib.suppress(subprocess.TimeoutExpired):
             bridge.wait(60)
-        if sitl is not None:
+        if sitl is not None:  # ArduSub SITL 90700977 did not exit on SIGTERM within 10 s here: then SIGKILL
             sitl.terminate()
-            sitl.wait(10)
+            try:
+                sitl.wait(10)
+            except subprocess.TimeoutExpired:
+                sitl.kill()
+                sitl.wait(10)
         if bridge.poll() is None:
             bridge.kill()
         blog.close()
