@@ -59,9 +59,27 @@ _IN_CLOSE_NOWRITE = 0x10
 _EVENT = struct.Struct("iIII")
 
 
+_BOTHER = 0o010000
+"""Linux ``BOTHER`` (asm-generic/termbits.h): the speed is the number in ``termios2.c_ospeed``."""
+_TCGETS2 = 0x802C542A
+"""Linux ``_IOR('T', 0x2A, struct termios2)``: 4 flag words, c_line, c_cc[19], c_ispeed, c_ospeed (44 bytes)."""
+_TERMIOS2 = struct.Struct("4IB19sII")
+
+
 def baud_of(fd: int) -> int:
-    """The output baud rate set on a terminal (either end of a pty), in bits per second (0 = hang-up)."""
-    return BAUD_RATES.get(termios.tcgetattr(fd)[5], 0)
+    """The output baud rate set on a terminal (either end of a pty), in bits per second (0 = hang-up).
+
+    A peer that set its speed with ``TCSETS2`` and ``BOTHER`` (ArduPilot SITL's ``set_speed`` on Linux
+    does, for every rate, AP_HAL_SITL/UART_utils.cpp) shows ``BOTHER`` in the classic speed field: then
+    the rate is read with ``TCGETS2``."""
+    speed = termios.tcgetattr(fd)[5]
+    if speed != _BOTHER:
+        return BAUD_RATES.get(speed, 0)
+    try:
+        buf = fcntl.ioctl(fd, _TCGETS2, bytes(_TERMIOS2.size))
+    except OSError:
+        return 0
+    return int(_TERMIOS2.unpack(buf)[-1])
 
 
 def make_raw_pty() -> tuple[int, int]:

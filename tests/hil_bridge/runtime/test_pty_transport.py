@@ -259,3 +259,34 @@ def test_a_file_in_the_way_is_an_error_without_leaks(tmp_path: Path) -> None:
         open_transport("pty://ttyBUSY", run_dir=tmp_path)
     assert len(os.listdir("/proc/self/fd")) == before
     assert (tmp_path / "ttyBUSY").read_text() == "not a port"
+
+
+def test_a_peer_that_sets_its_speed_with_termios2_bother_is_read_at_that_speed(tmp_path: Path) -> None:
+    """ArduPilot SITL sets every serial speed with TCSETS2 + BOTHER (AP_HAL_SITL/UART_utils.cpp): the
+    classic speed field then reads BOTHER, which was taken for a hang-up (baud 0) and every GPS byte of a
+    real ArduSub run was dropped. The peer here does exactly what SITL does, on the port's symlink."""
+    import fcntl
+    import os
+    import struct
+    import termios
+
+    t = opened(tmp_path)
+    clock = FakeClock()
+    t.set_pacing(clock)
+    fd = os.open(t.link, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    try:
+        t2 = struct.Struct("4IB19sII")  # struct termios2 (asm-generic/termbits.h)
+        for rate in (9600, 250000):  # 250000: a rate with no B constant at all
+            f = list(t2.unpack(fcntl.ioctl(fd, 0x802C542A, bytes(t2.size))))  # TCGETS2
+            f[2] = (f[2] & ~termios.CBAUD) | 0o010000  # BOTHER
+            f[-2] = f[-1] = rate
+            fcntl.ioctl(fd, 0x402C542B, t2.pack(*f))  # TCSETS2
+            assert termios.tcgetattr(fd)[5] == 0o010000
+            pump_until(t, lambda r=rate: t.peer_open and t.peer_baud == r, f"the peer's {rate} baud")
+        assert t.send(b"$GNGGA,*00\r\n")
+        clock.t += 10**9
+        t.pump()
+        assert os.read(fd, 100) == b"$GNGGA,*00\r\n"
+    finally:
+        os.close(fd)
+        t.close()
