@@ -44,6 +44,8 @@ ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTH
 HOLD_S = 60.0
 """ALT_HOLD is held this long (ArduSub's seconds) after the dive."""
 HOLD_SETTLE_S = 20.0
+SPEEDUP = os.environ.get("HIL_ARDUSUB_SPEEDUP", "1")
+"""ArduSub's --speedup (lockstep over JSON: the bridge follows; the GCS times its steps on ArduSub's clock)."""
 HOLD_TOL_M = 1.0
 """Depth within this of ALT_HOLD's target from HOLD_SETTLE_S on: filled in from the real run (note2)."""
 
@@ -204,7 +206,7 @@ def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
             assert bridge.poll() is None, (tmp_path / "bridge.log").read_text()[-3000:]
             time.sleep(0.1)
         # the README's command line (start position of the rig, altitude 0: the water surface)
-        sitl = subprocess.Popen([str(ARDUSUB), "--model", "JSON:127.0.0.1", "--speedup", "1", f"-I{n}", "-w",
+        sitl = subprocess.Popen([str(ARDUSUB), "--model", "JSON:127.0.0.1", "--speedup", SPEEDUP, f"-I{n}", "-w",
                                  "--home", f"{LAT},{LON},0,45", "--defaults", f"{parm},{GLIDER_PARM}",
                                  f"--serial3=uart:{run_dir / 'ttyGPS'}:9600",
                                  f"--serial5=uart:{run_dir / 'ttySND'}:4800"],
