@@ -249,7 +249,7 @@ def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
     _kind, rng, _t = seen["range"]
     alt = [b - d for b, d in zip(truth["seabed_depth_m"], truth["depth_m"], strict=True)]
     assert min(alt) - 0.5 < rng < max(alt) + 0.5
-    assert seen.get("armed"), f"ArduSub did not arm; SITL said {seen['statustext'][-10:]}"
+    assert "armed_at_s" in seen, f"ArduSub did not arm; SITL said {seen['statustext'][-10:]}"
     # depth hold on buoyancy alone: see HOLD_TOL_M
     hold = [(t, d) for t, d, mode in seen["depth"] if mode == "ALT_HOLD"]
     assert hold and hold[-1][0] - hold[0][0] >= HOLD_S - 2
