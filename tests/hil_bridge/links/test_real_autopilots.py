@@ -43,11 +43,32 @@ LAT, LON = 47.5, -53.0  # the ardusub-sitl rig's start: ArduSub's --home (altitu
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
 HOLD_S = 60.0
 """ALT_HOLD is held this long (ArduSub's seconds) after the dive."""
-HOLD_SETTLE_S = 20.0
 SPEEDUP = os.environ.get("HIL_ARDUSUB_SPEEDUP", "1")
 """ArduSub's --speedup (lockstep over JSON: the bridge follows; the GCS times its steps on ArduSub's clock)."""
-HOLD_TOL_M = 1.0
-"""Depth within this of ALT_HOLD's target from HOLD_SETTLE_S on: filled in from the real run (note2)."""
+PUMP_RATE_CC_S = 32.0
+"""The glider's pump rate (device_profiles/vehicles/slocum-hybrid.toml ``pump_rate_cc_s``)."""
+HOLD_END_TOL_M = 0.15
+"""Mean depth of the hold's last 10 s within this of the target: it came back (baro noise, ~cm)."""
+
+
+def _parm(path: Path, name: str) -> float:
+    for line in path.read_text().splitlines():
+        f = line.split("#")[0].split()
+        if len(f) == 2 and f[0] == name:
+            return float(f[1])
+    raise KeyError(name)
+
+
+def hold_tolerance_m(v_switch_m_s: float, pump_switch_cc: float, velz_p: float) -> float:
+    """How far past its target a buoyancy-driven glider may go after ALT_HOLD is engaged mid-dive.
+
+    At the switch it sinks at ``v_switch`` with the pump at ``pump_switch`` (the dive's setting). It
+    cannot stop before the pump has come back through neutral, ``|pump_switch| / 32 cc/s`` seconds
+    at the pump's full rate, and ArduSub's velocity loop (``PSC_VELZ_P``, 1/s) asks for that only
+    gradually: its time constant ``1 / PSC_VELZ_P`` adds its own coast. Both at the switch speed
+    bound the overshoot (the real decay is slower than linear, so this is an upper bound), plus 0.1 m
+    for the depth sensor and the EKF."""
+    return abs(v_switch_m_s) * (1.0 / velz_p + abs(pump_switch_cc) / PUMP_RATE_CC_S) + 0.1
 
 
 def _free_instance() -> int:
@@ -243,25 +264,44 @@ def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
     gps = seen.get("gps")
     assert gps is not None, f"no 3D fix in GPS_RAW_INT; SITL said {seen['statustext'][-10:]}"
     assert gps["lat"] / 1e7 == pytest.approx(LAT, abs=1e-3) and gps["lon"] / 1e7 == pytest.approx(LON, abs=1e-3)
-    # its NMEA rangefinder: our DPT/DBT, i.e. the altimeter's range (seabed depth minus depth, +-0.5 m)
+    # its NMEA rangefinder: our DPT/DBT, i.e. the echo sounder's slant range along its beam (seabed
+    # depth minus depth, over cos(pitch) cos(roll): the glider floats 18 deg nose-up at the surface),
+    # within 0.5 m of the truth's within 2 s of ArduSub's message
     truth = _csv(cap / "truth.csv")
     assert "range" in seen, "ArduSub's NMEA rangefinder reported nothing"
-    _kind, rng, _t = seen["range"]
-    alt = [b - d for b, d in zip(truth["seabed_depth_m"], truth["depth_m"], strict=True)]
-    assert min(alt) - 0.5 < rng < max(alt) + 0.5
+    _kind, rng, t_rng = seen["range"]
+    slant = [(b - d) / (math.cos(math.radians(p)) * math.cos(math.radians(r)))
+             for t, b, d, p, r in zip(truth["t_s"], truth["seabed_depth_m"], truth["depth_m"], truth["pitch_deg"],
+                                      truth["roll_deg"], strict=True) if t_rng is None or abs(t - t_rng) <= 2.0]
+    assert slant and min(slant) - 0.5 < rng < max(slant) + 0.5, (rng, min(slant), max(slant))
     assert "armed_at_s" in seen, f"ArduSub did not arm; SITL said {seen['statustext'][-10:]}"
-    # depth hold on buoyancy alone: see HOLD_TOL_M
+    # depth hold on buoyancy alone: within the overshoot the pump and ArduSub's velocity loop allow
+    # (hold_tolerance_m), and back at the target by the end
     hold = [(t, d) for t, d, mode in seen["depth"] if mode == "ALT_HOLD"]
     assert hold and hold[-1][0] - hold[0][0] >= HOLD_S - 2
-    target = hold[0][1]
-    late = [d for t, d in hold if t >= hold[0][0] + HOLD_SETTLE_S]
-    assert late and max(abs(d - target) for d in late) < HOLD_TOL_M, (target, min(late), max(late))
-    # ... and it is the buoyancy that held it: the pump moved, and ArduSub's depth is the glider's
+    t_sw, target = hold[0]
+    before = [(t, d) for t, d, mode in seen["depth"] if mode == "MANUAL" and t >= t_sw - 5.0]
+    v_switch = (before[-1][1] - before[0][1]) / (before[-1][0] - before[0][0])
     act = _csv(cap / "actuators.csv")
+    pump_sw = [p for t, p in zip(act["t_s"], act["achieved_pump_cc"], strict=True) if t <= t_sw][-1]
+    tol = hold_tolerance_m(v_switch, pump_sw, _parm(GLIDER_PARM, "PSC_VELZ_P"))
+    worst = max(abs(d - target) for _t, d in hold)
+    assert worst < tol, (target, worst, tol, v_switch, pump_sw)
+    end = [d for t, d in hold if t >= hold[-1][0] - 10.0]
+    assert abs(sum(end) / len(end) - target) < HOLD_END_TOL_M, (target, end)
+    # ... and it is the buoyancy that held it: the pump moved, and ArduSub's depth is the glider's
     t_hold = [t for t in act["t_s"] if t >= 0]
     pump = [p for t, p in zip(act["t_s"], act["cmd_pump_cc"], strict=True) if t >= 0]
     assert t_hold and max(pump) - min(pump) > 50.0
-    assert abs(truth["depth_m"][-1] - seen["depth"][-1][1]) < 0.5
+    # ArduSub's depth moved as the glider's did over the hold (compared as changes: its relative_alt is
+    # from a home whose altitude it took from a GGA, +-3 m noise per fix: observed offset 1.16 m)
+    def true_depth(t: float) -> float:
+        return min(zip(truth["t_s"], truth["depth_m"], strict=True), key=lambda r: abs(r[0] - t))[1]
+
+    t_end, d_end = hold[-1]
+    assert abs((d_end - target) - (true_depth(t_end) - true_depth(t_sw))) < 0.2
+    assert abs(true_depth(t_sw) - true_depth(t_sw - 60.0) - (target - [d for t, d, _m in seen["depth"]
+                                                                      if t <= t_sw - 60.0][-1])) < 0.3
 
 
 @pytest.mark.skipif(not PX4, reason="HIL_PX4 is not set: no PX4 SITL build directory to run")
