@@ -237,10 +237,15 @@ def test_ardusub_depth_hold_moves_the_buoyancy(sub_runs: list[tuple[dict[str, An
     rows = (tmp / "cap" / "actuators.csv").read_text().splitlines()
     col = rows[0].split(",").index("cmd_pump_cc")
     pump = [float(x.split(",")[col]) for x in rows[1:]]
-    # the glider starts at 0.3 m; ArduSub wants 3 m: its vertical thrusters push down, which the
-    # profile's demixer turns into a pump command toward negative buoyancy
+    ach = rows[0].split(",").index("achieved_pump_cc")
+    achieved = [float(x.split(",")[ach]) for x in rows[1:]]
+    # the glider starts at the surface; ArduSub wants 3 m: its vertical thrusters push down, which the
+    # profile's demixer turns into a pump command toward negative buoyancy, and the pump follows
+    # from its full-buoyant start (+233 cc) at 32 cc/s: in 5 s the glider itself has only settled to its
+    # 0.1 m floating depth
     assert min(pump) < -100.0
-    assert r["last_depth_m"] > 0.3
+    assert min(achieved) < achieved[0] - 100.0
+    assert r["last_depth_m"] > 0.05
 
 
 def test_ardusub_two_runs_are_byte_identical(sub_runs: list[tuple[dict[str, Any], dict[str, Any], Path]]) -> None:
