@@ -249,7 +249,7 @@ def soak(days: float, *, rig: str = SOAK_RIG, faults: Path = SOAK_FAULTS, seed: 
     out["soak_conservation_ok"] = all(r["balance"] == 0 for r in out["soak_conservation"].values())
     m = summary.get("mission") or {}
     out["soak_mission"] = {k: m.get(k) for k in ("laps", "waypoints_reached", "surfacings", "gps_fixes",
-                                                 "gps_timeouts", "early_climbs")}
+                                                 "gps_timeouts", "early_climbs", "early_climbs_t_s")}
     out["soak_fc_hangups"] = {p: st.get("fc_hangups") for p, st in (summary.get("streams") or {}).items()
                               if st.get("fc_hangups")}
     out["soak_error"] = summary.get("error") or ("interrupted (SIGINT): the figures so far" if interrupted else None)
