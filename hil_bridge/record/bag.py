@@ -80,8 +80,6 @@ _MCAP_MESSAGE_FIXED = _MCAP_MESSAGE.size - 9
 # a Chunk record's head (op 0x06): op, length, start, end, uncompressed size, crc, compression (""), data length
 _MCAP_CHUNK_HEAD = struct.Struct("<BQQQQIIQ")
 _MCAP_CHUNK_BYTES = 2**20  # rosbags' McapWriter closes a chunk past this size
-# what a sample the struct packing refuses raises (the recorder then serialises it through rosbags)
-_PACK_ERRORS = PACK_ERRORS
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -505,7 +503,7 @@ class BagRecorder(Peer):
             utc = self.utc(d.t_ns)
             try:
                 out = f.sample(d.sensor, utc, d.sample)
-            except _PACK_ERRORS:  # e.g. a float32 field out of range: rosbags' path (numpy makes it inf)
+            except PACK_ERRORS:  # e.g. a float32 field out of range: rosbags' path (numpy makes it inf)
                 out = self._slow_sample(d.sensor, utc, d.sample)
             for suffix, msgtype, data in out:
                 key = (d.vehicle, d.sensor, suffix)
