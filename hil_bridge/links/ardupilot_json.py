@@ -34,20 +34,28 @@ undo ArduSub's motor mixer (``ardusub-json.toml`` demixes the vectored frame).
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import math
+import os
 import select
+import socket
 import struct
+from collections.abc import Iterator, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
 
 from hil_bridge.errors import ConfigError
+from hil_bridge.links import _json_kernel as jk
+from hil_bridge.links._json_kernel import format_frames
 from hil_bridge.links.autopilot import AutopilotLink, Settings
 from hil_bridge.links.frames import NS, FrameClock, Kinematics, KinematicsBatch
 from hil_bridge.links.mavlink_hil import ChannelMap
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
 from hil_bridge.transports.base import Transport
+from hil_bridge.transports.net import UdpTransport
 from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = [
@@ -97,30 +105,8 @@ def parse_servo_packet(data: bytes) -> ServoPacket | str:
 
 
 def _finite(x: float) -> float:
-    x = float(x)  # a numpy scalar would print as np.float64(...) below
+    x = float(x)
     return x if x - x == 0.0 else 0.0  # NaN and +-inf give NaN
-
-
-_STATE = ('\n{"timestamp":%r,"imu":{"gyro":[%r,%r,%r],"accel_body":[%r,%r,%r]},"position":[%r,%r,%r],'
-          '"velocity":[%r,%r,%r],"attitude":[%r,%r,%r]')
-
-
-def encode_state(timestamp_s: float, k: Kinematics, home_ne: tuple[float, float],
-                 rng_m: float | None) -> bytes:
-    """The JSON reply for one frame (compact separators, framed by newlines).
-
-    Formatted directly: the bytes of ``json.dumps(obj, separators=(",", ":"))`` (both print a float
-    with ``float.__repr__``; the tests compare them), in half the time.
-    """
-    p, v, f, w, a = k.position_ned_m, k.velocity_ned_m_s, k.specific_force_body_m_s2, k.rates_body_rad_s, \
-        k.attitude_rad
-    fin = _finite
-    text = _STATE % (float(timestamp_s), fin(w[0]), fin(w[1]), fin(w[2]), fin(f[0]), fin(f[1]), fin(f[2]),
-                     fin(p[0] - home_ne[0]), fin(p[1] - home_ne[1]), fin(p[2]), fin(v[0]), fin(v[1]), fin(v[2]),
-                     fin(a[0]), fin(a[1]), fin(a[2]))
-    if rng_m is not None:
-        text += f',"rng_1":{fin(rng_m)!r}'
-    return (text + "}\n").encode("ascii")
 
 
 _REPLY_COLUMNS = [16, 17, 18, 19, 20, 21, 0, 1, 2, 3, 4, 5, 9, 10, 11]
@@ -128,25 +114,91 @@ _REPLY_COLUMNS = [16, 17, 18, 19, 20, 21, 0, 1, 2, 3, 4, 5, 9, 10, 11]
 gyro, accel_body, position, velocity, attitude."""
 
 
-def encode_states(timestamps_s: list[float], k: KinematicsBatch, home_ne: tuple[float, float]) -> list[str]:
-    """:func:`encode_state`'s text for many frames at once, without ``rng_1`` and the closing ``}\n``
-    (added per frame): the same values (non-finite as 0.0, position from home) through one numpy pass,
-    then the same ``%r`` formatting (the tests compare the bytes)."""
-    v = k.rows[:, _REPLY_COLUMNS]
-    v[:, 6] -= home_ne[0]
-    v[:, 7] -= home_ne[1]
-    v = np.where(np.isfinite(v), v, 0.0)
-    return [_STATE % (ts, *row) for ts, row in zip(timestamps_s, v.tolist(), strict=True)]
+def encode_states(timestamps_s: Sequence[float], k: KinematicsBatch, home_ne: tuple[float, float],
+                  rng_m: float | None) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]:
+    """The JSON replies of many frames in one compiled call (:func:`~hil_bridge.links._json_kernel.format_frames`):
+    (bytes, offsets), frame i at ``buf[offs[i]:offs[i + 1]]``, each ``"\n" + object + "\n"`` with
+    compact separators, the vectors gyro, accel_body, position (NED from home), velocity, attitude, and
+    ``rng_1`` unless ``rng_m`` is None; the timestamp exact (``repr``), the other numbers to 15
+    significant digits, non-finite as 0.0."""
+    rows = np.ascontiguousarray(k.rows[:, _REPLY_COLUMNS])
+    # exact: repr is the shortest decimal that reads back as the same double
+    ts = np.frombuffer(",".join(map(float.__repr__, timestamps_s)).encode("ascii"), dtype=np.uint8)
+    return format_frames(ts, rows, float(home_ne[0]), float(home_ne[1]), 0.0 if rng_m is None else float(rng_m),
+                         rng_m is not None)
+
+
+def encode_state(timestamp_s: float, k: Kinematics, home_ne: tuple[float, float],
+                 rng_m: float | None) -> bytes:
+    """The JSON reply for one frame: :func:`encode_states` of one row."""
+    one = KinematicsBatch([0], np.concatenate([k.position_ned_m, k.velocity_ned_m_s, k.velocity_body_m_s,
+                                               k.attitude_rad, k.quaternion, k.rates_body_rad_s,
+                                               k.specific_force_body_m_s2, k.accel_ned_m_s2])[None, :])
+    buf, offs = encode_states([float(timestamp_s)], one, home_ne, rng_m)
+    return bytes(buf[offs[0]:offs[1]])
 
 
 class _Frames:
-    """Frames ``j0..j1`` of the cycle just simulated: their times and reply texts, worked out at once
-    (one interpolation call, one formatting pass) when the first of them is answered."""
+    """Frames ``j0..j1`` of the cycle just simulated: their times and replies, worked out at once
+    (one interpolation call, one formatting call) when the first of them is answered. ``alt``: the
+    altimeter sample ``rng_1`` came from (a new one makes the table stale)."""
 
-    __slots__ = ("gen", "j0", "j1", "t_ns", "text")
+    __slots__ = ("alt", "buf", "gen", "j0", "j1", "offs", "t_ns")
 
-    def __init__(self, j0: int, gen: int, t_ns: list[int], text: list[str]) -> None:
-        self.j0, self.j1, self.gen, self.t_ns, self.text = j0, j0 + len(text) - 1, gen, t_ns, text
+    def __init__(self, j0: int, gen: int, t_ns: list[int], buf: npt.NDArray[np.uint8],  # noqa: PLR0917
+                 offs: npt.NDArray[np.int64], alt: object) -> None:
+        self.j0, self.j1, self.gen, self.t_ns, self.buf, self.offs = j0, j0 + len(t_ns) - 1, gen, t_ns, buf, offs
+        self.alt = alt
+
+    def reply(self, i: int) -> bytes:
+        return bytes(self.buf[self.offs[i]:self.offs[i + 1]])
+
+
+class _FastState:
+    """The compiled path's buffers for one socket (:func:`~hil_bridge.links._json_kernel.serve_frames`)."""
+
+    __slots__ = ("addr", "alen", "fd", "last", "pkt", "raw", "res", "sock", "timeout_ms")
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.fd = sock.fileno()
+        self.pkt = np.zeros(2048, np.uint8)
+        self.addr = np.zeros(128, np.uint8)  # struct sockaddr_storage
+        self.alen = np.zeros(1, np.uint32)
+        self.res = np.zeros(5, np.int64)
+        self.raw: bytes | None = None
+        self.last = np.zeros(0, np.uint8)
+        self.timeout_ms = -1
+
+    @contextlib.contextmanager
+    def waiting(self, timeout_ms: int) -> Iterator[None]:
+        """The socket blocking with a receive timeout of ``timeout_ms`` while the compiled loop runs (one
+        ``recvfrom`` per packet instead of ``poll`` and ``recvfrom``), non-blocking again after it, as the
+        transport keeps it. 0: left non-blocking (the loop reads only what is queued)."""
+        if timeout_ms <= 0:
+            yield
+            return
+        if timeout_ms != self.timeout_ms:
+            tv = struct.pack("@ll", timeout_ms // 1000, timeout_ms % 1000 * 1000)  # struct timeval
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, tv)
+            self.timeout_ms = timeout_ms
+        flags = fcntl.fcntl(self.fd, fcntl.F_GETFL)
+        fcntl.fcntl(self.fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
+        try:
+            yield
+        finally:
+            fcntl.fcntl(self.fd, fcntl.F_SETFL, flags)
+
+
+def _sockaddr(addr: npt.NDArray[np.uint8], n: int) -> tuple[str, int] | None:
+    """(host, port) of a ``struct sockaddr_in``/``sockaddr_in6`` (Linux layout), None for another family."""
+    family = int(addr[0]) | int(addr[1]) << 8
+    port = int(addr[2]) << 8 | int(addr[3])
+    if family == socket.AF_INET and n >= 8:
+        return socket.inet_ntop(socket.AF_INET, bytes(addr[4:8])), port
+    if family == socket.AF_INET6 and n >= 24:
+        return socket.inet_ntop(socket.AF_INET6, bytes(addr[8:24])), port
+    return None
 
 
 class JsonSettings:
@@ -162,6 +214,9 @@ class JsonSettings:
         """Wall seconds without a servo packet before SITL counts as gone (the run waits for it)."""
         self.burst_wall_s = s.number("burst_wall_s", 0.02, lo=0.0, hi=1.0)
         """Unpaced modes: how long one service() call may answer frames back to back, waiting on SITL."""
+        self.compiled = s.flag("compiled", True)
+        """Answer the packets that repeat the last one in the compiled loop (:mod:`~hil_bridge.links._json_kernel`);
+        false: every packet through Python (the same bytes and counts, about 5x the CPU per frame)."""
         self.rangefinder = s.flag("rangefinder", True)
         """Send ``rng_1`` from the altimeter; -1 when it has no return (``AP_RangeFinder_SITL``: "negative
         distance means nothing is connected", status NoData)."""
@@ -218,14 +273,18 @@ class ArduPilotJsonLink(AutopilotLink):
         self._home: tuple[float, float] | None = None
         self.rate_hz: int | None = None
         self.frames = 0
+        self.frames_compiled = 0
+        """Of :attr:`frames`, those answered by the compiled path."""
         self._last_pwm: tuple[int, ...] = ()
         self._last_sp: tuple[Any, tuple[str, ...]] = (None, ())
         self._burst_ns = 0
         self._said_waiting = False
         self._frames: _Frames | None = None
+        self._last_raw: bytes | None = None
+        """The last servo packet handled in Python: the compiled path answers the packets that repeat it."""
+        self._fast: _FastState | None = None
         self._gen = 0
         """Bumped when the frame clock is rebased (a new frame rate): the table is stale."""
-        self._rng_cache: tuple[float | None, str] = (None, "}\n")
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -270,26 +329,23 @@ class ArduPilotJsonLink(AutopilotLink):
         if not c.due(j, self._world_ns):
             return
         self._pending = None
-        tab = self._frames
-        if tab is None or tab.gen != self._gen or not tab.j0 <= j <= tab.j1:
-            tab = self._table(j)
+        tab = self._table_at(j)
         i = j - tab.j0
         c.index = j
-        rng: float | None = None
-        if self.cfg.rangefinder and self.altimeter is not None:
-            a = self.altimeter
-            rng = a.range_m if a.valid and math.isfinite(a.range_m) else -1.0
-        last_rng, tail = self._rng_cache
-        if rng is not last_rng:  # (the same sample's float object frame after frame)
-            tail = "}\n" if rng is None else f',"rng_1":{_finite(rng)!r}}}\n'
-            self._rng_cache = (rng, tail)
-        reply = (tab.text[i] + tail).encode("ascii")
+        reply = tab.reply(i)
         self._last_reply = reply
         assert self.port is not None
         if not self.port.send(reply):
             self.counts["dropped_out"] += 1
         self.frames += 1
         self._acked_ns = tab.t_ns[i]
+
+    def _table_at(self, j: int) -> _Frames:
+        """The table holding frame ``j``: the current one while it is valid, else a new one from ``j``."""
+        tab = self._frames
+        if tab is None or tab.gen != self._gen or not tab.j0 <= j <= tab.j1 or tab.alt is not self.altimeter:
+            tab = self._table(j)
+        return tab
 
     def _table(self, j: int) -> _Frames:
         """Frames ``j`` to the last one due at the simulated time, worked out at once (:class:`_Frames`)."""
@@ -300,7 +356,12 @@ class ArduPilotJsonLink(AutopilotLink):
         k = self.interp.at_frames(n0, step, count, den)
         dn = den * NS
         ts = [(n0 + m * step) / dn for m in range(count)]  # correctly rounded, as FrameClock.time_s
-        tab = _Frames(j, self._gen, k.t_ns, encode_states(ts, k, self._home or (0.0, 0.0)))
+        alt = self.altimeter
+        rng: float | None = None
+        if self.cfg.rangefinder and alt is not None:
+            rng = alt.range_m if alt.valid and math.isfinite(alt.range_m) else -1.0
+        buf, offs = encode_states(ts, k, self._home or (0.0, 0.0), rng)
+        tab = _Frames(j, self._gen, k.t_ns, buf, offs, alt)
         self._frames = tab
         return tab
 
@@ -360,21 +421,38 @@ class ArduPilotJsonLink(AutopilotLink):
     def service(self, t_ns: int) -> None:
         """Answer SITL's servo packets. In the unpaced modes, while the next frame still falls in the
         simulated cycle, wait here on the socket for SITL's next packet (at most ``burst_wall_s`` per
-        call): SITL sends it right after our reply, and a trip through the run loop's select (which
-        services every peer) between two frames costs more than the frame."""
+        wait): SITL sends it right after our reply, and a trip through the run loop's select (which
+        services every peer) between two frames costs more than the frame. The frames of a cycle whose
+        packets repeat the last one (:mod:`~hil_bridge.links._json_kernel`) are answered by one
+        compiled call; any other packet comes back here."""
         p = self.port
         if p is None:
             return
         deadline = 0
+        # the compiled path reads the socket itself: only a bare UDP transport (no tap, recorder or
+        # fault wrapper between, which must see every datagram) that answers whoever sent
+        fast = self.cfg.compiled and isinstance(p, UdpTransport) and type(p) is UdpTransport and p.replies_to_sender
         while True:
             self._read(p, t_ns)
             c = self.clock
-            if (not self._burst_ns or self._pending is not None or self._gone or not self.frames or c is None
+            if (self._pending is not None or self._gone or not self.frames or c is None
                     or self._world_ns is None or not c.due(c.index + 1, self._world_ns)):
                 break
             now = self.wall_ns()
             if not deadline:
                 deadline = now + self._burst_ns
+            if fast and self._last_raw is not None and self._last_count is not None:
+                assert isinstance(p, UdpTransport)
+                outcome, data = self._serve(p, c, -(-max(0, deadline - now) // 1_000_000))
+                if outcome == jk.PACKET and data is not None:
+                    self._handle(data, t_ns)
+                elif outcome == jk.TIMEOUT:
+                    break
+                elif outcome == jk.ERROR:
+                    fast = False  # the Python read sees the socket's error (it knows which to ignore)
+                continue
+            if not self._burst_ns:
+                break
             fd = p.fileno()
             if now >= deadline or fd is None or not select.select([fd], [], [], (deadline - now) / 1e9)[0]:
                 break
@@ -384,23 +462,82 @@ class ArduPilotJsonLink(AutopilotLink):
             self.counts["vanished"] += 1
             self.events.append(f"t={t_ns / 1e9:.3f}s: no servo packet for {self.cfg.vanish_s:g} s: SITL gone")
 
+    def _serve(self, p: UdpTransport, c: FrameClock, timeout_ms: int) -> tuple[int, bytes | None]:
+        """Frames from ``c.index + 1`` to the table's last, in one compiled call (module docstring);
+        the counters, the clock and the transport's statistics then move as if each had come through
+        :meth:`_handle`. Returns the outcome and the packet it stopped at, if any."""
+        sock = p.sock
+        raw = self._last_raw
+        assert sock is not None and raw is not None and self._last_count is not None
+        fd = sock.fileno()
+        j = c.index + 1
+        tab = self._table_at(j)
+        i0 = j - tab.j0
+        f = self._fast
+        if f is None or f.sock is not sock:
+            f = self._fast = _FastState(sock)
+        if f.raw is not raw:
+            f.raw, f.last = raw, np.frombuffer(raw, dtype=np.uint8)
+        with f.waiting(timeout_ms):
+            outcome = jk.serve_frames(fd, timeout_ms > 0, i0, tab.j1 - tab.j0 + 1, tab.buf, tab.offs, f.last,
+                                      self._last_count + 1, f.pkt, f.addr, f.alen, f.res)
+        k, last_count, sent, refused, got = (int(x) for x in f.res)
+        if k:
+            sp, clamped = self._last_sp
+            self.counts["packets"] += k
+            if sp is None:
+                self.counts["commands_rejected"] += k
+            else:
+                if clamped:
+                    self.counts["commands_clamped"] += k
+                self.counts["commands"] += k
+                self.command(c.time_ns(j + k - 2), sp)  # the last packet came while frame j + k - 2 was the latest
+            c.index = j + k - 1
+            self.frames += k
+            self.frames_compiled += k
+            self._acked_ns = tab.t_ns[i0 + k - 1]
+            self._last_count = last_count
+            self._last_reply = tab.reply(i0 + k - 1)
+            self._last_packet_wall = self.wall_ns()
+            p.peer = _sockaddr(f.addr, int(f.alen[0])) or p.peer
+            st = p.stats
+            st.messages_in += k
+            st.bytes_in += k * len(raw)
+            st.messages_out += k - refused
+            st.bytes_out += sent
+            if refused:
+                for _ in range(refused):
+                    p.drop(0, "send failed")
+                self.counts["dropped_out"] += refused
+        if outcome != jk.PACKET:
+            return outcome, None
+        p.stats.messages_in += 1  # the packet handed back, as the transport's recv counts it
+        p.stats.bytes_in += got
+        p.peer = _sockaddr(f.addr, int(f.alen[0])) or p.peer
+        return outcome, bytes(f.pkt[:got])
+
     def _read(self, p: Transport[Any], t_ns: int) -> None:
         while True:
             data = p.recv()
             if data is None:
                 return
-            got = parse_servo_packet(data)
-            if isinstance(got, str):
-                self.counts[got] += 1
-                continue
-            self._last_packet_wall = self.wall_ns()
-            if self._gone:
-                self._gone = False
-                self._said_waiting = False
-                self.events.append(f"t={t_ns / 1e9:.3f}s: SITL is back")
-            self._packet(got, t_ns)
-            if self._pending is None:
+            self._handle(data, t_ns)
+            if self._pending is None and self._last_raw is data:
                 return  # answered: SITL sends its next packet only now (another read would find nothing)
+
+    def _handle(self, data: bytes, t_ns: int) -> None:
+        """One datagram from SITL (the transport's statistics already count it)."""
+        got = parse_servo_packet(data)
+        if isinstance(got, str):
+            self.counts[got] += 1
+            return
+        self._last_packet_wall = self.wall_ns()
+        if self._gone:
+            self._gone = False
+            self._said_waiting = False
+            self.events.append(f"t={t_ns / 1e9:.3f}s: SITL is back")
+        self._packet(got, t_ns)
+        self._last_raw = data
 
     def holds(self, t_ns: int) -> Hold | None:
         c = self.clock
@@ -425,7 +562,8 @@ class ArduPilotJsonLink(AutopilotLink):
     def summary(self) -> dict[str, Any]:
         return self.run_summary({
             "kind": "ardupilot_json", "port": self.address,
-            "frame_rate_hz": self.rate_hz, "frames": self.frames})
+            "frame_rate_hz": self.rate_hz, "frames": self.frames,
+            "frames_compiled": self.frames_compiled})
 
 
 def make_link(spec: Any, fc: Any) -> ArduPilotJsonLink:

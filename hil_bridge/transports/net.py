@@ -119,6 +119,16 @@ class UdpTransport(Transport[bytes]):
     def fileno(self) -> int | None:
         return self._sock.fileno() if self._sock is not None else None
 
+    @property
+    def sock(self) -> socket.socket | None:
+        """The open socket (for a compiled reader that calls the C library on its descriptor), else None."""
+        return self._sock
+
+    @property
+    def replies_to_sender(self) -> bool:
+        """A server that answers whoever sent last (no fixed ``peer``)."""
+        return self._reply_to_sender
+
     def _open(self) -> None:
         if self.listen:
             local = self.host
