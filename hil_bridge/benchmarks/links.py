@@ -12,7 +12,11 @@
   PROCESS over TCP: every step is a round trip between two processes;
 * ``rtf_ardupilot_json_<rate>hz``: the same for ``ardusub-sitl`` against
   :class:`~hil_bridge.links.scripted_peers.ScriptedArduSub` sending servo packets at ``rate`` (one
-  UDP round trip per frame).
+  UDP round trip per frame);
+* ``rtf_ardupilot_json_<rate>hz_compiled_peer`` (250, 400 and ArduSub's 1200 Hz): the same against
+  :func:`~hil_bridge.links.scripted_peers.compiled_sitl`, constant servo packets from a compiled loop
+  (a few us per frame: the Python peer costs more per frame than the bridge, so it set the speed),
+  with ``ardupilot_bridge_cpu_us_per_frame_<rate>hz_compiled_peer``.
 
 Each round trip is two process wake-ups; on a machine shared with other work the wall figure is
 mostly the scheduler's. So the CPU side is reported too: ``*_bridge_cpu_us_per_<step|frame>`` is the
@@ -129,7 +133,7 @@ def _step_us(cycles: int, clock: Any = time.perf_counter) -> float:
     return round(statistics.median(runs), 2)
 
 
-def _rig_run(which: str, rate_hz: int, sim_s: float) -> dict[str, float]:
+def _rig_run(which: str, rate_hz: int, sim_s: float, *, compiled_peer: bool = False) -> dict[str, float]:
     """``hil-bridge run px4-sitl`` / ``ardusub-sitl`` in this process (the run loop, the 6-DOF world, the
     rig's instrument ptys) against the scripted autopilot in its own process; figures over the run
     after its first control cycle (PX4's boot step, the kernels' first call)."""
@@ -154,7 +158,8 @@ def _rig_run(which: str, rate_hz: int, sim_s: float) -> dict[str, float]:
         url, peer = f"tcp://127.0.0.1:{port}?listen", ["px4", "--port", str(port)]
     else:
         url = f"udp://127.0.0.1:{port}?listen"
-        peer = ["ardusub", "--port", str(port), "--rate", str(rate_hz), "--frames", str(round((sim_s + 1) * rate_hz))]
+        peer = ["ardusub", "--port", str(port), "--rate", str(rate_hz), "--frames", str(round((sim_s + 1) * rate_hz)),
+                *(["--compiled", "--reply-timeout", "0.1"] if compiled_peer else [])]
     rig = dataclasses.replace(rig, flight_computer=dataclasses.replace(fc, profile=prof, port=url))
     marks: list[tuple[int, float, float]] = []
 
@@ -202,4 +207,10 @@ def run(quick: bool) -> dict[str, Any]:
             out[f"rtf_{short}_bridge_bound_{rate}hz"] = f["bridge_bound_rtf"]
             out[f"{short}_peer_cpu_us_per_{unit}_{rate}hz"] = f["peer_cpu_us"]
             out[f"rtf_{short}_peer_bound_{rate}hz"] = f["peer_bound_rtf"]
+    # ArduPilot against a compiled SITL stand-in (a Python peer costs more per frame than the bridge):
+    # what the bridge itself allows, at the benchmark's rates and at ArduSub's own 1200 Hz
+    for rate in (250, 400, 1200):
+        f = _rig_run("ardusub", rate, sim_s * (3 if rate == 1200 else 1), compiled_peer=True)
+        out[f"rtf_ardupilot_json_{rate}hz_compiled_peer"] = f["rtf"]
+        out[f"ardupilot_bridge_cpu_us_per_frame_{rate}hz_compiled_peer"] = f["bridge_cpu_us"]
     return out

@@ -36,7 +36,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit, types
 
-__all__ = ["DONE", "ERROR", "PACKET", "TIMEOUT", "format_frames", "format_number", "serve_frames"]
+__all__ = ["DONE", "ERROR", "PACKET", "TIMEOUT", "format_frames", "format_number", "serve_frames", "sitl_client"]
 
 DONE, TIMEOUT, PACKET, ERROR = 0, 1, 2, 3
 """:func:`serve_frames` outcomes: every frame answered; no packet within the timeout; an unusual packet
@@ -302,3 +302,48 @@ def serve_frames(fd: int, wait: bool, i0: int, i1: int, out: npt.NDArray[np.uint
     res[3] = refused
     res[4] = got
     return outcome
+
+
+@njit(nogil=True, cache=True)
+def sitl_client(fd: int, frames: int, rate_hz: int, pkt: npt.NDArray[np.uint8], dest: npt.NDArray[np.uint8],
+                dest_len: int, buf: npt.NDArray[np.uint8], res: npt.NDArray[np.int64]) -> int:  # pragma: no cover
+    """The benchmark's SITL stand-in, as cheap as a client can be: for frame_count 0 .. frames - 1, send
+    ``pkt`` (a servo packet; its count bytes 4:8 and rate 2:4 set here) to ``dest`` and wait for the
+    reply (``fd`` blocking with a receive timeout); a timeout re-sends the same frame, as SITL does.
+    A reply must be a JSON line (``\\n{`` ... ``}\\n``). ``res`` receives [frames answered, timeouts,
+    replies that were not JSON lines, reply bytes]. Returns 0, or -1 after 10 timeouts in a row."""
+    pkt[2] = rate_hz & 0xFF
+    pkt[3] = (rate_hz >> 8) & 0xFF
+    answered = 0
+    timeouts = 0
+    bad = 0
+    nbytes = 0
+    row = 0
+    c = 0
+    src = np.zeros(128, np.uint8)
+    slen = np.zeros(1, np.uint32)
+    while c < frames:
+        pkt[4] = c & 0xFF
+        pkt[5] = (c >> 8) & 0xFF
+        pkt[6] = (c >> 16) & 0xFF
+        pkt[7] = (c >> 24) & 0xFF
+        _sendto(fd, pkt.ctypes, pkt.shape[0], 0, dest.ctypes, dest_len)
+        slen[0] = 128
+        got = _recvfrom(fd, buf.ctypes, buf.shape[0], 0, src.ctypes, slen.ctypes)
+        if got < 0:
+            timeouts += 1
+            row += 1
+            if row >= 10:
+                break
+            continue
+        row = 0
+        if got < 4 or buf[0] != 10 or buf[1] != 123 or buf[got - 2] != 125 or buf[got - 1] != 10:
+            bad += 1
+        nbytes += got
+        answered += 1
+        c += 1
+    res[0] = answered
+    res[1] = timeouts
+    res[2] = bad
+    res[3] = nbytes
+    return 0 if c >= frames else -1

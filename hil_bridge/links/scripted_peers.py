@@ -359,6 +359,55 @@ def ardusub_report(s: ScriptedArduSub) -> dict[str, object]:
             "rng_m": [x.rng for x in r[:: max(1, len(r) // 50)]], "replies_sha256": _digest(s.raw_replies)}
 
 
+def compiled_sitl(port: int, frames: int, rate_hz: int, *, connect_timeout_s: float = 60.0,
+                  reply_timeout_s: float = 1.0) -> dict[str, object]:
+    """A SITL stand-in for the benchmarks, its loop compiled (:func:`~hil_bridge.links._json_kernel.sitl_client`):
+    constant servo packets (16 channels at 1500 us), one per reply, so that the bridge, not the peer,
+    sets the speed; a frame unanswered for ``reply_timeout_s`` is re-sent, and 10 in a row end it (the
+    bridge ended its run: ``ended`` says so). Report: frames, wall seconds, frames per second, timeouts,
+    replies not JSON lines."""
+    import numpy as np
+
+    from hil_bridge.links import _json_kernel as jk
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    try:
+        pkt = np.frombuffer(struct.pack("<HHI16H", 18458, rate_hz, 0, *([1500] * 16)), dtype=np.uint8).copy()
+        addr = np.zeros(16, np.uint8)  # struct sockaddr_in: family, port (network order), IPv4 address
+        addr[0:2] = np.frombuffer(struct.pack("<H", socket.AF_INET), np.uint8)
+        addr[2:4] = np.frombuffer(struct.pack(">H", port), np.uint8)
+        addr[4:8] = np.frombuffer(socket.inet_aton("127.0.0.1"), np.uint8)
+        buf = np.zeros(4096, np.uint8)
+        res = np.zeros(4, np.int64)
+        # the first frame through Python, re-sent until the bridge answers (it may still be starting)
+        sock.settimeout(0.5)
+        t_end = time.monotonic() + connect_timeout_s
+        first = struct.pack("<HHI16H", 18458, rate_hz, 0, *([1500] * 16))
+        while True:
+            sock.sendto(first, ("127.0.0.1", port))
+            try:
+                sock.recv(4096)
+                break
+            except TimeoutError:
+                if time.monotonic() > t_end:
+                    return {"error": f"no reply from 127.0.0.1:{port} in {connect_timeout_s:g} s"}
+        sock.setblocking(True)
+        us = max(1000, round(reply_timeout_s * 1e6))
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", us // 1_000_000, us % 1_000_000))
+        pkt[4:8] = 0
+        w0 = time.perf_counter()
+        ok = jk.sitl_client(sock.fileno(), frames, rate_hz, pkt, addr, 16, buf, res)
+        wall = time.perf_counter() - w0
+    finally:
+        sock.close()
+    n = int(res[0])
+    return {"frames": n, "wall_s": wall, "frames_per_s": n / wall if wall > 0 else 0.0, "timeouts": int(res[1]),
+            "bad_replies": int(res[2]), "reply_bytes": int(res[3]),
+            "ended": None if ok == 0 else f"no reply in 10 x {reply_timeout_s:g} s after {n + 1} frames",
+            "error": None}
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m hil_bridge.links.scripted_peers {px4,ardusub} --port N ...``: one scripted autopilot in
     its own process against a running bridge (``hil-bridge run px4-sitl`` / ``ardusub-sitl``), a JSON
@@ -391,6 +440,9 @@ def main(argv: list[str] | None = None) -> int:
     js.add_argument("--vanish-at", type=int)
     js.add_argument("--vanish-s", type=float, default=0.0)
     js.add_argument("--servo32", action="store_true")
+    js.add_argument("--compiled", action="store_true",
+                    help="benchmark client: constant packets from a compiled loop (only --port/--frames/--rate)")
+    js.add_argument("--reply-timeout", type=float, default=1.0, help="--compiled: re-send a frame after this long")
     for p in (px, js):
         p.add_argument("--connect-timeout", type=float, default=60.0, help="how long to wait for the bridge")
         p.add_argument("--report", type=Path, help="write the JSON report here (default: stdout)")
@@ -402,6 +454,9 @@ def main(argv: list[str] | None = None) -> int:
                          connect_timeout_s=a.connect_timeout, garbage_every=a.garbage_every)
         p4.run()
         report = px4_report(p4)
+    elif a.compiled:
+        report = compiled_sitl(a.port, a.frames, a.rate, connect_timeout_s=a.connect_timeout,
+                               reply_timeout_s=a.reply_timeout)
     else:
         s = ScriptedArduSub(a.port, ArduSubScript(
             frames=a.frames, rate_hz=a.rate, restart_at=a.restart_at, rate_change_at=a.rate_change_at,

@@ -279,3 +279,19 @@ def test_ardusub_that_restarts_and_vanishes_is_counted(tmp_path: Path) -> None:
     # the physics' timeline went on across both: no frame lost, none answered twice
     assert s["sim_seconds"] == 3.6  # whole control cycles of 0.2 s
     assert s["links"]["ardupilot"]["frames"] == round(3.6 * FRAMES_PER_S) and r["stale_replies"] == 0
+
+
+def test_the_benchmarks_compiled_sitl_client_is_answered_by_the_compiled_frame_loop(tmp_path: Path) -> None:
+    """``scripted_peers ardusub --compiled`` (the links benchmark's SITL stand-in, its loop compiled)
+    against ``hil-bridge run ardusub-sitl`` in another process: every frame answered with a JSON line,
+    none re-sent, and the bridge answered nearly all of them in its compiled loop (constant PWM)."""
+    port = _free_port(socket.SOCK_DGRAM)
+    rig = _rig(tmp_path, "ardusub-sitl", f"udp://127.0.0.1:{port}?listen")
+    s, r, proc = _fly(tmp_path, rig, ["ardusub", "--compiled", "--port", str(port), "--frames",
+                                      str(3 * FRAMES_PER_S), "--reply-timeout", "0.2"], "--duration", "2s")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    link = s["links"]["ardupilot"]
+    # the bridge ends its run at 2 s: the client sees every frame until then answered, then silence
+    assert r["error"] is None and r["ended"] is not None and r["bad_replies"] == 0
+    assert r["frames"] == link["frames"] >= 2 * FRAMES_PER_S and r["timeouts"] == 10
+    assert link["frames_compiled"] >= link["frames"] - 2 * round(link["frames"] / (FRAMES_PER_S * 0.2))
