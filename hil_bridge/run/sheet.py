@@ -70,4 +70,29 @@ def rig_sheet(rig: Rig, addresses: Mapping[str, str] | None = None) -> str:
                          f"+ {m.offset:g}")
         if fc.loopback:
             lines.append("    (the loopback flight computer flies this rig)")
+    lines += _telemetry_lines(rig)
+    if rig.replay_map:
+        lines += ["", "  replay map (a bag's topic -> the instrument that re-encodes it):"]
+        lines += [f"    {topic} -> {inst}" for topic, inst in sorted(rig.replay_map.items())]
     return "\n".join(lines)
+
+
+def _telemetry_lines(rig: Rig) -> list[str]:
+    """The ``[telemetry]`` table as the run would use it (the command line's --zenoh/--foxglove still win)."""
+    t = rig.telemetry
+    if not t.zenoh and t.foxglove_port is None:
+        return []
+    out = ["", "  telemetry:"]
+    if t.zenoh:
+        where = f"listening on {t.listen or 'tcp/127.0.0.1:17447'}" if t.mode == "peer" else "client"
+        if t.connect:
+            where += f", connecting to {', '.join(t.connect)}"
+        out.append(f"    zenoh {t.mode} {where}{', scouting' if t.scout else ''}: keys hil/{t.name or rig.name}/..., "
+                   f"states at {t.state_rate_hz:g} Hz{', CDR copies' if t.cdr else ''}")
+        if t.ros2_domain is not None:
+            out.append(f"    ROS 2 topics as rmw_zenoh lays them out, domain {t.ros2_domain}")
+        if t.track:
+            out.append(f"    tracks other bridges' vehicles: {', '.join(t.track)}")
+    if t.foxglove_port is not None:
+        out.append(f"    Foxglove live view on ws://{t.foxglove_host}:{t.foxglove_port}")
+    return out
