@@ -521,23 +521,25 @@ class ArduPilotJsonLink(AutopilotLink):
             data = p.recv()
             if data is None:
                 return
-            self._handle(data, t_ns)
-            if self._pending is None and self._last_raw is data:
+            if self._handle(data, t_ns) and self._pending is None:
                 return  # answered: SITL sends its next packet only now (another read would find nothing)
 
-    def _handle(self, data: bytes, t_ns: int) -> None:
-        """One datagram from SITL (the transport's statistics already count it)."""
+    def _handle(self, data: bytes, t_ns: int) -> bool:
+        """One datagram from SITL (the transport's statistics already count it); whether it was a servo packet."""
         got = parse_servo_packet(data)
         if isinstance(got, str):
             self.counts[got] += 1
-            return
+            return False
         self._last_packet_wall = self.wall_ns()
         if self._gone:
             self._gone = False
             self._said_waiting = False
             self.events.append(f"t={t_ns / 1e9:.3f}s: SITL is back")
         self._packet(got, t_ns)
-        self._last_raw = data
+        # what the compiled loop compares with: a packet whose PWM gave the cached setpoints (a re-sent
+        # frame with other PWM would not have)
+        self._last_raw = data if got.pwm == self._last_pwm else None
+        return True
 
     def holds(self, t_ns: int) -> Hold | None:
         c = self.clock
