@@ -26,6 +26,14 @@ time falls in the cycle already simulated is answered at once from the interpola
 frame beyond it waits until the loop has simulated the next cycle (with the setpoints from the PWM
 of the latest frame). 1200 Hz and a 0.2 s cycle: 240 frames per cycle, exactly.
 
+The frames of a cycle whose servo packets repeat the last one handled here (the expected next
+frame_count, the same size, magic, rate and PWM, so the same setpoints) are answered by one compiled
+call (:mod:`hil_bridge.links._json_kernel`: ``recvfrom``/``sendto`` from numba, the GIL released);
+anything else comes back to the Python path below, which handles it as it handles every packet with
+``[ardupilot] compiled = false``. Against ArduSub SITL nearly every frame takes the compiled loop (its
+PWM changes far slower than its 1200 Hz frames). A tap, recorder or fault wrapper on the port keeps
+every datagram in Python (they must see each one).
+
 PWM to the glider (``[ardupilot]`` of the profile): a mapping field is a raw ``servoN`` (us) or a
 named axis ``sum(weight * (pwm - pwm_neutral) / pwm_half_range)`` over servos, so the profile can
 undo ArduSub's motor mixer (``ardusub-json.toml`` demixes the vectored frame).
