@@ -36,7 +36,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit, types
 
-__all__ = ["DONE", "ERROR", "PACKET", "TIMEOUT", "format_frames", "format_number", "serve_frames", "sitl_client"]
+__all__ = ["DONE", "ERROR", "PACKET", "TIMEOUT", "format_frames", "format_number", "serve_frames", "sitl_client",
+           "warm"]
 
 DONE, TIMEOUT, PACKET, ERROR = 0, 1, 2, 3
 """:func:`serve_frames` outcomes: every frame answered; no packet within the timeout; an unusual packet
@@ -233,6 +234,14 @@ def format_frames(ts: npt.NDArray[np.uint8], rows: npt.NDArray[np.float64], home
             pos = _put(out, pos, _END)
     offs[n] = pos
     return out, offs
+
+
+def warm() -> None:
+    """Load (or, once after an install, compile: about 8 s) the two link kernels before SITL's first packet."""
+    format_frames(np.frombuffer(b"0.0", np.uint8), np.zeros((1, 15)), 0.0, 0.0, 0.0, False)
+    z = np.zeros(64, np.uint8)
+    serve_frames(-1, False, 0, 0, z, np.zeros(1, np.int64), z[:40], 0, z, z, np.zeros(1, np.uint32),
+                 np.zeros(5, np.int64))  # no frames: returns at once, no call into the C library
 
 
 def format_number(x: float) -> str:

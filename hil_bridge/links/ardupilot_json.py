@@ -48,6 +48,7 @@ import os
 import select
 import socket
 import struct
+import threading
 from collections.abc import Iterator, Sequence
 from typing import Any, ClassVar
 
@@ -301,6 +302,14 @@ class ArduPilotJsonLink(AutopilotLink):
         self.address = self.port.address
         """Where the link listens (host:port as bound), for the summary."""
         self.clock = FrameClock(ctx.t0_ns)
+        timer = threading.Timer(1.5, ctx.log, args=(f"{self.name}: compiling the JSON link's kernels, once after an "
+                                                    "install (about 8 s; SITL re-sends its first packet meanwhile)",))
+        timer.daemon = True
+        timer.start()
+        try:
+            jk.warm()
+        finally:
+            timer.cancel()
         # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
         self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
         ctx.log(f"{self.name}: ArduPilot JSON physics on udp {self.port.address} (waiting for SITL's servo packets)")
