@@ -330,7 +330,16 @@ def _invert6(M, out):  # type: ignore[no-untyped-def]
 def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-untyped-def]
     """Mass, centre of gravity and the inverse of M = M_RB + M_A for the current actuator positions.
 
-    ``mp`` receives [m, x_cg, y_cg, z_cg, Ixx, Iyy, Izz, cos(rudder), sin(rudder)].
+    ``mp`` receives [m, x_cg, y_cg, z_cg, Ixx, Iyy, Izz, cos(rudder), sin(rudder)]. Allocates M; the
+    integrator calls :func:`_mass_props_into` with a scratch M of its own instead.
+    """
+    _mass_props_into(P, pump_cc, battery_m, rudder_rad, np.empty((6, 6)), Minv, mp)
+
+
+@njit(cache=True, error_model="numpy")
+def _mass_props_into(P, pump_cc, battery_m, rudder_rad, M, Minv, mp):  # type: ignore[no-untyped-def]
+    """:func:`mass_props` with M = M_RB + M_A built in the caller's scratch ``M`` [6, 6] (overwritten):
+    a step whose actuators move then allocates nothing.
 
     * Variable mass (spec; Choi et al. 2022): m = m_h + m_s + m_w, m_w = m_w0 - rho V_p.
     * CG moves with battery and ballast water; the water column, filled from its fixed forward end,
@@ -358,7 +367,9 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
     b = P[P_B]
     ixx = P[P_K_IXX] * m * b * b
     iyy = P[P_K_IYY] * m * (a * a + b * b)
-    M = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(6):
+            M[i, j] = 0.0
     M[0, 0] = m + P[P_A_U]
     M[1, 1] = m + P[P_A_V]
     M[2, 2] = m + P[P_A_W]
@@ -685,6 +696,7 @@ def run_6dof(  # type: ignore[no-untyped-def]
     the previous step's end derivative when the actuators did not move (FSAL-style caching: the same
     numbers, one evaluation fewer). Actuators are held constant across a step (zero-order hold at the step start).
     """
+    M = np.empty((6, 6))  # scratch of _mass_props_into
     Minv = np.empty((6, 6))
     mp = np.empty(9)
     k1 = np.empty(12)
@@ -694,7 +706,7 @@ def run_6dof(  # type: ignore[no-untyped-def]
     xt = np.empty(12)
     aux = np.empty(5)
     have_k1 = False
-    mass_props(P, act[0], act[1], act[2], Minv, mp)
+    _mass_props_into(P, act[0], act[1], act[2], M, Minv, mp)
     t_ns = t0_ns
     h2 = 0.5 * dt
     h6 = dt / 6.0
@@ -706,7 +718,7 @@ def run_6dof(  # type: ignore[no-untyped-def]
             sp[2] = sched[k, 2]
         moved = _step_actuators(act, sp, lim, direct, dt)
         if moved:
-            mass_props(P, act[0], act[1], act[2], Minv, mp)
+            _mass_props_into(P, act[0], act[1], act[2], M, Minv, mp)
         if moved or not have_k1:
             _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
         for i in range(12):
