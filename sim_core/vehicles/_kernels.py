@@ -264,6 +264,17 @@ def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, error_model="numpy")
+def _actuators_for_step(k, act, sp, lim, direct, dt, sched):  # type: ignore[no-untyped-def]
+    """Step k's actuators: its schedule row as the setpoints (when there is a schedule), then
+    :func:`_step_actuators`; True if any actuator moved."""
+    if sched.shape[0] > 0:
+        sp[0] = sched[k, 0]
+        sp[1] = sched[k, 1]
+        sp[2] = sched[k, 2]
+    return _step_actuators(act, sp, lim, direct, dt)
+
+
+@njit(cache=True, error_model="numpy")
 def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     """Thrust along body x (N) and electrical power (W) for a thruster command at relative speed u_rel.
 
@@ -694,7 +705,8 @@ def run_6dof(  # type: ignore[no-untyped-def]
     would have to be switched off for the fixed simulation clock; at 0.2 s the position error after an
     hour of dives and climbs is ~0.1 mm against DOP853 (``hil-bridge bench``). The first stage reuses
     the previous step's end derivative when the actuators did not move (FSAL-style caching: the same
-    numbers, one evaluation fewer). Actuators are held constant across a step (zero-order hold at the step start).
+    numbers, one evaluation fewer), and an unrecorded end derivative that a moving actuator would
+discard is not computed. Actuators are held constant across a step (zero-order hold at the step start).
     """
     M = np.empty((6, 6))  # scratch of _mass_props_into
     Minv = np.empty((6, 6))
@@ -705,21 +717,17 @@ def run_6dof(  # type: ignore[no-untyped-def]
     k4 = np.empty(12)
     xt = np.empty(12)
     aux = np.empty(5)
-    have_k1 = False
     _mass_props_into(P, act[0], act[1], act[2], M, Minv, mp)
     t_ns = t0_ns
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    ns = sched.shape[0]
+    moved = False
+    if n > 0:
+        moved = _actuators_for_step(0, act, sp, lim, direct, dt, sched)
     for k in range(n):
-        if ns > 0:
-            sp[0] = sched[k, 0]
-            sp[1] = sched[k, 1]
-            sp[2] = sched[k, 2]
-        moved = _step_actuators(act, sp, lim, direct, dt)
         if moved:
             _mass_props_into(P, act[0], act[1], act[2], M, Minv, mp)
-        if moved or not have_k1:
+        if moved or k == 0:
             _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
         for i in range(12):
             xt[i] = x[i] + h2 * k1[i]
@@ -741,11 +749,15 @@ def run_6dof(  # type: ignore[no-untyped-def]
             st[1] += 1.0
         st[0] = 1.0 if touching else 0.0
         t_ns += dt_ns
-        # end-of-step derivative: recorded as nu_dot and reused as the next step's first stage
-        _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
-        have_k1 = True
-        act[3] = aux[0]
-        act[4] = aux[1]
+        # The end-of-step derivative is the recorded nu_dot, the thruster's act[3:5] and the next step's
+        # first stage when the next step's actuators hold still. Unrecorded and followed by a step whose
+        # actuators move, it would be thrown away, so it is skipped then (the next step's actuators are
+        # moved first to know); a call's last step always computes it, for act[3:5] at return.
+        last = k == n - 1
+        if rec or last:
+            _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
+            act[3] = aux[0]
+            act[4] = aux[1]
         if rec:
             o_t[k] = t_ns
             for i in range(6):
@@ -758,6 +770,13 @@ def run_6dof(  # type: ignore[no-untyped-def]
             for i in range(5):
                 o_act[k, i] = act[i]
             o_con[k] = touching
+        if not last:
+            moved = _actuators_for_step(k + 1, act, sp, lim, direct, dt, sched)
+            if not rec and not moved:
+                # act[5] and the mass properties are those of this step: the same derivative as above
+                _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
+                act[3] = aux[0]
+                act[4] = aux[1]
     return t_ns
 
 
