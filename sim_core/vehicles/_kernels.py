@@ -10,6 +10,15 @@ code computes exactly what this source says. ``error_model="numpy"`` makes a flo
 give IEEE inf/nan instead of raising: the same numbers, without a zero test and an exception path
 at every division (about 30 % of a step's cost); divisions that can meet a zero are guarded.
 
+The helpers of a 6-DOF step that neither allocate nor return an array (``_deriv``, ``_thrust``,
+``_contact``, ``_step_actuators``, ``_actuators_for_step``, ``_mass_props_into``, ``_invert6``) are
+compiled with ``_nrt=False``: no reference counting of their array arguments, which the caller keeps
+alive. Numba otherwise increments and decrements the counts of several arguments at every call (five
+pairs per derivative), each a locked atomic instruction that also stalls the pipeline; in a fleet
+every glider's rows are views of one array, so both threads would hit the same counts. Numba does the
+same in its own hot helpers (``numba/cpython/unicode.py``, "Disable RefCt for performance"). The
+arithmetic is untouched: 11 % fewer instructions per step, 12-20 % faster (issue 15's note).
+
 Units: SI throughout (m, s, kg, N, rad), except the pump, which the actuator arrays carry in cc as the
 flight computer reads it (``pump_cc``); the kernels convert to m^3 where they use it.
 
@@ -236,7 +245,7 @@ def submerged_fraction(z, b):  # type: ignore[no-untyped-def]
     return (s - math.sin(s)) / (2.0 * math.pi)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     """Move the achieved actuators towards their setpoints within range and rate; True if any moved.
 
@@ -263,7 +272,7 @@ def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     return act[0] != old0 or act[1] != old1 or act[2] != old2 or act[5] != old5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _actuators_for_step(k, act, sp, lim, direct, dt, sched):  # type: ignore[no-untyped-def]
     """Step k's actuators: its schedule row as the setpoints (when there is a schedule), then
     :func:`_step_actuators`; True if any actuator moved."""
@@ -274,7 +283,7 @@ def _actuators_for_step(k, act, sp, lim, direct, dt, sched):  # type: ignore[no-
     return _step_actuators(act, sp, lim, direct, dt)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     """Thrust along body x (N) and electrical power (W) for a thruster command at relative speed u_rel.
 
@@ -303,7 +312,7 @@ def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     return (t if cmd > 0.0 else -t), p_el
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _invert6(M, out):  # type: ignore[no-untyped-def]
     """Gauss-Jordan inverse with partial pivoting of a 6x6 (M is overwritten)."""
     for i in range(6):
@@ -347,7 +356,7 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
     _mass_props_into(P, pump_cc, battery_m, rudder_rad, np.empty((6, 6)), Minv, mp)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _mass_props_into(P, pump_cc, battery_m, rudder_rad, M, Minv, mp):  # type: ignore[no-untyped-def]
     """:func:`mass_props` with M = M_RB + M_A built in the caller's scratch ``M`` [6, 6] (overwritten):
     a step whose actuators move then allocates nothing.
@@ -410,7 +419,7 @@ def _mass_props_into(P, pump_cc, battery_m, rudder_rad, M, Minv, mp):  # type: i
 
 
 # ----------------------------------------------------------------------------------------- 6-DOF model
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, dx, aux):  # type: ignore[no-untyped-def]
     """dx/dt of the 6-DOF state for fixed actuators; aux <- [thrust_n, thruster_w, current n, e, d].
 
@@ -656,7 +665,7 @@ def rhs_6dof(x, P, act, direct, cd, cn, ce, cv, off):  # type: ignore[no-untyped
     return dx
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _contact(x, P, sb_geo, sb_z):  # type: ignore[no-untyped-def]
     """Keep the hull above the seabed: project the position and remove the velocity into the bottom.
 
