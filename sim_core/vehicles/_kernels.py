@@ -46,9 +46,10 @@ Layout of the arrays shared with :mod:`sim_core.vehicles.glider`:
 from __future__ import annotations
 
 import math
+from types import FunctionType
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from sim_core.vehicles._layout import (
     P_A,
@@ -126,12 +127,16 @@ from sim_core.vehicles._layout import (
 )
 
 __all__ = [
-    "LAYOUT_VERSION", "mass_props", "rhs_6dof", "run_6dof", "run_kinematic", "steady_glide", "steady_glide_in"
+    "LAYOUT_VERSION", "fleet_parallel", "fleet_serial", "mass_props", "rhs_6dof", "run_6dof", "run_kinematic",
+    "steady_glide", "steady_glide_in",
 ]
 
 LAYOUT_VERSION = 3  # bump with any change to _layout.py: numba's cache is keyed on THIS file
 
 _CC = 1e-6  # m^3 per cc
+
+# the step's helpers that neither allocate nor return an array: no reference counting (module docstring)
+_njit_no_refcount = njit(cache=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 
 # ----------------------------------------------------------------------------------------------- helpers
@@ -245,7 +250,7 @@ def submerged_fraction(z, b):  # type: ignore[no-untyped-def]
     return (s - math.sin(s)) / (2.0 * math.pi)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_njit_no_refcount
 def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     """Move the achieved actuators towards their setpoints within range and rate; True if any moved.
 
@@ -272,7 +277,7 @@ def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     return act[0] != old0 or act[1] != old1 or act[2] != old2 or act[5] != old5
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_njit_no_refcount
 def _actuators_for_step(k, act, sp, lim, direct, dt, sched):  # type: ignore[no-untyped-def]
     """Step k's actuators: its schedule row as the setpoints (when there is a schedule), then
     :func:`_step_actuators`; True if any actuator moved."""
@@ -283,7 +288,7 @@ def _actuators_for_step(k, act, sp, lim, direct, dt, sched):  # type: ignore[no-
     return _step_actuators(act, sp, lim, direct, dt)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_njit_no_refcount
 def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     """Thrust along body x (N) and electrical power (W) for a thruster command at relative speed u_rel.
 
@@ -312,7 +317,7 @@ def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     return (t if cmd > 0.0 else -t), p_el
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_njit_no_refcount
 def _invert6(M, out):  # type: ignore[no-untyped-def]
     """Gauss-Jordan inverse with partial pivoting of a 6x6 (M is overwritten)."""
     for i in range(6):
@@ -356,7 +361,7 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
     _mass_props_into(P, pump_cc, battery_m, rudder_rad, np.empty((6, 6)), Minv, mp)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_njit_no_refcount
 def _mass_props_into(P, pump_cc, battery_m, rudder_rad, M, Minv, mp):  # type: ignore[no-untyped-def]
     """:func:`mass_props` with M = M_RB + M_A built in the caller's scratch ``M`` [6, 6] (overwritten):
     a step whose actuators move then allocates nothing.
@@ -419,7 +424,7 @@ def _mass_props_into(P, pump_cc, battery_m, rudder_rad, M, Minv, mp):  # type: i
 
 
 # ----------------------------------------------------------------------------------------- 6-DOF model
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_njit_no_refcount
 def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, dx, aux):  # type: ignore[no-untyped-def]
     """dx/dt of the 6-DOF state for fixed actuators; aux <- [thrust_n, thruster_w, current n, e, d].
 
@@ -665,7 +670,7 @@ def rhs_6dof(x, P, act, direct, cd, cn, ce, cv, off):  # type: ignore[no-untyped
     return dx
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)
+@_njit_no_refcount
 def _contact(x, P, sb_geo, sb_z):  # type: ignore[no-untyped-def]
     """Keep the hull above the seabed: project the position and remove the velocity into the bottom.
 
@@ -1002,3 +1007,58 @@ def run_kinematic(  # type: ignore[no-untyped-def]
                 o_act[k, i] = act[i]
             o_con[k] = touching
     return t_ns
+
+
+# ------------------------------------------------------------------------------------------ fleet loop
+# Here and not in _fleet_kernel.py: numba's cache is keyed on the source file of the function it
+# compiled, not on the files of the functions it calls, so a fleet loop cached from another file would
+# keep an old run_6dof after this file changed (and no longer be bit-identical to a glider alone).
+def _fleet(  # type: ignore[no-untyped-def]
+    NST, KIN, X, ACT, SP, LIM, DIRECT, P, CD, CN, CE, CV, KC, OFF, WC, KW, WI, SBG, SBZ, SBN, GI, dt, dt_ns, T0, ST,
+    RROW, L0, O_T, O_ETA, O_NU, O_NUD, O_CUR, O_ACT, O_CON, T1,
+):
+    """Advance glider i NST[i] steps of its model; new times into T1 (the arrays:
+    :mod:`sim_core.vehicles._fleet_kernel`)."""
+    N = X.shape[0]
+    no_sched = np.zeros((0, 4))
+    for i in prange(N):
+        n = NST[i]
+        if n <= 0:
+            T1[i] = T0[i]
+            continue
+        k = KC[i]
+        w = WI[i]
+        g = GI[i]
+        wc = WC[w, : KW[w]]
+        sbz = SBZ[g, : SBN[g, 0] * SBN[g, 1]].reshape((SBN[g, 0], SBN[g, 1]))  # C-contiguous, as alone
+        r = RROW[i]
+        a = L0[i]
+        rec = r >= 0
+        if not rec:
+            r = 0  # a row of the record arrays is passed but never written (rec False)
+            a = 0
+        if KIN[i]:
+            T1[i] = run_kinematic(
+                n, X[i], ACT[i], SP[i], LIM[i], DIRECT[i], P[i], CD[i, :k], CN[i, :k], CE[i, :k], CV[i, :k], OFF[i],
+                wc, no_sched, SBG[g], sbz, dt, T0[i], dt_ns, ST[i], rec,
+                O_T[r, a:], O_ETA[r, a:], O_NU[r, a:], O_NUD[r, a:], O_CUR[r, a:], O_ACT[r, a:], O_CON[r, a:],
+            )
+        else:
+            T1[i] = run_6dof(
+                n, X[i], ACT[i], SP[i], LIM[i], DIRECT[i], P[i], CD[i, :k], CN[i, :k], CE[i, :k], CV[i, :k], OFF[i],
+                wc, no_sched, SBG[g], sbz, dt, T0[i], dt_ns, ST[i], rec,
+                O_T[r, a:], O_ETA[r, a:], O_NU[r, a:], O_NUD[r, a:], O_CUR[r, a:], O_ACT[r, a:], O_CON[r, a:],
+            )
+
+
+def _named(name: str) -> FunctionType:
+    """A copy of :func:`_fleet` under its own name: numba's cache files are named by the function's
+    qualified name, and the two compilations must not share one."""
+    f = FunctionType(_fleet.__code__, _fleet.__globals__, name)
+    f.__qualname__ = name
+    f.__doc__ = _fleet.__doc__
+    return f
+
+
+fleet_parallel = njit(cache=True, parallel=True, error_model="numpy")(_named("fleet_parallel"))
+fleet_serial = njit(cache=True, error_model="numpy")(_named("fleet_serial"))
