@@ -543,7 +543,12 @@ def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, dx, aux):  # ty
         f4 += P[P_D_Q] * q
         f5 += P[P_D_R] * r
 
-    thrust, p_el = _thrust(P, act[5], ur, direct)
+    if act[5] == 0.0 and not direct:
+        # thruster off: what _thrust returns, without a call (its ABI spills every live register)
+        thrust = 0.0
+        p_el = 0.0
+    else:
+        thrust, p_el = _thrust(P, act[5], ur, direct)
     f0 += thrust
 
     if P[P_HYDRO_ON] != 0.0:
