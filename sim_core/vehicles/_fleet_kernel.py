@@ -5,7 +5,7 @@ Each glider is stepped by the SAME compiled single-glider kernel
 own rows of the fleet's arrays, so every glider's numbers are bit-for-bit those of a
 :class:`~sim_core.vehicles.glider.Glider6DOF` stepped alone (fastmath off in both; the loop over gliders
 only distributes whole gliders over the threads, it never splits or reorders one glider's arithmetic).
-The single-glider kernels are unchanged; only the loop here is compiled twice, with ``parallel=True``
+The single-glider kernels are shared as they are; only the loop is compiled twice, with ``parallel=True``
 (:func:`fleet_parallel`, a ``prange`` over gliders) and without (:func:`fleet_serial`, one thread: for
 a handful of gliders in a process that already has its own parallelism, such as a dask worker).
 
