@@ -10,6 +10,15 @@ code computes exactly what this source says. ``error_model="numpy"`` makes a flo
 give IEEE inf/nan instead of raising: the same numbers, without a zero test and an exception path
 at every division (about 30 % of a step's cost); divisions that can meet a zero are guarded.
 
+The helpers of a 6-DOF step that neither allocate nor return an array (``_deriv``, ``_thrust``,
+``_contact``, ``_step_actuators``, ``_actuators_for_step``, ``_mass_props_into``, ``_invert6``) are
+compiled with ``_nrt=False``: no reference counting of their array arguments, which the caller keeps
+alive. Numba otherwise increments and decrements the counts of several arguments at every call (five
+pairs per derivative), each a locked atomic instruction that also stalls the pipeline; in a fleet
+every glider's rows are views of one array, so both threads would hit the same counts. Numba does the
+same in its own hot helpers (``numba/cpython/unicode.py``, "Disable RefCt for performance"). The
+arithmetic is untouched: 11 % fewer instructions per step, 12-20 % faster (issue 15's note).
+
 Units: SI throughout (m, s, kg, N, rad), except the pump, which the actuator arrays carry in cc as the
 flight computer reads it (``pump_cc``); the kernels convert to m^3 where they use it.
 
@@ -37,9 +46,10 @@ Layout of the arrays shared with :mod:`sim_core.vehicles.glider`:
 from __future__ import annotations
 
 import math
+from types import FunctionType
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from sim_core.vehicles._layout import (
     P_A,
@@ -117,12 +127,16 @@ from sim_core.vehicles._layout import (
 )
 
 __all__ = [
-    "LAYOUT_VERSION", "mass_props", "rhs_6dof", "run_6dof", "run_kinematic", "steady_glide", "steady_glide_in"
+    "LAYOUT_VERSION", "fleet_parallel", "fleet_serial", "mass_props", "rhs_6dof", "run_6dof", "run_kinematic",
+    "steady_glide", "steady_glide_in",
 ]
 
 LAYOUT_VERSION = 3  # bump with any change to _layout.py: numba's cache is keyed on THIS file
 
 _CC = 1e-6  # m^3 per cc
+
+# the step's helpers that neither allocate nor return an array: no reference counting (module docstring)
+_njit_no_refcount = njit(cache=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]
 
 
 # ----------------------------------------------------------------------------------------------- helpers
@@ -236,7 +250,7 @@ def submerged_fraction(z, b):  # type: ignore[no-untyped-def]
     return (s - math.sin(s)) / (2.0 * math.pi)
 
 
-@njit(cache=True, error_model="numpy")
+@_njit_no_refcount
 def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     """Move the achieved actuators towards their setpoints within range and rate; True if any moved.
 
@@ -263,7 +277,18 @@ def _step_actuators(act, sp, lim, direct, dt):  # type: ignore[no-untyped-def]
     return act[0] != old0 or act[1] != old1 or act[2] != old2 or act[5] != old5
 
 
-@njit(cache=True, error_model="numpy")
+@_njit_no_refcount
+def _actuators_for_step(k, act, sp, lim, direct, dt, sched):  # type: ignore[no-untyped-def]
+    """Step k's actuators: its schedule row as the setpoints (when there is a schedule), then
+    :func:`_step_actuators`; True if any actuator moved."""
+    if sched.shape[0] > 0:
+        sp[0] = sched[k, 0]
+        sp[1] = sched[k, 1]
+        sp[2] = sched[k, 2]
+    return _step_actuators(act, sp, lim, direct, dt)
+
+
+@_njit_no_refcount
 def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     """Thrust along body x (N) and electrical power (W) for a thruster command at relative speed u_rel.
 
@@ -292,7 +317,7 @@ def _thrust(P, cmd, u_rel, direct):  # type: ignore[no-untyped-def]
     return (t if cmd > 0.0 else -t), p_el
 
 
-@njit(cache=True, error_model="numpy")
+@_njit_no_refcount
 def _invert6(M, out):  # type: ignore[no-untyped-def]
     """Gauss-Jordan inverse with partial pivoting of a 6x6 (M is overwritten)."""
     for i in range(6):
@@ -330,7 +355,16 @@ def _invert6(M, out):  # type: ignore[no-untyped-def]
 def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-untyped-def]
     """Mass, centre of gravity and the inverse of M = M_RB + M_A for the current actuator positions.
 
-    ``mp`` receives [m, x_cg, y_cg, z_cg, Ixx, Iyy, Izz, cos(rudder), sin(rudder)].
+    ``mp`` receives [m, x_cg, y_cg, z_cg, Ixx, Iyy, Izz, cos(rudder), sin(rudder)]. Allocates M; the
+    integrator calls :func:`_mass_props_into` with a scratch M of its own instead.
+    """
+    _mass_props_into(P, pump_cc, battery_m, rudder_rad, np.empty((6, 6)), Minv, mp)
+
+
+@_njit_no_refcount
+def _mass_props_into(P, pump_cc, battery_m, rudder_rad, M, Minv, mp):  # type: ignore[no-untyped-def]
+    """:func:`mass_props` with M = M_RB + M_A built in the caller's scratch ``M`` [6, 6] (overwritten):
+    a step whose actuators move then allocates nothing.
 
     * Variable mass (spec; Choi et al. 2022): m = m_h + m_s + m_w, m_w = m_w0 - rho V_p.
     * CG moves with battery and ballast water; the water column, filled from its fixed forward end,
@@ -358,7 +392,9 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
     b = P[P_B]
     ixx = P[P_K_IXX] * m * b * b
     iyy = P[P_K_IYY] * m * (a * a + b * b)
-    M = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(6):
+            M[i, j] = 0.0
     M[0, 0] = m + P[P_A_U]
     M[1, 1] = m + P[P_A_V]
     M[2, 2] = m + P[P_A_W]
@@ -388,7 +424,7 @@ def mass_props(P, pump_cc, battery_m, rudder_rad, Minv, mp):  # type: ignore[no-
 
 
 # ----------------------------------------------------------------------------------------- 6-DOF model
-@njit(cache=True, error_model="numpy")
+@_njit_no_refcount
 def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, dx, aux):  # type: ignore[no-untyped-def]
     """dx/dt of the 6-DOF state for fixed actuators; aux <- [thrust_n, thruster_w, current n, e, d].
 
@@ -507,7 +543,12 @@ def _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, dx, aux):  # ty
         f4 += P[P_D_Q] * q
         f5 += P[P_D_R] * r
 
-    thrust, p_el = _thrust(P, act[5], ur, direct)
+    if act[5] == 0.0 and not direct:
+        # thruster off: what _thrust returns, without a call (its ABI spills every live register)
+        thrust = 0.0
+        p_el = 0.0
+    else:
+        thrust, p_el = _thrust(P, act[5], ur, direct)
     f0 += thrust
 
     if P[P_HYDRO_ON] != 0.0:
@@ -634,7 +675,7 @@ def rhs_6dof(x, P, act, direct, cd, cn, ce, cv, off):  # type: ignore[no-untyped
     return dx
 
 
-@njit(cache=True, error_model="numpy")
+@_njit_no_refcount
 def _contact(x, P, sb_geo, sb_z):  # type: ignore[no-untyped-def]
     """Keep the hull above the seabed: project the position and remove the velocity into the bottom.
 
@@ -683,8 +724,10 @@ def run_6dof(  # type: ignore[no-untyped-def]
     would have to be switched off for the fixed simulation clock; at 0.2 s the position error after an
     hour of dives and climbs is ~0.1 mm against DOP853 (``hil-bridge bench``). The first stage reuses
     the previous step's end derivative when the actuators did not move (FSAL-style caching: the same
-    numbers, one evaluation fewer). Actuators are held constant across a step (zero-order hold at the step start).
+    numbers, one evaluation fewer), and an unrecorded end derivative that a moving actuator would
+discard is not computed. Actuators are held constant across a step (zero-order hold at the step start).
     """
+    M = np.empty((6, 6))  # scratch of _mass_props_into
     Minv = np.empty((6, 6))
     mp = np.empty(9)
     k1 = np.empty(12)
@@ -693,21 +736,17 @@ def run_6dof(  # type: ignore[no-untyped-def]
     k4 = np.empty(12)
     xt = np.empty(12)
     aux = np.empty(5)
-    have_k1 = False
-    mass_props(P, act[0], act[1], act[2], Minv, mp)
+    _mass_props_into(P, act[0], act[1], act[2], M, Minv, mp)
     t_ns = t0_ns
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    ns = sched.shape[0]
+    moved = False
+    if n > 0:
+        moved = _actuators_for_step(0, act, sp, lim, direct, dt, sched)
     for k in range(n):
-        if ns > 0:
-            sp[0] = sched[k, 0]
-            sp[1] = sched[k, 1]
-            sp[2] = sched[k, 2]
-        moved = _step_actuators(act, sp, lim, direct, dt)
         if moved:
-            mass_props(P, act[0], act[1], act[2], Minv, mp)
-        if moved or not have_k1:
+            _mass_props_into(P, act[0], act[1], act[2], M, Minv, mp)
+        if moved or k == 0:
             _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
         for i in range(12):
             xt[i] = x[i] + h2 * k1[i]
@@ -729,11 +768,15 @@ def run_6dof(  # type: ignore[no-untyped-def]
             st[1] += 1.0
         st[0] = 1.0 if touching else 0.0
         t_ns += dt_ns
-        # end-of-step derivative: recorded as nu_dot and reused as the next step's first stage
-        _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
-        have_k1 = True
-        act[3] = aux[0]
-        act[4] = aux[1]
+        # The end-of-step derivative is the recorded nu_dot, the thruster's act[3:5] and the next step's
+        # first stage when the next step's actuators hold still. Unrecorded and followed by a step whose
+        # actuators move, it would be thrown away, so it is skipped then (the next step's actuators are
+        # moved first to know); a call's last step always computes it, for act[3:5] at return.
+        last = k == n - 1
+        if rec or last:
+            _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
+            act[3] = aux[0]
+            act[4] = aux[1]
         if rec:
             o_t[k] = t_ns
             for i in range(6):
@@ -746,6 +789,13 @@ def run_6dof(  # type: ignore[no-untyped-def]
             for i in range(5):
                 o_act[k, i] = act[i]
             o_con[k] = touching
+        if not last:
+            moved = _actuators_for_step(k + 1, act, sp, lim, direct, dt, sched)
+            if not rec and not moved:
+                # act[5] and the mass properties are those of this step: the same derivative as above
+                _deriv(x, P, act, direct, mp, Minv, cd, cn, ce, cv, off, wc, k1, aux)
+                act[3] = aux[0]
+                act[4] = aux[1]
     return t_ns
 
 
@@ -962,3 +1012,58 @@ def run_kinematic(  # type: ignore[no-untyped-def]
                 o_act[k, i] = act[i]
             o_con[k] = touching
     return t_ns
+
+
+# ------------------------------------------------------------------------------------------ fleet loop
+# Here and not in _fleet_kernel.py: numba's cache is keyed on the source file of the function it
+# compiled, not on the files of the functions it calls, so a fleet loop cached from another file would
+# keep an old run_6dof after this file changed (and no longer be bit-identical to a glider alone).
+def _fleet(  # type: ignore[no-untyped-def]
+    NST, KIN, X, ACT, SP, LIM, DIRECT, P, CD, CN, CE, CV, KC, OFF, WC, KW, WI, SBG, SBZ, SBN, GI, dt, dt_ns, T0, ST,
+    RROW, L0, O_T, O_ETA, O_NU, O_NUD, O_CUR, O_ACT, O_CON, T1,
+):
+    """Advance glider i NST[i] steps of its model; new times into T1 (the arrays:
+    :mod:`sim_core.vehicles._fleet_kernel`)."""
+    N = X.shape[0]
+    no_sched = np.zeros((0, 4))
+    for i in prange(N):
+        n = NST[i]
+        if n <= 0:
+            T1[i] = T0[i]
+            continue
+        k = KC[i]
+        w = WI[i]
+        g = GI[i]
+        wc = WC[w, : KW[w]]
+        sbz = SBZ[g, : SBN[g, 0] * SBN[g, 1]].reshape((SBN[g, 0], SBN[g, 1]))  # C-contiguous, as alone
+        r = RROW[i]
+        a = L0[i]
+        rec = r >= 0
+        if not rec:
+            r = 0  # a row of the record arrays is passed but never written (rec False)
+            a = 0
+        if KIN[i]:
+            T1[i] = run_kinematic(
+                n, X[i], ACT[i], SP[i], LIM[i], DIRECT[i], P[i], CD[i, :k], CN[i, :k], CE[i, :k], CV[i, :k], OFF[i],
+                wc, no_sched, SBG[g], sbz, dt, T0[i], dt_ns, ST[i], rec,
+                O_T[r, a:], O_ETA[r, a:], O_NU[r, a:], O_NUD[r, a:], O_CUR[r, a:], O_ACT[r, a:], O_CON[r, a:],
+            )
+        else:
+            T1[i] = run_6dof(
+                n, X[i], ACT[i], SP[i], LIM[i], DIRECT[i], P[i], CD[i, :k], CN[i, :k], CE[i, :k], CV[i, :k], OFF[i],
+                wc, no_sched, SBG[g], sbz, dt, T0[i], dt_ns, ST[i], rec,
+                O_T[r, a:], O_ETA[r, a:], O_NU[r, a:], O_NUD[r, a:], O_CUR[r, a:], O_ACT[r, a:], O_CON[r, a:],
+            )
+
+
+def _named(name: str) -> FunctionType:
+    """A copy of :func:`_fleet` under its own name: numba's cache files are named by the function's
+    qualified name, and the two compilations must not share one."""
+    f = FunctionType(_fleet.__code__, _fleet.__globals__, name)
+    f.__qualname__ = name
+    f.__doc__ = _fleet.__doc__
+    return f
+
+
+fleet_parallel = njit(cache=True, parallel=True, error_model="numpy")(_named("fleet_parallel"))
+fleet_serial = njit(cache=True, error_model="numpy")(_named("fleet_serial"))
