@@ -225,7 +225,7 @@ class JsonSettings:
         """Unpaced modes: how long one service() call may answer frames back to back, waiting on SITL."""
         self.compiled = s.flag("compiled", True)
         """Answer the packets that repeat the last one in the compiled loop (:mod:`~hil_bridge.links._json_kernel`);
-        false: every packet through Python (the same bytes and counts, about 5x the CPU per frame)."""
+        false: every packet through Python (the same bytes and counts, 3-4x the CPU per frame measured)."""
         self.rangefinder = s.flag("rangefinder", True)
         """Send ``rng_1`` from the altimeter; -1 when it has no return (``AP_RangeFinder_SITL``: "negative
         distance means nothing is connected", status NoData)."""
