@@ -43,7 +43,7 @@ DONE, TIMEOUT, PACKET, ERROR = 0, 1, 2, 3
 """:func:`serve_frames` outcomes: every frame answered; no packet within the timeout; an unusual packet
 in ``pkt`` (its length returned); the socket reported an error (nothing read)."""
 
-_MSG_DONTWAIT = 0x40
+_MSG_DONTWAIT = 0x40  # Linux (the pty transport is Linux-only too)
 _EAGAIN, _EINTR = 11, 4  # Linux errno values (EWOULDBLOCK is EAGAIN)
 
 _errno: Any = types.ExternalFunction("__errno_location", types.CPointer(types.int32)())

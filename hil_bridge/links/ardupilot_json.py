@@ -292,6 +292,7 @@ class ArduPilotJsonLink(AutopilotLink):
         self._last_raw: bytes | None = None
         """The last servo packet handled in Python: the compiled path answers the packets that repeat it."""
         self._fast: _FastState | None = None
+        self._compiled = self.cfg.compiled
         self._gen = 0
         """Bumped when the frame clock is rebased (a new frame rate): the table is stale."""
 
@@ -308,6 +309,10 @@ class ArduPilotJsonLink(AutopilotLink):
         timer.start()
         try:
             jk.warm()
+        except Exception as exc:  # a numba or C-library failure must not stop the link
+            self._compiled = False
+            ctx.log(f"{self.name}: compiled frame loop unavailable ({type(exc).__name__}: {exc}); "
+                    "every packet goes through Python")
         finally:
             timer.cancel()
         # waiting inside service() only where nothing is paced on the wall clock (lockstep, max)
@@ -448,7 +453,7 @@ class ArduPilotJsonLink(AutopilotLink):
         deadline = 0
         # the compiled path reads the socket itself: only a bare UDP transport (no tap, recorder or
         # fault wrapper between, which must see every datagram) that answers whoever sent
-        fast = self.cfg.compiled and isinstance(p, UdpTransport) and type(p) is UdpTransport and p.replies_to_sender
+        fast = self._compiled and isinstance(p, UdpTransport) and type(p) is UdpTransport and p.replies_to_sender
         while True:
             self._read(p, t_ns)
             c = self.clock

@@ -311,3 +311,32 @@ def test_the_compiled_loop_waits_in_recvfrom_then_leaves_the_socket_non_blocking
     finally:
         srv.close()
         cli.close()
+
+
+def test_without_the_compiled_loop_the_link_flies_through_python(tmp_path: Path, monkeypatch: Any) -> None:
+    """When the compiled kernels cannot be loaded (numba, the C library), the link says so in one line
+    and answers every packet through Python (the kernel is replaced by one that fails: a mock of a
+    failure that cannot be produced on purpose here)."""
+    from hil_bridge.links import _json_kernel as jk
+
+    def broken() -> None:
+        raise OSError("undefined symbol: recvfrom")
+
+    monkeypatch.setattr(jk, "warm", broken)
+    prof = profile("ardusub-json")
+    port = free_port(socket.SOCK_DGRAM)
+    link = ArduPilotJsonLink("ardupilot", prof, f"udp://127.0.0.1:{port}?listen")
+    ctx = make_context(tmp_path, period_ns=prof.control_period_ns)
+    lines: list[str] = []
+    ctx.log = lines.append
+    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
+    sub = ScriptedArduSub(port, ArduSubScript(frames=480, rate_hz=1200))
+    sub.start()
+    loop.start()
+    while sub.is_alive() and loop.cycle(until=lambda: not sub.is_alive()):
+        pass
+    sub.join(5)
+    s = loop.finish()["links"]["ardupilot"]
+    assert sub.error is None and s["frames"] == 480 and s["frames_compiled"] == 0
+    assert "ardupilot: compiled frame loop unavailable (OSError: undefined symbol: recvfrom); every packet goes " \
+           "through Python" in lines
