@@ -314,9 +314,10 @@ def serve_frames(fd: int, wait: bool, i0: int, i1: int, out: npt.NDArray[np.uint
 
 
 @njit(nogil=True, cache=True)
-def sitl_client(fd: int, frames: int, rate_hz: int, pkt: npt.NDArray[np.uint8], dest: npt.NDArray[np.uint8],
-                dest_len: int, buf: npt.NDArray[np.uint8], res: npt.NDArray[np.int64]) -> int:  # pragma: no cover
-    """The benchmark's SITL stand-in, as cheap as a client can be: for frame_count 0 .. frames - 1, send
+def sitl_client(fd: int, first: int, frames: int, rate_hz: int, pkt: npt.NDArray[np.uint8],  # pragma: no cover
+                dest: npt.NDArray[np.uint8], dest_len: int, buf: npt.NDArray[np.uint8],
+                res: npt.NDArray[np.int64]) -> int:
+    """The benchmark's SITL stand-in, as cheap as a client can be: for frame_count first .. frames - 1, send
     ``pkt`` (a servo packet; its count bytes 4:8 and rate 2:4 set here) to ``dest`` and wait for the
     reply (``fd`` blocking with a receive timeout); a timeout re-sends the same frame, as SITL does.
     A reply must be a JSON line (``\\n{`` ... ``}\\n``). ``res`` receives [frames answered, timeouts,
@@ -328,7 +329,7 @@ def sitl_client(fd: int, frames: int, rate_hz: int, pkt: npt.NDArray[np.uint8], 
     bad = 0
     nbytes = 0
     row = 0
-    c = 0
+    c = first
     src = np.zeros(128, np.uint8)
     slen = np.zeros(1, np.uint32)
     while c < frames:

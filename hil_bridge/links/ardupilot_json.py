@@ -60,6 +60,7 @@ from hil_bridge.links import _json_kernel as jk
 from hil_bridge.links._json_kernel import format_frames
 from hil_bridge.links.autopilot import AutopilotLink, Settings
 from hil_bridge.links.frames import NS, FrameClock, Kinematics, KinematicsBatch
+from hil_bridge.links.frames import warm as warm_interpolation
 from hil_bridge.links.mavlink_hil import ChannelMap
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
@@ -111,11 +112,6 @@ def parse_servo_packet(data: bytes) -> ServoPacket | str:
     if rate == 0:
         return "bad_rate"
     return ServoPacket(rate, count, tuple(pwm))
-
-
-def _finite(x: float) -> float:
-    x = float(x)
-    return x if x - x == 0.0 else 0.0  # NaN and +-inf give NaN
 
 
 _REPLY_COLUMNS = [16, 17, 18, 19, 20, 21, 0, 1, 2, 3, 4, 5, 9, 10, 11]
@@ -308,6 +304,7 @@ class ArduPilotJsonLink(AutopilotLink):
         timer.daemon = True
         timer.start()
         try:
+            warm_interpolation()
             jk.warm()
         except Exception as exc:  # a numba or C-library failure must not stop the link
             self._compiled = False
@@ -491,7 +488,6 @@ class ArduPilotJsonLink(AutopilotLink):
         sock = p.sock
         raw = self._last_raw
         assert sock is not None and raw is not None and self._last_count is not None
-        fd = sock.fileno()
         j = c.index + 1
         tab = self._table_at(j)
         i0 = j - tab.j0
@@ -501,7 +497,7 @@ class ArduPilotJsonLink(AutopilotLink):
         if f.raw is not raw:
             f.raw, f.last = raw, np.frombuffer(raw, dtype=np.uint8)
         with f.waiting(timeout_ms):
-            outcome = jk.serve_frames(fd, timeout_ms > 0, i0, tab.j1 - tab.j0 + 1, tab.buf, tab.offs, f.last,
+            outcome = jk.serve_frames(f.fd, timeout_ms > 0, i0, tab.j1 - tab.j0 + 1, tab.buf, tab.offs, f.last,
                                       self._last_count + 1, f.pkt, f.addr, f.alen, f.res)
         k, last_count, sent, refused, got = (int(x) for x in f.res)
         if k:

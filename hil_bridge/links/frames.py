@@ -34,7 +34,8 @@ import numpy.typing as npt
 
 from hil_bridge.run.peer import CycleState
 
-__all__ = ["GRAVITY_M_S2", "CycleInterpolator", "FrameClock", "Kinematics", "KinematicsBatch", "euler_to_quaternion"]
+__all__ = ["GRAVITY_M_S2", "CycleInterpolator", "FrameClock", "Kinematics", "KinematicsBatch", "euler_to_quaternion",
+           "warm"]
 
 F64 = npt.NDArray[np.float64]
 
@@ -267,6 +268,13 @@ class CycleInterpolator:
         # (float(a) / float(b) is the exact quotient rounded while both fit in 53 bits, as ``a / b``)
         alpha = np.ones(len(t_ns)) if span <= 0 else off / float(span * den)
         return KinematicsBatch(t_ns, _kinematics_kernel(self._a_arr, self._b_arr, self._acc_arr, alpha))
+
+
+def warm() -> None:
+    """Load (or, once after an install, compile) the interpolation kernel before an autopilot's first
+    frame: compiled at a frame instead, it stalls the link past the autopilot's re-send timeout."""
+    z = np.zeros(12)
+    _kinematics_kernel(z, z, np.zeros(3), np.zeros(1))
 
 
 @numba.njit(cache=True)

@@ -383,25 +383,29 @@ def compiled_sitl(port: int, frames: int, rate_hz: int, *, connect_timeout_s: fl
         # the first frame through Python, re-sent until the bridge answers (it may still be starting)
         sock.settimeout(0.5)
         t_end = time.monotonic() + connect_timeout_s
-        first = struct.pack("<HHI16H", 18458, rate_hz, 0, *([1500] * 16))
         while True:
-            sock.sendto(first, ("127.0.0.1", port))
+            sock.sendto(pkt.tobytes(), ("127.0.0.1", port))
             try:
                 sock.recv(4096)
                 break
             except TimeoutError:
                 if time.monotonic() > t_end:
                     return {"error": f"no reply from 127.0.0.1:{port} in {connect_timeout_s:g} s"}
+        # the bridge answers every copy of frame 0 it was sent while it started (a re-sent frame gets its
+        # reply again): take those replies now, or the loop would count them as the next frames' answers
+        sock.settimeout(0.3)
+        with contextlib.suppress(TimeoutError):
+            while True:
+                sock.recv(4096)
         sock.setblocking(True)
         us = max(1000, round(reply_timeout_s * 1e6))
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", us // 1_000_000, us % 1_000_000))
-        pkt[4:8] = 0
         w0 = time.perf_counter()
-        ok = jk.sitl_client(sock.fileno(), frames, rate_hz, pkt, addr, 16, buf, res)
+        ok = jk.sitl_client(sock.fileno(), 1, frames, rate_hz, pkt, addr, 16, buf, res)  # frame 0 was answered
         wall = time.perf_counter() - w0
     finally:
         sock.close()
-    n = int(res[0])
+    n = int(res[0]) + 1
     return {"frames": n, "wall_s": wall, "frames_per_s": n / wall if wall > 0 else 0.0, "timeouts": int(res[1]),
             "bad_replies": int(res[2]), "reply_bytes": int(res[3]),
             "ended": None if ok == 0 else f"no reply in 10 x {reply_timeout_s:g} s after {n + 1} frames",

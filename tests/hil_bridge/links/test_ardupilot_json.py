@@ -23,11 +23,15 @@ from sim_core.vehicles.base import ActuatorSetpoints
 from tests.hil_bridge.links._helpers import free_port, profile
 
 
-def _fly(tmp: Path, script: ArduSubScript, **settings: Any) -> tuple[PeerLoop, ScriptedArduSub, dict[str, Any]]:
+def _fly(tmp: Path, script: ArduSubScript, log: list[str] | None = None,
+         **settings: Any) -> tuple[PeerLoop, ScriptedArduSub, dict[str, Any]]:
     prof = profile("ardusub-json", **settings)
     port = free_port(socket.SOCK_DGRAM)
     link = ArduPilotJsonLink("ardupilot", prof, f"udp://127.0.0.1:{port}?listen")
-    loop = PeerLoop(link, make_context(tmp, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    ctx = make_context(tmp, period_ns=prof.control_period_ns)
+    if log is not None:
+        ctx.log = log.append
+    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
     sub = ScriptedArduSub(port, script)
     sub.start()
     loop.start()
@@ -323,20 +327,9 @@ def test_without_the_compiled_loop_the_link_flies_through_python(tmp_path: Path,
         raise OSError("undefined symbol: recvfrom")
 
     monkeypatch.setattr(jk, "warm", broken)
-    prof = profile("ardusub-json")
-    port = free_port(socket.SOCK_DGRAM)
-    link = ArduPilotJsonLink("ardupilot", prof, f"udp://127.0.0.1:{port}?listen")
-    ctx = make_context(tmp_path, period_ns=prof.control_period_ns)
     lines: list[str] = []
-    ctx.log = lines.append
-    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
-    sub = ScriptedArduSub(port, ArduSubScript(frames=480, rate_hz=1200))
-    sub.start()
-    loop.start()
-    while sub.is_alive() and loop.cycle(until=lambda: not sub.is_alive()):
-        pass
-    sub.join(5)
-    s = loop.finish()["links"]["ardupilot"]
+    _, sub, summary = _fly(tmp_path, ArduSubScript(frames=480, rate_hz=1200), lines)
+    s = summary["links"]["ardupilot"]
     assert sub.error is None and s["frames"] == 480 and s["frames_compiled"] == 0
     assert "ardupilot: compiled frame loop unavailable (OSError: undefined symbol: recvfrom); every packet goes " \
            "through Python" in lines

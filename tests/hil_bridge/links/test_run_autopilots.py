@@ -293,5 +293,7 @@ def test_the_benchmarks_compiled_sitl_client_is_answered_by_the_compiled_frame_l
     link = s["links"]["ardupilot"]
     # the bridge ends its run at 2 s: the client sees every frame until then answered, then silence
     assert r["error"] is None and r["ended"] is not None and r["bad_replies"] == 0
-    assert r["frames"] == link["frames"] >= 2 * FRAMES_PER_S and r["timeouts"] == 10
+    # (10 timeouts end the client; more when a kernel still compiled mid-run on a fresh install's empty
+    # cache made it re-send a frame, which the bridge answers again without a step)
+    assert r["frames"] == link["frames"] >= 2 * FRAMES_PER_S and r["timeouts"] >= 10
     assert link["frames_compiled"] >= link["frames"] - 2 * round(link["frames"] / (FRAMES_PER_S * 0.2))
