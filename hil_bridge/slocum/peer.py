@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import logging
 import math
 import shutil
 import time
@@ -51,6 +52,10 @@ __all__ = ["SlocumFlightComputer", "SlocumSettings", "add_arguments", "make_link
            "place"]
 
 NS = 1_000_000_000
+GOODBYE_WAIT_S = 15.0
+"""Wall seconds the end of a run waits for a backseat or pilot, port still open, to read the goodbye."""
+
+log = logging.getLogger(__name__)
 
 _FLOATS = {"battpos_trim_in", "surface_battpos_in", "battery_m_per_in", "battery_limit_m", "pump_limit_cc",
            "thruster_full_w", "attack_deg", "rudder_limit_rad", "pitch_settle_s", "hover_for_s", "roll_fin_gain",
@@ -353,14 +358,19 @@ class SlocumFlightComputer(FlightComputer):
             self._send_ext(self.extctl.stop())
         if self.console is not None:
             self._send_con(f"\r\nrun ended: {reason}\r\n".encode())
-        # let the backseat and the pilot read the goodbye ($BY) before the ports close (at most 2 s)
-        guard = time.monotonic() + 2.0
+        # let the backseat and the pilot read the goodbye ($BY) before the ports close: as long as a
+        # reader holds the port open and has not read it all, up to GOODBYE_WAIT_S of wall time (a
+        # backseat computer starved by a loaded host can stall for seconds; one that reads ends it now)
+        guard = time.monotonic() + GOODBYE_WAIT_S
         for p, out in ((self._ext_port, self._ext_out), (self._con_port, self._con_out)):
             while p is not None and _listening(p) and time.monotonic() < guard:
                 self._flush(p, out)
                 if not out and p.backlog() == 0:
                     break
                 time.sleep(0.01)
+            if p is not None and _listening(p) and (out or p.backlog()):
+                log.warning("%s: the reader left %d bytes of the goodbye unread in %.0f s; closing",
+                            p.url, len(out) + p.backlog(), GOODBYE_WAIT_S)
 
     def summary(self) -> dict[str, Any]:
         if self.fc is None:
