@@ -30,6 +30,7 @@ __all__ = ["AutopilotLink", "Settings"]
 
 WATER_DENSITY_KG_M3 = 1025.0
 ATMOSPHERE_HPA = 1013.25
+_HPA_PER_M = WATER_DENSITY_KG_M3 * 9.80665 / 100.0
 
 
 class Settings:
@@ -133,6 +134,11 @@ class AutopilotLink(FlightComputer):
             self.events.append(f"t={t_ns / 1e9:.3f}s: commands resumed, failsafe cleared")
         self._setpoints = sp
 
+    def heard(self, t_ns: int) -> None:
+        """A valid answer that commands nothing (the autopilot is disarmed): the link is alive, so the
+        watchdog is fed, but the setpoints (and an active failsafe's) stay as they are."""
+        self._last_cmd_ns = t_ns
+
     def check_watchdog(self, t_ns: int) -> str | None:
         if self._failsafe_active:
             return None
@@ -183,20 +189,17 @@ class AutopilotLink(FlightComputer):
     def cycle_ready(self, t_ns: int) -> None:
         """The cycle ending at ``t_ns`` is simulated: its frames may be played."""
 
-    def abs_pressure_hpa(self, depth_m: float) -> float:
-        """The water pressure the autopilot's barometer reads: the pressure sensor's latest sample, or
-        hydrostatic from the true depth (rho 1025 kg/m^3) when the rig has no pressure sensor."""
-        p = self.pressure
-        if p is not None and math.isfinite(p.pressure_dbar):
-            return p.absolute_dbar * 100.0
-        return ATMOSPHERE_HPA + WATER_DENSITY_KG_M3 * 9.80665 * max(0.0, depth_m) / 100.0
-
     def abs_pressure_hpa_many(self, depth_m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """:meth:`abs_pressure_hpa` at many depths (the same arithmetic, elementwise)."""
+        """The water pressure the autopilot's barometer reads at each of many true depths (hPa):
+        hydrostatic (rho 1025 kg/m^3), offset to the pressure sensor's latest sample when the rig has
+        one. The sample's offset is carried, not its age: an autopilot's baro reads every 20 ms, the
+        rig's pressure instrument at its own slower rate, and a value held between samples is a step
+        signal that PX4's sensor checks reject as STALE."""
+        hydro: npt.NDArray[np.float64] = ATMOSPHERE_HPA + _HPA_PER_M * np.fmax(0.0, depth_m)
         p = self.pressure
-        if p is not None and math.isfinite(p.pressure_dbar):
-            return np.full(len(depth_m), p.absolute_dbar * 100.0)
-        return ATMOSPHERE_HPA + WATER_DENSITY_KG_M3 * 9.80665 * np.fmax(0.0, depth_m) / 100.0
+        if p is not None and math.isfinite(p.pressure_dbar) and math.isfinite(p.depth_m):
+            hydro = hydro + (p.absolute_dbar * 100.0 - (ATMOSPHERE_HPA + _HPA_PER_M * max(0.0, p.depth_m)))
+        return hydro
 
     def base_summary(self) -> dict[str, Any]:
         return {"counts": dict(sorted(self.counts.items())), "events": self.events[-20:],

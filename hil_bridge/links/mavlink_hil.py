@@ -58,6 +58,8 @@ __all__ = [
     "EarthField",
     "MavlinkCodec",
     "TlogWriter",
+    "air_pressure_hpa",
+    "altitude_from_air_hpa",
     "distance_sensor",
     "frame_px4_steps",
     "heartbeat",
@@ -71,6 +73,7 @@ __all__ = [
     "odometry_from_dvl",
     "pack_hil_sensor",
     "read_tlog",
+    "sensor_noise",
     "wire_dtype",
 ]
 
@@ -306,16 +309,22 @@ _FORCE_RATES = [19, 20, 21, 16, 17, 18]
 
 def hil_sensor_rows(usec: Sequence[int], k: KinematicsBatch, mag_body: npt.NDArray[np.float64], *,
                     abs_pressure_hpa: npt.NDArray[np.float64], temperature_c: float,
-                    sensor_id: int = 0) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+                    sensor_id: int = 0, noise: npt.NDArray[np.float64] | None = None,
+                    ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
     """HIL_SENSOR payloads (untruncated wire layout, one row of bytes per frame of ``k``) without and with
     the baro group: the fields :func:`hil_sensor` gives, vectorised (float32 by the IEEE cast, as
-    ``struct``); ``abs_pressure_hpa`` per frame, pressure_alt = -depth."""
+    ``struct``); ``abs_pressure_hpa`` per frame, pressure_alt = -depth. ``noise`` (frames x 9, from
+    :func:`sensor_noise`) is added to accel, gyro and mag, in that order."""
     n = len(usec)
     a = np.zeros(n, _SENSOR_BLOCKS)
     a["time_usec"] = usec
     f = a["f"]
-    f[:, 0:6] = k.rows[:, _FORCE_RATES]
-    f[:, 6:9] = mag_body
+    if noise is None:
+        f[:, 0:6] = k.rows[:, _FORCE_RATES]
+        f[:, 6:9] = mag_body
+    else:  # the sums in float64, then one cast to float32, as if the noisy values had been measured
+        f[:, 0:6] = k.rows[:, _FORCE_RATES] + noise[:, 0:6]
+        f[:, 6:9] = mag_body + noise[:, 6:9]
     f[:, 12] = temperature_c
     a["fields_updated"] = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG
     a["id"] = sensor_id
@@ -324,6 +333,53 @@ def hil_sensor_rows(usec: Sequence[int], k: KinematicsBatch, mag_body: npt.NDArr
     b["f"][:, 11] = -k.rows[:, 2]
     b["fields_updated"] = FIELDS_ACCEL | FIELDS_GYRO | FIELDS_MAG | FIELDS_BARO
     return a.view(np.uint8).reshape(n, -1), b.view(np.uint8).reshape(n, -1)
+
+
+_T0_K, _LAPSE_K_M, _R_AIR, _G = 288.15, -0.0065, 287.1, 9.80665
+"""PX4's standard atmosphere (``src/lib/atmosphere/atmosphere.h``: 15 degC, -6.5 K/km, R 287.1 J/(kg K))."""
+
+
+def air_pressure_hpa(altitude_m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The standard-atmosphere pressure (hPa) at ``altitude_m``: PX4's ``getPressureFromAltitude``, the
+    exact inverse of the ``getAltitudeFromPressure`` its sensors module applies to every barometer
+    (sea-level reference 1013.25 hPa, PX4's default ``SENS_BARO_QNH``)."""
+    out: npt.NDArray[np.float64] = 1013.25 * ((altitude_m * _LAPSE_K_M + _T0_K) / _T0_K) ** (
+        -_G / (_LAPSE_K_M * _R_AIR))
+    return out
+
+
+def altitude_from_air_hpa(p_hpa: float) -> float:
+    """:func:`air_pressure_hpa`'s inverse (PX4's ``getAltitudeFromPressure``)."""
+    return float(((p_hpa / 1013.25) ** (-(_LAPSE_K_M * _R_AIR) / _G) * _T0_K - _T0_K) / _LAPSE_K_M)
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+def _splitmix64(x: npt.NDArray[np.uint64]) -> npt.NDArray[np.uint64]:
+    """SplitMix64's output function (Steele, Lea and Flood 2014), elementwise: a counter to 64 random bits."""
+    with np.errstate(over="ignore"):
+        z = x + _GOLDEN
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+def sensor_noise(seed: int, first_step: int, n: int, sigma: Sequence[float]) -> npt.NDArray[np.float64]:
+    """Gaussian noise for steps ``first_step .. first_step + n - 1``, one column per entry of ``sigma``.
+
+    A pure function of (seed, step, column): the noise of a step does not depend on how the steps were
+    grouped into calls, so a rebuilt step table and a second run with the same seed send the same
+    bytes. Counter-based (SplitMix64 of a per-(step, column) counter, then Box-Muller)."""
+    m = len(sigma)
+    steps = np.arange(first_step, first_step + n, dtype=np.uint64)[:, None]
+    cols = np.arange(m, dtype=np.uint64)[None, :]
+    with np.errstate(over="ignore"):
+        base = (np.uint64(seed & 0xFFFFFFFFFFFFFFFF) * _GOLDEN) ^ ((steps * np.uint64(m) + cols) * np.uint64(2))
+    u1 = ((_splitmix64(base) >> np.uint64(11)).astype(np.float64) + 0.5) * 2.0 ** -53  # (0, 1)
+    u2 = (_splitmix64(base + np.uint64(1)) >> np.uint64(11)).astype(np.float64) * 2.0 ** -53
+    out: npt.NDArray[np.float64] = np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+    return out * np.asarray(sigma, dtype=np.float64)[None, :]
 
 
 def hil_state_quaternion_rows(usec: Sequence[int], k: KinematicsBatch, lat_deg: npt.NDArray[np.float64],

@@ -59,12 +59,14 @@ from hil_bridge.links.mavlink_hil import (
     EarthField,
     MavlinkCodec,
     TlogWriter,
+    air_pressure_hpa,
     distance_sensor,
     frame_px4_steps,
     hil_gps_args,
     hil_sensor_rows,
     hil_state_quaternion_rows,
     odometry_from_dvl,
+    sensor_noise,
 )
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
@@ -130,15 +132,34 @@ class Px4Settings:
         """HIL_STATE_QUATERNION interval until PX4 asks (0: only once PX4 sets it)."""
         self.boot_step_wall_s = s.number("boot_step_wall_s", 0.004, lo=0.0, hi=1.0)
         self.answer_timeout_s = s.number("answer_timeout_s", 2.0, lo=0.01, hi=60.0)
+        """Wall seconds to wait for a lockstep answer before counting a timeout and going on."""
         self.burst_wall_s = s.number("burst_wall_s", 0.02, lo=0.0, hi=1.0)
         """Unpaced modes: how long one service() call may play steps back to back, waiting on PX4."""
-        """Wall seconds to wait for a lockstep answer before counting a timeout and going on."""
+        self.noise = (s.number("accel_noise_m_s2", 0.06, lo=0.0, hi=10.0),
+                      s.number("gyro_noise_rad_s", 0.005, lo=0.0, hi=1.0),
+                      s.number("mag_noise_gauss", 0.006, lo=0.0, hi=1.0),
+                      s.number("baro_noise_m", 0.002, lo=0.0, hi=10.0))
+        """Standard deviations of the white noise added to HIL_SENSOR per step (0 turns a group's off):
+        accel and gyro as PX4's Gazebo IMU plugin at 250 Hz (0.004 m/s^2 and 0.00034 rad/s per sqrt(Hz)),
+        mag as its magnetometer plugin (0.0004 gauss per sqrt(Hz)), the baro as a depth noise of 2 mm
+        (an MS5837-30BA, 0.2 mbar RMS)."""
+        self.baro = s.text("baro", "air")
+        """``air``: abs_pressure is the standard-atmosphere pressure of altitude -depth, what PX4's
+        estimator turns back into the depth (PX4 reads every barometer as air, and its Gazebo UUV
+        models send it so); ``water``: the water pressure itself (hPa), as a pressure sensor in the
+        water would read: PX4 then takes 1 m of depth for ~850 m of altitude."""
+        if self.baro not in ("air", "water"):
+            raise s.fail("baro", '"air" or "water"', self.baro)
         self.system_id = s.integer("system_id", 1, lo=1, hi=255)
         self.component_id = s.integer("component_id", 51, lo=0, hi=255)
         self.rangefinder_min_m = s.number("rangefinder_min_m", 0.3, lo=0.0, hi=100.0)
         self.rangefinder_max_m = s.number("rangefinder_max_m", 100.0, lo=0.1, hi=655.0)
         self.dvl_std_m_s = s.number("dvl_std_m_s", 0.01, lo=0.0, hi=10.0)
         self.tlog = s.flag("tlog", True)
+        self.apply_disarmed = s.flag("apply_disarmed", False)
+        """Whether the outputs of a disarmed PX4 (all zero) drive the glider. By default they do not:
+        a disarmed autopilot commands nothing, so the pump and the battery stay where they are (the
+        rig's start, or the last armed command) instead of going to the middle of their travel."""
         s.done()
         if self.sensor_interval_us * 1000 > profile.control_period_ns:
             raise s.fail("sensor_interval_us", f"at most the control period ({profile.control_period_s:g} s)",
@@ -172,6 +193,11 @@ class Px4Link(AutopilotLink):
         self.cfg = Px4Settings(profile)
         self.channels = ChannelMap(profile)
         self.codec = MavlinkCodec(self.cfg.system_id, self.cfg.component_id)
+        a, g, m, b = self.cfg.noise
+        self._sigma = (a, a, a, g, g, g, m, m, m, b) if any(self.cfg.noise) else ()
+        self._baro_air = self.cfg.baro == "air"
+        """HIL_SENSOR's noise per field (accel xyz, gyro xyz, mag xyz, abs_pressure): PX4's simulator adds
+        none (Gazebo's sensor plugins do), and PX4 rejects a sensor whose value repeats exactly (STALE)."""
         self.port: Transport[Any] | None = None
         self.tlog: TlogWriter | None = None
         self.clock: FrameClock | None = None
@@ -305,9 +331,12 @@ class Px4Link(AutopilotLink):
         n0, step, den = c.times(j)
         k = self.interp.at_frames(n0, step, self._due_last - j + 1, den)
         tab = _Steps(j, self._gen, k, self._tlog_base_us, self._t0_ns)
-        tab.plain, tab.baro = hil_sensor_rows(tab.us, k, self.earth.body_many(k),
-                                              abs_pressure_hpa=self.abs_pressure_hpa_many(k.rows[:, 2]),
-                                              temperature_c=self.temperature_c)
+        noise = sensor_noise(self.context.seed, j, len(tab.us), self._sigma) if self._sigma else None
+        depth = k.rows[:, 2] if noise is None else k.rows[:, 2] + noise[:, 9]
+        hpa = air_pressure_hpa(-depth) if self._baro_air else self.abs_pressure_hpa_many(depth)
+        tab.plain, tab.baro = hil_sensor_rows(tab.us, k, self.earth.body_many(k), abs_pressure_hpa=hpa,
+                                              temperature_c=self.temperature_c,
+                                              noise=None if noise is None else noise[:, :9])
         self._steps = tab
         return tab
 
@@ -508,6 +537,9 @@ class Px4Link(AutopilotLink):
         t = self._frame_ns
         if sp is None:
             self.counts["commands_rejected"] += 1
+        elif not self.armed and not self.cfg.apply_disarmed:
+            self.counts["commands_disarmed"] += 1
+            self.heard(t)
         else:
             if clamped:
                 self.counts["commands_clamped"] += 1

@@ -31,12 +31,15 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from hil_bridge.links.mavlink_hil import altitude_from_air_hpa
+
 __all__ = ["ScriptedArduSub", "ScriptedPx4", "depth_from_hpa"]
 
 
 def depth_from_hpa(p_hpa: float) -> float:
-    """Depth (m) from absolute water pressure (hPa): the inverse of the bridge's hydrostatic rule."""
-    return (p_hpa - 1013.25) * 100.0 / (1025.0 * 9.80665)
+    """Depth (m) from HIL_SENSOR's abs_pressure as PX4 takes it: the standard-atmosphere altitude of
+    that pressure (PX4's ``getAltitudeFromPressure``), negated; right for the profile's ``baro = "air"``."""
+    return -altitude_from_air_hpa(p_hpa)
 
 
 class ScriptedPx4(threading.Thread):

@@ -18,6 +18,8 @@ from hil_bridge.links.mavlink_hil import (
     EarthField,
     MavlinkCodec,
     TlogWriter,
+    air_pressure_hpa,
+    altitude_from_air_hpa,
     decode_actuators,
     distance_sensor,
     hil_gps,
@@ -27,6 +29,7 @@ from hil_bridge.links.mavlink_hil import (
     hil_state_quaternion_args,
     odometry_from_dvl,
     read_tlog,
+    sensor_noise,
 )
 from hil_bridge.run.peer import CycleState
 from sim_core.samples import AltimeterSample, DvlSample, GpsSample
@@ -373,3 +376,23 @@ def test_interpolating_a_cycle_at_once_equals_one_time_at_a_time() -> None:
     assert abs(batch.row(120).attitude_rad[2]) == pytest.approx(math.pi, abs=0.05)  # the short way round pi
     mag = EarthField.dipole(47.5, -53.0).body_many(batch)
     assert tuple(mag[17].tolist()) == EarthField.dipole(47.5, -53.0).body(batch.row(17))
+
+
+def test_sensor_noise_is_a_function_of_the_step_not_of_the_call() -> None:
+    sigma = (0.5, 2.0, 0.0)
+    whole = sensor_noise(7, 0, 2000, sigma)
+    assert np.array_equal(sensor_noise(7, 1234, 10, sigma), whole[1234:1244])  # any grouping of steps
+    assert not np.array_equal(sensor_noise(8, 0, 2000, sigma), whole)  # another seed, other noise
+    assert np.all(whole[:, 2] == 0.0)
+    big = sensor_noise(3, 10**9, 200_000, (1.0, 1.0))
+    assert abs(big.mean()) < 0.01 and abs(big.std() - 1.0) < 0.01
+    assert abs(np.corrcoef(big[:-1, 0], big[1:, 0])[0, 1]) < 0.01  # white: no step-to-step correlation
+    assert abs(np.corrcoef(big[:, 0], big[:, 1])[0, 1]) < 0.01  # the columns are independent
+
+
+def test_air_pressure_is_the_standard_atmosphere_that_px4_inverts() -> None:
+    # ICAO standard atmosphere: 898.76 hPa at 1000 m, 1013.25 at 0; PX4's constants (R 287.1) within 0.1
+    p = air_pressure_hpa(np.array([0.0, 1000.0, -10.0, -1000.0]))
+    assert p[0] == 1013.25 and abs(p[1] - 898.76) < 0.1 and p[2] > p[0] and p[3] > p[2]
+    for alt in (-1000.0, -10.0, -0.3, 0.0, 500.0):
+        assert abs(altitude_from_air_hpa(float(air_pressure_hpa(np.array([alt]))[0])) - alt) < 1e-9

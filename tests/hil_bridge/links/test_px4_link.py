@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import socket
+import statistics
 import threading
 import time
 from pathlib import Path
@@ -12,10 +13,12 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hil_bridge.links.mavlink_hil import read_tlog
+from hil_bridge.errors import ConfigError
+from hil_bridge.links.mavlink_hil import FIELDS_BARO, altitude_from_air_hpa, read_tlog
 from hil_bridge.links.peer_loop import HeaveModel, PeerLoop, make_context
 from hil_bridge.links.px4 import Px4Link
 from hil_bridge.links.scripted_peers import ScriptedPx4
+from sim_core.vehicles.base import ActuatorSetpoints
 from tests.hil_bridge.links._helpers import free_port, profile
 
 
@@ -250,3 +253,73 @@ def test_ground_truth_position_matches_the_geodesy(tmp_path: Path) -> None:
     lat, lon, _ = ctx.frame.to_geodetic(0.0, 0.0, 0.0)
     assert msgs and all(m.lat == round(float(lat) * 1e7) and m.lon == round(float(lon) * 1e7) for m in msgs)
     assert all(abs(m.alt + 10_000) < 1000 for m in msgs)  # alt = -depth, mm
+
+
+def test_a_disarmed_px4_commands_nothing_but_keeps_the_link_alive(tmp_path: Path) -> None:
+    """PX4's outputs are all zero while it is disarmed: they must not pump the glider to the middle of
+    its travel (it stays at the rig's start), and they still feed the watchdog (8 s > its 5 s)."""
+    start = ActuatorSetpoints(pump_cc=200.0, battery_m=0.01, rudder_rad=0.0, thruster=0.0)
+    for apply in (False, True):
+        d = tmp_path / str(apply)
+        d.mkdir()
+        prof = profile("px4-hil", apply_disarmed=apply)
+        port = free_port()
+        link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen", initial=start)
+        loop = PeerLoop(link, make_context(d, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+        px4 = ScriptedPx4(port, armed=False)
+        px4.start()
+        loop.start()
+        loop.run(40)
+        px4.stop.set()
+        px4.join(5)
+        s = loop.finish()["links"]["px4"]
+        assert px4.error is None and px4.answers > 1900
+        assert loop.watchdog == []
+        c = s["counts"]
+        if apply:
+            assert c["commands"] == px4.answers and link.setpoints.pump_cc == 0.0
+        else:
+            assert c["commands_disarmed"] == px4.answers and c.get("commands", 0) == 0
+            assert link.setpoints == start and loop.model.pump_cc > 150.0
+        assert c.get("watchdog_events", 0) == 0
+
+
+def _sensors(tmp: Path, **settings: object) -> list[mavlink2.MAVLink_hil_sensor_message]:
+    _run(tmp, 10, {"armed": False}, **settings)
+    return [m for m in read_tlog(tmp / "px4.tlog") if m.get_type() == "HIL_SENSOR"]
+
+
+def _longest_repeat(values: list[float]) -> int:
+    return max(len(list(g)) for _k, g in itertools.groupby(values))
+
+
+def test_hil_sensor_never_repeats_a_value_as_px4_flags_stale_and_its_baro_reads_as_the_depth(tmp_path: Path) -> None:
+    """PX4's sensor voter flags a sensor STALE after 100 equal values in a row (DataValidator.hpp,
+    VALUE_EQUAL_COUNT_DEFAULT): a glider resting still would fail PX4's preflight checks on an exact
+    dipole field and a held pressure sample. With the profile's noise nothing repeats, and the baro
+    group, read back through PX4's own standard atmosphere, is the depth within its 2 mm noise."""
+    (tmp_path / "noisy").mkdir()
+    msgs = _sensors(tmp_path / "noisy")
+    assert len(msgs) == 500
+    for field in ("xmag", "ymag", "zmag", "xacc", "zacc", "xgyro"):
+        assert _longest_repeat([getattr(m, field) for m in msgs]) < 5, field
+    baro = [m for m in msgs if m.fields_updated & FIELDS_BARO == FIELDS_BARO]
+    assert len(baro) == 101 and _longest_repeat([m.abs_pressure for m in baro]) < 5  # at 0, 20 ms, ... 2 s
+    depth = [-altitude_from_air_hpa(m.abs_pressure) for m in baro]  # HeaveModel rests at 10 m
+    assert abs(statistics.fmean(depth) - 10.0) < 0.002 and 0.001 < statistics.pstdev(depth) < 0.004
+    assert all(abs(m.pressure_alt + 10.0) < 1e-4 for m in baro)
+    # the control: without the noise the resting glider's field repeats for the whole run
+    (tmp_path / "exact").mkdir()
+    exact = _sensors(tmp_path / "exact", mag_noise_gauss=0.0, baro_noise_m=0.0, accel_noise_m_s2=0.0,
+                     gyro_noise_rad_s=0.0)
+    assert _longest_repeat([m.xmag for m in exact]) == 500
+
+
+def test_baro_water_sends_the_water_pressure(tmp_path: Path) -> None:
+    msgs = _sensors(tmp_path, baro="water", baro_noise_m=0.0)
+    baro = [m for m in msgs if m.fields_updated & FIELDS_BARO == FIELDS_BARO]
+    # 10 m of sea water (the pressure sensor's sample: within 1 hPa of rho 1025 hydrostatics), not the
+    # 1014.45 hPa of the air-equivalent default
+    assert baro and all(abs(m.abs_pressure - (1013.25 + 1025.0 * 9.80665 * 10.0 / 100.0)) < 1.0 for m in baro)
+    with pytest.raises(ConfigError, match="baro"):
+        Px4Link("px4", profile("px4-hil", baro="vacuum"), "tcp://127.0.0.1:1?listen")
