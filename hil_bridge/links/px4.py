@@ -41,6 +41,7 @@ import contextlib
 import math
 import select
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, ClassVar
 from urllib.parse import urlsplit, urlunsplit
@@ -158,8 +159,9 @@ class Px4Settings:
         self.tlog = s.flag("tlog", True)
         self.apply_disarmed = s.flag("apply_disarmed", False)
         """Whether the outputs of a disarmed PX4 (all zero) drive the glider. By default they do not:
-        a disarmed autopilot commands nothing, so the pump and the battery stay where they are (the
-        rig's start, or the last armed command) instead of going to the middle of their travel."""
+        a disarmed autopilot commands nothing, so the pump, the battery and the rudder stay where they
+        are (the rig's start, or the last armed command) instead of going to the middle of their
+        travel; only the thruster stops, as a disarmed ESC does."""
         s.done()
         if self.sensor_interval_us * 1000 > profile.control_period_ns:
             raise s.fail("sensor_interval_us", f"at most the control period ({profile.control_period_s:g} s)",
@@ -540,6 +542,8 @@ class Px4Link(AutopilotLink):
         elif not self.armed and not self.cfg.apply_disarmed:
             self.counts["commands_disarmed"] += 1
             self.heard(t)
+            if self._setpoints.thruster != 0.0:  # a disarmed ESC stops; the pump and battery hold
+                self._setpoints = replace(self._setpoints, thruster=0.0)  # (a failsafe stays active)
         else:
             if clamped:
                 self.counts["commands_clamped"] += 1

@@ -5,11 +5,11 @@
   ``Tools/autotest/default_params/sub.parm``): ``hil-bridge run ardusub-sitl`` as a process and ArduSub
   started with the README's command line against the run folder's ptys;
 * ``HIL_PX4=/path/to/px4/build/px4_sitl_default`` (``bin/px4`` and ``etc`` inside), with
-  ``HIL_PX4_AIRFRAME`` (default 1038, the glider airframe observed to arm).
+  ``HIL_PX4_AIRFRAME`` (default 1021, PX4's UUV airframe HippoCampus): ``hil-bridge run px4-sitl``
+  as a process and PX4 SITL started with the README's command line and ``px4-glider.params``.
 
 Without them each test skips and says why; the same sequences run against the scripted peers in
-``test_px4_link.py``, ``test_ardupilot_json.py`` and ``test_run_autopilots.py``. The PX4 test's physics
-is :class:`~hil_bridge.links.peer_loop.HeaveModel` behind the link's hooks.
+``test_px4_link.py``, ``test_ardupilot_json.py`` and ``test_run_autopilots.py``.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import math
 import os
 import signal
 import socket
+import statistics
 import subprocess
 import sys
 import threading
@@ -30,9 +31,6 @@ from typing import Any
 
 import pytest
 
-from hil_bridge.links.peer_loop import HeaveModel, PeerLoop, make_context
-from hil_bridge.links.profile import load_flight_computer
-from hil_bridge.links.px4 import Px4Link
 from hil_bridge.paths import PROFILES_DIR as PROFILES
 
 ARDUSUB = os.environ.get("HIL_ARDUSUB")
@@ -41,6 +39,14 @@ REPO = Path(__file__).resolve().parents[3]
 GLIDER_PARM = REPO / "device_profiles" / "flight_computers" / "ardusub-glider.parm"
 LAT, LON = 47.5, -53.0  # the ardusub-sitl rig's start: ArduSub's --home (altitude 0, the surface)
 ENV = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+PX4_PARAMS = REPO / "device_profiles" / "flight_computers" / "px4-glider.params"
+ARM_DISARM, DO_SET_MODE, DO_SET_ACTUATOR = 400, 176, 187
+"""MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_DO_SET_ACTUATOR."""
+SET_ACTUATOR = (0.5, -0.5, 0.25, 0.8)
+"""What the PX4 test's ground station sets outputs 1-4 to, once armed: px4-hil.toml maps them to
+150 cc of pump, -15 mm of battery, 0.1125 rad of rudder and 80 % thrust."""
+THRUST_S = 40.0
+"""PX4's seconds of full forward thrust once armed."""
 HOLD_S = 60.0
 """ALT_HOLD is held this long (ArduSub's seconds) after the dive."""
 SPEEDUP = os.environ.get("HIL_ARDUSUB_SPEEDUP", "1")
@@ -304,58 +310,236 @@ def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
                                                                       if t <= t_sw - 60.0][-1])) < 0.3
 
 
+def _free_px4_instance() -> int:
+    """A PX4 ``-i N`` whose ports are free here (TCP 4560+N, UDP 18570+N and 14580+N); PX4's GCS link
+    sends to UDP 14550 for every instance, which the test's ground station binds."""
+    for n in range(1, 50):
+        try:
+            for kind, port in ((socket.SOCK_STREAM, 4560), (socket.SOCK_DGRAM, 18570), (socket.SOCK_DGRAM, 14580)):
+                with socket.socket(socket.AF_INET, kind) as s:
+                    s.bind(("127.0.0.1", port + n))
+        except OSError:
+            continue
+        return n
+    raise RuntimeError("no free PX4 SITL instance ports")
+
+
+def px4_params(path: Path) -> dict[str, str]:
+    """``device_profiles/flight_computers/px4-glider.params`` as PX4 SITL's environment (PX4_PARAM_*)."""
+    out = {}
+    for line in path.read_text().splitlines():
+        f = line.split("#")[0].split()
+        if len(f) == 2:
+            out[f"PX4_PARAM_{f[0]}"] = f[1]
+    return out
+
+
+class _Px4Gcs(threading.Thread):
+    """The PX4 test's ground station: pymavlink on UDP 14550, where PX4 SITL's GCS link sends. PX4 runs in
+    lockstep as fast as the bridge and it can, faster than the wall clock: heartbeats and sticks go out
+    every 0.05 s of wall time so that PX4's own GCS and manual-control timeouts (in its time) never
+    lapse. Times are PX4's (``time_boot_ms``: its clock is the simulation's, from HIL_SENSOR)."""
+
+    def __init__(self, alive: Callable[[], bool], thrust_s: float) -> None:
+        super().__init__(daemon=True)
+        self.alive, self.thrust_s = alive, thrust_s
+        self.seen: dict[str, Any] = {"statustext": [], "z": [], "acks": []}
+        self.done = threading.Event()
+        self._last = 0.0
+        self._stick = 500  # MANUAL_CONTROL z (throttle 0..1000): 500 = none
+        self._boot_s = 0.0
+        self.sys: int | None = None
+
+    def _pump(self, mav: Any, wall_s: float, until: Callable[[], bool] = lambda: False) -> None:
+        end = time.monotonic() + wall_s
+        while time.monotonic() < end and self.alive() and not until():
+            if time.monotonic() - self._last > 0.05:
+                self._last = time.monotonic()
+                mav.mav.heartbeat_send(6, 8, 0, 0, 0)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
+                if self.sys is not None:
+                    mav.mav.manual_control_send(self.sys, 0, 0, self._stick, 0, 0)
+            m = mav.recv_match(blocking=True, timeout=0.05)
+            if m is None:
+                continue
+            t = m.get_type()
+            if self.sys is None and t == "HEARTBEAT" and m.autopilot == 12:  # MAV_AUTOPILOT_PX4
+                self.sys = m.get_srcSystem()  # PX4 SITL's MAV_SYS_ID is its instance + 1
+            if m.get_srcSystem() != self.sys:
+                continue
+            if t == "LOCAL_POSITION_NED":
+                self._boot_s = m.time_boot_ms / 1e3
+                self.seen["z"].append((self._boot_s, m.z, self.seen.get("armed", False)))
+            elif t == "STATUSTEXT":
+                self.seen["statustext"].append((self._boot_s, m.text))
+            elif t == "COMMAND_ACK":
+                self.seen["acks"].append((m.command, m.result))
+            elif t == "GPS_RAW_INT" and m.fix_type >= 3 and "gps" not in self.seen:
+                self.seen["gps"] = m.to_dict()
+            elif t == "DISTANCE_SENSOR" and "range" not in self.seen and m.current_distance > 0:
+                self.seen["range"] = (m.current_distance / 100.0, m.orientation, self._boot_s)
+            elif t == "HEARTBEAT":
+                self.seen["custom_mode"] = m.custom_mode
+                armed = bool(m.base_mode & 128)
+                if armed and "armed_at_s" not in self.seen:
+                    self.seen["armed_at_s"] = self._boot_s
+                if not armed and "armed_at_s" in self.seen and "disarmed_at_s" not in self.seen:
+                    self.seen["disarmed_at_s"] = self._boot_s
+                self.seen["armed"] = armed
+
+    def run(self) -> None:
+        from pymavlink import mavutil
+
+        try:
+            mav = mavutil.mavlink_connection("udpin:127.0.0.1:14550", source_system=255, source_component=190)
+            self._pump(mav, 120, lambda: "gps" in self.seen and "range" in self.seen and len(self.seen["z"]) > 50)
+            end = time.monotonic() + 120
+            while time.monotonic() < end and self.alive() and not self.seen.get("armed"):
+                # MANUAL (custom main mode 1): the sticks straight to the UUV's thrust and torques
+                mav.mav.command_long_send(self.sys, 1, DO_SET_MODE, 0, 1, 1, 0, 0, 0, 0, 0)
+                mav.mav.command_long_send(self.sys, 1, ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+                self._pump(mav, 1.0, lambda: bool(self.seen.get("armed")))
+            if not self.seen.get("armed"):
+                return
+            # the glider's four actuators, as a backseat computer would set them (px4-glider.params: outputs
+            # 1-4 are Actuator Set 1-4), every 0.5 s of wall time (a lost command is simply re-sent)
+            t0 = self._boot_s
+            while self._boot_s - t0 < self.thrust_s and self.seen.get("armed") and self.alive():
+                mav.mav.command_long_send(self.sys, 1, DO_SET_ACTUATOR, 0, *SET_ACTUATOR, math.nan, math.nan, 0)
+                self._pump(mav, 0.5)
+            self.seen["thrust_until_s"] = self._boot_s
+            # PX4 refuses a plain disarm while its land detector says "flying" (a glider is never landed):
+            # the forced one, as QGroundControl's
+            mav.mav.command_long_send(self.sys, 1, ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0)
+            self._pump(mav, 2.0)
+        except Exception as exc:
+            self.seen["error"] = repr(exc)
+        finally:
+            self.done.set()
+
+
 @pytest.mark.skipif(not PX4, reason="HIL_PX4 is not set: no PX4 SITL build directory to run")
-def test_real_px4_connects_runs_lockstep_arms_with_a_gcs_and_moves_the_glider(tmp_path: Path) -> None:
+def test_real_px4_through_hil_bridge_run(tmp_path: Path) -> None:
+    """``hil-bridge run px4-sitl`` as a process and PX4 SITL started with the README's command line (UUV
+    airframe 1021, ``px4-glider.params``): it connects to the bridge's TCP port, runs lockstep (an answer
+    per step), takes our HIL_GPS (a 3D fix at the rig's start), our altimeter (DISTANCE_SENSOR) and our
+    baro (its height estimate follows the glider's depth), arms once the ground station's heartbeats
+    are there, and its actuator outputs move the glider (forward thrust); disarmed, it moves nothing."""
     from pymavlink import mavutil
 
     build = Path(str(PX4))
     assert (build / "bin" / "px4").is_file(), f"{build}/bin/px4 (HIL_PX4 is the PX4 build directory)"
-    prof = load_flight_computer("px4-hil")
-    link = Px4Link("px4", prof, "tcp://127.0.0.1:4560?listen")
-    model = HeaveModel(depth_m=5.0)
-    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), model, hold_timeout_s=30)
+    n = _free_px4_instance()
+    prof = (PROFILES / "flight_computers" / "px4-hil.toml").read_text()
+    assert "instance = 0 " in prof
+    (tmp_path / "px4-hil.toml").write_text(prof.replace("instance = 0 ", f"instance = {n} "))
+    rig = (PROFILES / "rigs" / "px4-sitl.toml").read_text()
+    assert 'profile = "px4-hil"' in rig
+    (tmp_path / "rig.toml").write_text(rig.replace('profile = "px4-hil"', f'profile = "{tmp_path / "px4-hil.toml"}"'))
+    run_dir, cap, summary = tmp_path / "run", tmp_path / "cap", tmp_path / "summary.json"
+    blog = (tmp_path / "bridge.log").open("w")
+    bridge = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "run", str(tmp_path / "rig.toml"),
+                               "--no-progress", "--run-dir", str(run_dir), "--keep", "--summary", str(summary),
+                               "--capture", str(cap), "--duration", "1800s", "--lockstep-timeout", "60"],
+                              cwd=REPO, env=ENV, stdout=blog, stderr=subprocess.STDOUT)
     work = tmp_path / "px4"
     work.mkdir()
-    env = {**os.environ, "PX4_SYS_AUTOSTART": os.environ.get("HIL_PX4_AIRFRAME", "1038")}
-    log = (tmp_path / "px4.log").open("w")
-    proc = subprocess.Popen([str(build / "bin" / "px4"), "-d", "-w", str(work), str(build / "etc")], cwd=work,
-                            env=env, stdout=log, stderr=subprocess.STDOUT)
-    seen: dict[str, Any] = {}
-    done = threading.Event()
-
-    def gcs() -> None:
-        try:
-            mav = mavutil.mavlink_connection("udpin:127.0.0.1:14550", source_system=255, source_component=190)
-            mav.wait_heartbeat(timeout=60)
-            end = time.monotonic() + 60
-            while time.monotonic() < end and not link.armed:
-                mav.mav.heartbeat_send(6, 8, 0, 0, 0)
-                mav.mav.command_long_send(mav.target_system, mav.target_component, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-                time.sleep(1.0)
-            seen["armed"] = link.armed
-            sp0 = link.setpoints
-            end = time.monotonic() + 20
-            while time.monotonic() < end:
-                mav.mav.heartbeat_send(6, 8, 0, 0, 0)
-                time.sleep(1.0)
-            seen["moved"] = link.setpoints != sp0 or model.pump_cc != 0.0
-        except Exception as exc:
-            seen["error"] = repr(exc)
-        finally:
-            done.set()
-
+    env = {**os.environ, **px4_params(PX4_PARAMS), "PX4_SYS_AUTOSTART": os.environ.get("HIL_PX4_AIRFRAME", "1021")}
+    plog = (tmp_path / "px4.log").open("w")
+    px4: subprocess.Popen[bytes] | None = None
+    gcs = _Px4Gcs(alive=lambda: px4 is not None and px4.poll() is None and bridge.poll() is None, thrust_s=THRUST_S)
     try:
-        loop.start(timeout_s=60)
-        threading.Thread(target=gcs, daemon=True).start()
-        while not done.is_set() and proc.poll() is None:
-            loop.cycle(until=done.is_set)
+        for _ in range(600):  # the bridge listens once it has opened its ports
+            if "waiting for PX4" in (tmp_path / "bridge.log").read_text():
+                break
+            assert bridge.poll() is None, (tmp_path / "bridge.log").read_text()[-3000:]
+            time.sleep(0.1)
+        px4 = subprocess.Popen([str(build / "bin" / "px4"), "-d", "-i", str(n), "-w", str(work), str(build / "etc")],
+                               cwd=work, env=env, stdout=plog, stderr=subprocess.STDOUT)
+        gcs.start()
+        gcs.done.wait(900)
     finally:
-        proc.terminate()
-        proc.wait(10)
-        log.close()
-        s = loop.finish()
-    c = s["links"]["px4"]["counts"]
+        if px4 is not None:
+            px4.terminate()
+            try:
+                px4.wait(10)
+            except subprocess.TimeoutExpired:
+                px4.kill()
+                px4.wait(10)
+        if bridge.poll() is None:
+            bridge.send_signal(signal.SIGTERM)  # ends the run with its summary
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            bridge.wait(60)
+        if bridge.poll() is None:
+            bridge.kill()
+        blog.close()
+        plog.close()
+    seen = gcs.seen
+    (tmp_path / "seen.json").write_text(json.dumps(seen, indent=1, default=str))
     assert "error" not in seen, seen.get("error")
-    assert c["steps"] > 1000 and c["commands"] >= 0.99 * c["steps"] - 50  # lockstep: an answer per step
-    assert seen.get("armed"), "PX4 did not arm with a GCS heartbeat present"
-    assert seen.get("moved"), "PX4's actuator controls did not move the glider"
+    assert summary.exists(), (tmp_path / "bridge.log").read_text()[-3000:]
+    s = json.loads(summary.read_text())
+    link = s["links"]["px4"]
+    c = link["counts"]
+    assert link["port"] == f"127.0.0.1:{4560 + n}" and link["step_us"] == 4000
+    # lockstep: every step answered (PX4's outputs, armed or not), but for its boot and the end
+    answered = c.get("commands", 0) + c.get("commands_disarmed", 0)
+    assert c["steps"] > 10_000 and answered >= 0.99 * c["steps"] - 300, c
+    assert c.get("commands_rejected", 0) == 0 and link["mavlink"].get("crc_errors", 0) == 0
+    # the tlog replays through pymavlink's own reader
+    log = mavutil.mavlink_connection(str(run_dir / "px4.tlog"))
+    want = {"HIL_SENSOR", "HIL_GPS", "HIL_ACTUATOR_CONTROLS", "HEARTBEAT", "DISTANCE_SENSOR"}
+    types: set[str] = set()
+    for _ in range(200_000):  # (the first 40 s or so; the whole log is millions of messages)
+        m = log.recv_match()
+        if m is None or want <= types:
+            break
+        types.add(m.get_type())
+    assert want <= types, types
+    texts = [t for _b, t in seen["statustext"]][-15:]
+    # our HIL_GPS: a 3D fix at the rig's start
+    gps = seen.get("gps")
+    assert gps is not None, f"no 3D fix in PX4's GPS_RAW_INT; PX4 said {texts}"
+    assert gps["lat"] / 1e7 == pytest.approx(LAT, abs=1e-3) and gps["lon"] / 1e7 == pytest.approx(LON, abs=1e-3)
+    # our altimeter: PX4 reports its range, facing down, within 0.5 m of the truth's slant range there
+    truth = _csv(cap / "truth.csv")
+    assert "range" in seen, f"PX4 reported no DISTANCE_SENSOR; PX4 said {texts}"
+    rng, orient, t_rng = seen["range"]
+    slant = [(b - d) / (math.cos(math.radians(p)) * math.cos(math.radians(r)))
+             for t, b, d, p, r in zip(truth["t_s"], truth["seabed_depth_m"], truth["depth_m"], truth["pitch_deg"],
+                                      truth["roll_deg"], strict=True) if abs(t - t_rng) <= 2.0]
+    assert orient == 25 and slant and min(slant) - 0.5 < rng < max(slant) + 0.5, (rng, min(slant), max(slant))
+    # our baro: PX4's height estimate (LOCAL_POSITION_NED z, down) moves as the glider's depth does
+    def true_depth(t: float) -> float:
+        return min(zip(truth["t_s"], truth["depth_m"], strict=True), key=lambda r: abs(r[0] - t))[1]
+
+    zs = [(t, z) for t, z, _a in seen["z"] if t > 5.0]
+    assert len(zs) > 20
+    dz = [z - zs[0][1] for _t, z in zs]
+    dd = [true_depth(t) - true_depth(zs[0][0]) for t, _z in zs]
+    assert max(abs(a - b) for a, b in zip(dz, dd, strict=True)) < 0.3, list(zip(dz, dd, strict=True))[::20]
+    # it arms with the ground station's heartbeats, and its outputs then drive the glider
+    assert "armed_at_s" in seen, f"PX4 did not arm; PX4 said {texts}, acks {seen['acks'][-5:]}"
+    act = _csv(cap / "actuators.csv")
+    cmds = ("cmd_pump_cc", "cmd_battery_mm", "cmd_rudder_deg", "cmd_thruster_pct")
+    rows = [(t, *c) for t, *c in zip(act["t_s"], *(act[k] for k in cmds), strict=True)]
+    t_arm, t_end = seen["armed_at_s"], seen.get("thrust_until_s", seen.get("disarmed_at_s", math.inf))
+    before = [r for r in rows if r[0] < t_arm - 1.0]
+    during = [r for r in rows if t_arm + 1.0 <= r[0] <= t_end]
+    # disarmed, PX4's zero outputs commanded nothing: the rig's start setpoints held to the arming
+    assert before and all(r[1:] == before[0][1:] for r in before), "a disarmed PX4 moved the glider"
+    # armed, its outputs drove the glider: the values the ground station set, through px4-hil.toml's map
+    # (float32 on the wire: within 1e-5 of full scale)
+    cmd = (SET_ACTUATOR[0] * 300.0, SET_ACTUATOR[1] * 30.0, math.degrees(SET_ACTUATOR[2] * 0.45),
+           SET_ACTUATOR[3] * 100.0)
+    set_rows = [r for r in during if all(abs(a - b) < 1e-3 * abs(b) + 1e-6 for a, b in zip(r[1:], cmd, strict=True))]
+    assert len(set_rows) > 0.5 * len(during), (cmd, during[::25])
+    # ... and the glider answered: the pump went to 150 cc at its rate, the thruster pushed it faster
+    t_set = set_rows[0][0]
+    achieved = [(t, p) for t, p in zip(act["t_s"], act["achieved_pump_cc"], strict=True) if t_set <= t <= t_end]
+    assert achieved and abs(achieved[-1][1] - cmd[0]) < 5.0, achieved[-1]
+    speed = [(t, math.hypot(vn, ve)) for t, vn, ve in zip(truth["t_s"], truth["vn_m_s"], truth["ve_m_s"], strict=True)]
+    v0 = statistics.fmean(v for t, v in speed if t_arm - 10.0 <= t < t_arm)
+    v1 = statistics.fmean(v for t, v in speed if t_end - 10.0 <= t <= t_end)
+    thrust = [n for t, n in zip(act["t_s"], act["achieved_thrust_n"], strict=True) if t_end - 5.0 <= t <= t_end]
+    assert thrust and min(thrust) > 1.0, thrust
+    assert v1 > v0 + 0.05, (v0, v1)  # (seen: 0.08 -> 0.18 m/s over ground in the 40 s, still accelerating)
