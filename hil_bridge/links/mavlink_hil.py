@@ -568,6 +568,10 @@ class ChannelMap:
         self._last = (values, out)
         return out
 
+    def table(self) -> npt.NDArray[np.float64]:
+        """The map as rows of (channel, scale, offset, min, max), for a compiled reader."""
+        return np.array([(i, m.scale, m.offset, m.min, m.max) for m, i in self._maps], dtype=np.float64).reshape(-1, 5)
+
     def apply(self, values: Sequence[float]) -> tuple[ActuatorSetpoints | None, tuple[str, ...], str]:
         """Setpoints from the channel values; (setpoints or None, names clamped, why rejected)."""
         out: dict[str, float] = {}

@@ -37,9 +37,14 @@ select per step.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
+import fcntl
 import math
+import os
 import select
+import socket
+import struct
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -72,6 +77,7 @@ from hil_bridge.links.mavlink_hil import (
 from hil_bridge.links.profile import FlightComputerProfile
 from hil_bridge.run.peer import Hold, RunContext
 from hil_bridge.transports.base import Transport
+from hil_bridge.transports.net import TcpTransport
 from sim_core.vehicles.base import ActuatorSetpoints
 
 __all__ = ["Px4Link", "Px4Settings", "make_link"]
@@ -157,6 +163,9 @@ class Px4Settings:
         self.rangefinder_max_m = s.number("rangefinder_max_m", 100.0, lo=0.1, hi=655.0)
         self.dvl_std_m_s = s.number("dvl_std_m_s", 0.01, lo=0.0, hi=10.0)
         self.tlog = s.flag("tlog", True)
+        self.compiled = s.flag("compiled", True)
+        """Play a cycle's lockstep steps in one compiled call (:mod:`~hil_bridge.links._px4_kernel`)
+        where nothing else is due; false: every step through Python (the same bytes and counts)."""
         self.apply_disarmed = s.flag("apply_disarmed", False)
         """Whether the outputs of a disarmed PX4 (all zero) drive the glider. By default they do not:
         a disarmed autopilot commands nothing, so the pump, the battery and the rudder stay where they
@@ -194,6 +203,7 @@ class Px4Link(AutopilotLink):
         super().__init__(name, profile, port, initial)
         self.cfg = Px4Settings(profile)
         self.channels = ChannelMap(profile)
+        self._map_table = self.channels.table()
         self.codec = MavlinkCodec(self.cfg.system_id, self.cfg.component_id)
         a, g, m, b = self.cfg.noise
         self._sigma = (a, a, a, g, g, g, m, m, m, b) if any(self.cfg.noise) else ()
@@ -232,6 +242,10 @@ class Px4Link(AutopilotLink):
         """The last step due at the simulated time (``clock.last_due(world_ns)``)."""
         self._frame_ns = 0
         """The time of the last step played (``clock.time_ns(clock.index)``)."""
+        self._kernel: Any = None
+        """:mod:`~hil_bridge.links._px4_kernel` once loaded (``compiled``), else None."""
+        self._fast: _FastSteps | None = None
+        self.steps_compiled = 0
 
     # ------------------------------------------------------------------ lifecycle
     def open(self, ctx: RunContext) -> None:
@@ -249,6 +263,8 @@ class Px4Link(AutopilotLink):
         self._burst_ns = 0 if ctx.pacing_clock is not None else round(self.cfg.burst_wall_s * 1e9)
         lat, lon, _ = ctx.frame.to_geodetic(0.0, 0.0, 0.0)
         self.earth = EarthField.dipole(float(lat), float(lon))
+        if self.cfg.compiled and self.profile.lockstep and self._burst_ns:
+            self._kernel = _load_kernel(ctx.log, self.name)
         ctx.log(f"{self.name}: PX4 simulator link on {self.port.address} (waiting for PX4 to connect)")
 
     def ready(self) -> bool:
@@ -380,8 +396,7 @@ class Px4Link(AutopilotLink):
         t_ns = tab.t_ns[i]
         self._frame_ns = t_ns
         us = tab.us[i]
-        if ((self.gps is not None and ((self.gps_new and self.gps_new[0].t_ns <= t_ns) or us >= self._next_gps_us))
-                or (self.alt_new and self.alt_new[0].t_ns <= t_ns) or (self.dvl_new and self.dvl_new[0].t_ns <= t_ns)):
+        if self._extras_due(us, t_ns):
             self._extras(us, t_ns, tab, i)
         if tab.valid_next != i:
             self._frame_from(tab, i)
@@ -401,6 +416,12 @@ class Px4Link(AutopilotLink):
         self.counts["steps"] += 1
         self._awaiting = True
         self._sent_wall_ns = self.wall_ns()
+
+    def _extras_due(self, us: int, t_ns: int) -> bool:
+        """Whether the step at ``us`` / ``t_ns`` carries GPS, rangefinder or DVL messages."""
+        if self.gps is not None and ((self.gps_new and self.gps_new[0].t_ns <= t_ns) or us >= self._next_gps_us):
+            return True
+        return bool((self.alt_new and self.alt_new[0].t_ns <= t_ns) or (self.dvl_new and self.dvl_new[0].t_ns <= t_ns))
 
     def _extras(self, us: int, t_ns: int, tab: _Steps, i: int) -> None:
         """The step's GPS, rangefinder and DVL messages (queued before the step's own frames)."""
@@ -456,6 +477,15 @@ class Px4Link(AutopilotLink):
                 if not self._awaiting:
                     if not self._frame_due():
                         return
+                    if self._kernel is not None and type(p) is TcpTransport:
+                        if not deadline:
+                            deadline = now + self._burst_ns
+                        played = self._serve(p, t_ns, max(1, (deadline - now) // 1_000_000))
+                        if played is None:
+                            self._read(p, t_ns)  # the peer closed or the socket failed: the transport sees it
+                            return
+                        if played:
+                            continue
                     self._play_frame()
                     continue
                 if now - self._sent_wall_ns > self.cfg.answer_timeout_s * 1e9:
@@ -487,19 +517,11 @@ class Px4Link(AutopilotLink):
 
     def _read(self, p: Transport[Any], t_ns: int) -> None:
         """Everything PX4 has sent (bounded: a flood cannot starve the loop); notices a disconnect."""
-        codec = self.codec
         for _ in range(64):
             data = p.recv()
             if data is None:
                 break
-            v = codec.actuator_controls(data)
-            if v is not None:  # the usual read: exactly one step's answer
-                if self.tlog is not None:
-                    self.tlog.write(self._tlog_usec(self._frame_ns), data)
-                self._controls(v[1], v[2:18], v[18])
-            else:
-                for msg in codec.parse(data):
-                    self._handle(msg, t_ns)
+            self._ingest(data, t_ns)
             if not self._awaiting and self._lockstep_wanted():
                 break  # the answer is in: the next step goes out now (the next read would find EAGAIN)
         fd = p.fileno()
@@ -515,6 +537,124 @@ class Px4Link(AutopilotLink):
                 self._answered_first = False
                 self._heartbeats = 0
                 self.events.append(f"t={t_ns / 1e9:.3f}s: PX4 disconnected")
+
+    def _ingest(self, data: bytes, t_ns: int) -> None:
+        """One read of PX4's bytes: the fast path for a lone HIL_ACTUATOR_CONTROLS, else the parser."""
+        v = self.codec.actuator_controls(data)
+        if v is not None:  # the usual read: exactly one step's answer
+            if self.tlog is not None:
+                self.tlog.write(self._tlog_usec(self._frame_ns), data)
+            self._controls(v[1], v[2:18], v[18])
+        else:
+            for msg in self.codec.parse(data):
+                self._handle(msg, t_ns)
+
+    # ------------------------------------------------------------------ the compiled path
+    def _extras_from(self, tab: _Steps, i: int) -> int:
+        """The first step of the table from ``i`` on that has GPS, rangefinder or DVL messages due
+        (:meth:`_play_frame`'s test), or the table's length."""
+        first = len(tab.t_ns)
+        if self.gps is not None:
+            first = min(first, bisect.bisect_left(tab.us, self._next_gps_us, i))
+            if self.gps_new:
+                first = min(first, bisect.bisect_left(tab.t_ns, self.gps_new[0].t_ns, i))
+        for q in (self.alt_new, self.dvl_new):
+            if q:
+                first = min(first, bisect.bisect_left(tab.t_ns, q[0].t_ns, i))
+        return first
+
+    def _serve(self, p: TcpTransport, t_ns: int, timeout_ms: int) -> bool | None:
+        """Play the due steps from the next one (with its extras, if due) up to the next with extras due in
+        one compiled call;
+        the clock, sequence numbers, tlog, counters and transport statistics then move as if each step
+        had gone through :meth:`_play_frame` and its answer through :meth:`_ingest`. Returns whether it
+        played a step (False: the next one goes through Python), None when the peer closed or the
+        socket failed (the caller reads, so that the transport notices)."""
+        sock = p.stream_sock
+        c = self.clock
+        if sock is None or c is None:
+            return False
+        pk = self._kernel
+        j = c.index + 1
+        tab = self._steps
+        if tab is None or tab.gen != self._gen or not tab.j0 <= j <= tab.j1:
+            tab = self._table(j)
+        i = j - tab.j0
+        first = b""
+        if self._extras_due(tab.us[i], tab.t_ns[i]):  # this step's extras go out with it, in one write
+            self._extras(tab.us[i], tab.t_ns[i], tab, i)
+            first = b"".join(self._out)
+            self._out.clear()
+        stop = min(self._due_last - tab.j0 + 1, self._extras_from(tab, i + 1))
+        if tab.valid_next != i:
+            self._frame_from(tab, i)
+        if first:
+            first += tab.wire_b[tab.ends[i - 1][0] if i else 0:tab.ends[i][0]]
+        f = self._fast
+        if f is None or f.sock is not sock or f.capacity < stop - i:
+            f = self._fast = _FastSteps(sock, max(len(tab.t_ns), 64))
+        with f.waiting(timeout_ms):
+            outcome = pk.serve_steps(f.fd, True, i, stop, np.frombuffer(first, np.uint8), tab.wire, f.col(tab.out, 0),
+                                     tab.tlog, f.col(tab.out, 1), tab.tlog_us, f.buf, f.ctl, f.tlog_out,
+                                     self._map_table, self.channels.reject, not self.cfg.apply_disarmed, f.res)
+        sent, answered, nbytes, have, tpos, trec, last_sent = f.res[:7].tolist()
+        if sent:
+            k = i + sent - 1
+            c.index = tab.j0 + k
+            self._frame_ns = tab.t_ns[k]
+            end = tab.ends[k]
+            self.codec.mav.seq, self._next_state_us, self._next_baro_us = end[3], end[4], end[5]
+            tab.valid_next = k + 1
+            self.counts["steps"] += sent
+            self.steps_compiled += sent
+            st = p.stats
+            st.messages_out += sent
+            st.bytes_out += nbytes
+            if self.tlog is not None:
+                self.tlog.write_records(f.tlog_out[:tpos].tobytes(), int(tab.out[i:i + sent, 2].sum()) + trec)
+            if outcome == pk.SHORT_SEND:  # the rest of the step after what the socket took, queued
+                step = first if k == i and first else tab.wire_b[tab.ends[k - 1][0] if k else 0:end[0]]
+                p.send(step[last_sent:])
+                st.messages_out -= 1
+        if answered:
+            self._answers(tab, i, answered, f)
+            st = p.stats
+            st.messages_in += answered
+            st.bytes_in += answered * pk.ANSWER_SIZE
+        self._awaiting = sent > answered
+        if self._awaiting:
+            self._sent_wall_ns = self.wall_ns() - (timeout_ms * 1_000_000 if outcome == pk.TIMEOUT else 0)
+        if outcome == pk.PACKET:
+            p.stats.messages_in += 1
+            p.stats.bytes_in += have
+            self._ingest(f.buf[:have].tobytes(), t_ns)
+        elif outcome in (pk.CLOSED, pk.ERROR):
+            return None
+        return sent > 0
+
+    def _answers(self, tab: _Steps, i: int, n: int, f: _FastSteps) -> None:
+        """The compiled path's ``n`` answers (steps ``i ..`` of the table), as :meth:`_controls` takes
+        them one by one: counted per kind (the kernel's verdicts), then the setpoints of the last armed
+        one and, when a disarmed one follows it, the disarmed effect (the tests compare the two paths)."""
+        rej, dis, cmd, clamped, last_cmd, last_dis, armed, lockstep = f.res[7:15].tolist()
+        c = self.counts
+        self.codec.counts["frames_in"] += n
+        self.codec.counts["in_HIL_ACTUATOR_CONTROLS"] += n
+        for key, k in (("commands_rejected", rej), ("commands_disarmed", dis), ("commands", cmd),
+                       ("commands_clamped", clamped)):
+            if k:
+                c[key] += k
+        if last_cmd >= 0:
+            sp, _clamped, _why = self.channels.apply_cached(tuple(f.ctl[last_cmd].view("<f4").tolist()))
+            assert sp is not None
+            self.command(tab.t_ns[i + last_cmd], sp)
+        if last_dis > last_cmd:
+            self.heard(tab.t_ns[i + last_dis])
+            if self._setpoints.thruster != 0.0:
+                self._setpoints = replace(self._setpoints, thruster=0.0)
+        self.armed = bool(armed)
+        self._lockstep_peer = bool(lockstep)
+        self._acked_ns = tab.t_ns[i + n - 1]
 
     def _handle(self, msg: Any, t_ns: int) -> None:
         if self.tlog is not None:
@@ -614,8 +754,58 @@ class Px4Link(AutopilotLink):
         return self.run_summary({
             "kind": "px4", "port": self.address,
             "step_us": self.interval_us, "armed": self.armed, "mavlink": dict(sorted(c.items())),
+            "steps_compiled": self.steps_compiled,
             "tlog": str(self.tlog.path) if self.tlog is not None else None,
             "tlog_records": self.tlog.records if self.tlog is not None else 0})
+
+
+class _FastSteps:
+    """The compiled path's buffers for one connection (:func:`~hil_bridge.links._px4_kernel.serve_steps`)."""
+
+    __slots__ = ("buf", "capacity", "ctl", "fd", "res", "sock", "timeout_ms", "tlog_out")
+
+    def __init__(self, sock: socket.socket, capacity: int) -> None:
+        self.sock = sock
+        self.fd = sock.fileno()
+        self.capacity = capacity
+        self.buf = np.zeros(65536, np.uint8)
+        self.ctl = np.zeros((capacity, 64), np.uint8)
+        self.tlog_out = np.zeros(capacity * (2 * 88 + 8 + 93), np.uint8)
+        self.res = np.zeros(15, np.int64)
+        self.timeout_ms = -1
+
+    @staticmethod
+    def col(a: npt.NDArray[np.int64], k: int) -> npt.NDArray[np.int64]:
+        return np.ascontiguousarray(a[:, k])
+
+    @contextlib.contextmanager
+    def waiting(self, timeout_ms: int) -> Iterator[None]:
+        """The socket blocking with a receive timeout of ``timeout_ms`` while the compiled loop runs (one
+        ``recv`` per answer instead of ``poll`` and ``recv``), non-blocking again after it, as the
+        transport keeps it."""
+        if timeout_ms != self.timeout_ms:
+            tv = struct.pack("@ll", timeout_ms // 1000, timeout_ms % 1000 * 1000)  # struct timeval
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, tv)
+            self.timeout_ms = timeout_ms
+        flags = fcntl.fcntl(self.fd, fcntl.F_GETFL)
+        fcntl.fcntl(self.fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
+        try:
+            yield
+        finally:
+            fcntl.fcntl(self.fd, fcntl.F_SETFL, flags)
+
+
+def _load_kernel(log: Any, name: str) -> Any:
+    """The compiled step kernel, loaded now (compiled once after an install) rather than at PX4's first
+    step; None, said in one line, when it cannot be (the link then plays every step through Python)."""
+    try:
+        from hil_bridge.links import _px4_kernel
+
+        _px4_kernel.warm()
+    except Exception as exc:  # numba missing or broken, a C library without those symbols
+        log(f"{name}: compiled step path unavailable ({type(exc).__name__}: {exc}); every step goes through Python")
+        return None
+    return _px4_kernel
 
 
 def make_link(spec: Any, fc: Any) -> Px4Link:

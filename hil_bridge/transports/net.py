@@ -235,6 +235,14 @@ class TcpTransport(Transport[bytes]):
         """Number of live connections (0 or 1 for a client)."""
         return len(self._conns)
 
+    @property
+    def stream_sock(self) -> socket.socket | None:
+        """The one connection's socket while nothing is queued for it (for a compiled loop that calls
+        the C library on its descriptor), else None."""
+        if len(self._conns) == 1 and not self._conns[0].out:
+            return self._conns[0].sock
+        return None
+
     def local_address(self) -> tuple[str, int]:
         """A server's bound (host, port); with port 0, the port the OS chose."""
         if self._server is None:

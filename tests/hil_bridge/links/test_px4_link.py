@@ -3,12 +3,14 @@ sockets and pymavlink parser), driven through the peer hooks in the run loop's o
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import socket
 import statistics
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
@@ -323,3 +325,56 @@ def test_baro_water_sends_the_water_pressure(tmp_path: Path) -> None:
     assert baro and all(abs(m.abs_pressure - (1013.25 + 1025.0 * 9.80665 * 10.0 / 100.0)) < 1.0 for m in baro)
     with pytest.raises(ConfigError, match="baro"):
         Px4Link("px4", profile("px4-hil", baro="vacuum"), "tcp://127.0.0.1:1?listen")
+
+
+@pytest.mark.parametrize("peer", [{"armed": True}, {"armed": False}, {"armed": True, "garbage_every": 7},
+                                  {"armed": True, "nan_after": 300}],
+                         ids=["armed", "disarmed", "garbage", "rejected"])
+def test_the_compiled_step_loop_sends_and_counts_what_python_does(tmp_path: Path, peer: dict[str, object]) -> None:
+    """The same scripted PX4 flown with the compiled step loop and without: every byte of the tlog (both
+    ways, with their times), every count and the end state equal; only ``steps_compiled`` differs."""
+    runs = {}
+    for compiled in (True, False):
+        d = tmp_path / str(compiled)
+        d.mkdir()
+        loop, px4, summary = _run(d, 20, {"boot_steps": 0, **peer}, boot_step_wall_s=1.0, answer_timeout_s=30.0,
+                                  compiled=compiled)
+        assert px4.error is None
+        s = summary["links"]["px4"]
+        runs[compiled] = ((d / "px4.tlog").read_bytes(), s, loop.model.pump_cc, px4.sensor_times)
+    (log_c, s_c, pump_c, times_c), (log_p, s_p, pump_p, times_p) = runs[True], runs[False]
+    assert s_c["steps_compiled"] > 0.5 * s_c["counts"]["steps"] and s_p["steps_compiled"] == 0
+    assert log_c == log_p and len(log_c) > 100_000
+    assert times_c == times_p and pump_c == pump_p
+    for s in (s_c, s_p):
+        for key in ("steps_compiled", "tlog", "port"):
+            s.pop(key)
+    assert s_c == s_p
+
+
+def test_without_the_compiled_step_loop_the_link_plays_through_python(tmp_path: Path, monkeypatch: Any) -> None:
+    """When the step kernel cannot be loaded the link says so in one line and plays every step through
+    Python (the kernel is replaced by one that fails: a mock of a failure that cannot be produced here)."""
+    from hil_bridge.links import _px4_kernel as pk
+
+    def broken() -> None:
+        raise OSError("undefined symbol: send")
+
+    monkeypatch.setattr(pk, "warm", broken)
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    lines: list[str] = []
+    ctx = make_context(tmp_path, period_ns=prof.control_period_ns)
+    ctx = dataclasses.replace(ctx, log=lines.append)
+    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
+    px4 = ScriptedPx4(port, armed=True)
+    px4.start()
+    loop.start()
+    loop.run(5)
+    px4.stop.set()
+    px4.join(5)
+    s = loop.finish()["links"]["px4"]
+    assert px4.error is None and s["counts"]["steps"] == 250 and s["steps_compiled"] == 0
+    assert "px4: compiled step path unavailable (OSError: undefined symbol: send); every step goes through Python" \
+        in lines

@@ -443,7 +443,12 @@ def test_real_px4_through_hil_bridge_run(tmp_path: Path) -> None:
                               cwd=REPO, env=ENV, stdout=blog, stderr=subprocess.STDOUT)
     work = tmp_path / "px4"
     work.mkdir()
-    env = {**os.environ, **px4_params(PX4_PARAMS), "PX4_SYS_AUTOSTART": os.environ.get("HIL_PX4_AIRFRAME", "1021")}
+    # PX4 times its stick and GCS-link timeouts on its own clock, which in lockstep runs several times
+    # faster than this wall-clock ground station's (seen: 9x): at its 0.5 s stick timeout a 20 Hz stick
+    # stream looked lost now and then (a failsafe, then "Disarmed by landing"). As PX4's rcS does for
+    # PX4_SIM_SPEED_FACTOR, the timeouts are lengthened for the test.
+    env = {**os.environ, **px4_params(PX4_PARAMS), "PX4_PARAM_COM_RC_LOSS_T": "10", "PX4_PARAM_COM_DL_LOSS_T": "100",
+           "PX4_SYS_AUTOSTART": os.environ.get("HIL_PX4_AIRFRAME", "1021")}
     plog = (tmp_path / "px4.log").open("w")
     px4: subprocess.Popen[bytes] | None = None
     gcs = _Px4Gcs(alive=lambda: px4 is not None and px4.poll() is None and bridge.poll() is None, thrust_s=THRUST_S)
