@@ -16,7 +16,10 @@
 * ``rtf_ardupilot_json_<rate>hz_compiled_peer`` (250, 400 and ArduSub's 1200 Hz): the same against
   :func:`~hil_bridge.links.scripted_peers.compiled_sitl`, constant servo packets from a compiled loop
   (a few us per frame: the Python peer costs more per frame than the bridge, so it set the speed),
-  with ``ardupilot_bridge_cpu_us_per_frame_<rate>hz_compiled_peer``.
+  with ``ardupilot_bridge_cpu_us_per_frame_<rate>hz_compiled_peer``;
+* ``rtf_px4_lockstep_<rate>hz_compiled_peer`` (250, 400): ``px4-sitl`` against
+  :func:`~hil_bridge.links.scripted_peers.compiled_px4` (one prebuilt answer per HIL_SENSOR from a
+  compiled loop), with ``px4_bridge_cpu_us_per_step_<rate>hz_compiled_peer``.
 
 Each round trip is two process wake-ups; on a machine shared with other work the wall figure is
 mostly the scheduler's. So the CPU side is reported too: ``*_bridge_cpu_us_per_<step|frame>`` is the
@@ -155,7 +158,8 @@ def _rig_run(which: str, rate_hz: int, sim_s: float, *, compiled_peer: bool = Fa
     prof = fc.profile
     if px4:
         prof = dataclasses.replace(prof, settings={**prof.settings, "sensor_interval_us": 1_000_000 // rate_hz})
-        url, peer = f"tcp://127.0.0.1:{port}?listen", ["px4", "--port", str(port)]
+        url, peer = f"tcp://127.0.0.1:{port}?listen", ["px4", "--port", str(port), *(["--compiled"] if compiled_peer
+                                                                                    else [])]
     else:
         url = f"udp://127.0.0.1:{port}?listen"
         peer = ["ardusub", "--port", str(port), "--rate", str(rate_hz), "--frames", str(round((sim_s + 1) * rate_hz)),
@@ -213,4 +217,9 @@ def run(quick: bool) -> dict[str, Any]:
         f = _rig_run("ardusub", rate, sim_s * (3 if rate == 1200 else 1), compiled_peer=True)
         out[f"rtf_ardupilot_json_{rate}hz_compiled_peer"] = f["rtf"]
         out[f"ardupilot_bridge_cpu_us_per_frame_{rate}hz_compiled_peer"] = f["bridge_cpu_us"]
+    # and PX4 likewise (the scripted Python PX4 costs 5-10x the bridge's CPU per step)
+    for rate in (250, 400):
+        f = _rig_run("px4", rate, sim_s * 3, compiled_peer=True)
+        out[f"rtf_px4_lockstep_{rate}hz_compiled_peer"] = f["rtf"]
+        out[f"px4_bridge_cpu_us_per_step_{rate}hz_compiled_peer"] = f["bridge_cpu_us"]
     return out

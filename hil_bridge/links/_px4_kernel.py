@@ -32,7 +32,7 @@ import numpy.typing as npt
 from numba import njit, types
 
 __all__ = ["ANSWER_SIZE", "CLOSED", "DONE", "ERROR", "NO_LOCKSTEP", "PACKET", "SHORT_SEND", "TIMEOUT",
-           "serve_steps", "warm"]
+           "px4_client", "serve_steps", "warm"]
 
 DONE, TIMEOUT, PACKET, ERROR, CLOSED, SHORT_SEND, NO_LOCKSTEP = 0, 1, 2, 3, 4, 5, 6
 """:func:`serve_steps` outcomes: every step answered; no answer within the timeout (or EINTR); other
@@ -199,6 +199,48 @@ def serve_steps(fd: int, wait: bool, i0: int, i1: int, first: npt.NDArray[np.uin
     res[7], res[8], res[9], res[10] = n_rej, n_dis, n_cmd, n_clamp
     res[11], res[12], res[13], res[14] = last_cmd, last_dis, armed, lockstep
     return outcome
+
+
+@njit(nogil=True, cache=True)
+def px4_client(fd: int, steps: int, answer: npt.NDArray[np.uint8], buf: npt.NDArray[np.uint8],
+               res: npt.NDArray[np.int64]) -> int:  # pragma: no cover (compiled)
+    """The benchmark's PX4 stand-in, as cheap as a client can be: read the simulator's stream (``fd``
+    blocking, with a receive timeout) frame by frame and answer each HIL_SENSOR with ``answer`` (one
+    prebuilt HIL_ACTUATOR_CONTROLS), ``steps`` times. ``res`` receives [steps answered, frames read,
+    bytes skipped that start no frame]. Returns 0, or -1 when the stream ended or went quiet first."""
+    have = 0
+    answered = 0
+    frames = 0
+    skipped = 0
+    while answered < steps:
+        got = _recv(fd, buf[have:].ctypes, buf.shape[0] - have, 0)
+        if got <= 0:
+            break
+        have += got
+        k = 0
+        sensor = False
+        while have - k >= 12:
+            if buf[k] != 0xFD:
+                k += 1
+                skipped += 1
+                continue
+            flen = 12 + int(buf[k + 1]) + (13 if buf[k + 2] & 1 else 0)
+            if have - k < flen:
+                break
+            if buf[k + 7] == 107 and buf[k + 8] == 0 and buf[k + 9] == 0:  # HIL_SENSOR
+                sensor = True
+            frames += 1
+            k += flen
+        for m in range(k, have):  # what is left of a frame still coming, to the front
+            buf[m - k] = buf[m]
+        have -= k
+        if sensor:
+            _send(fd, answer.ctypes, answer.shape[0], _MSG_NOSIGNAL)
+            answered += 1
+    res[0] = answered
+    res[1] = frames
+    res[2] = skipped
+    return 0 if answered >= steps else -1
 
 
 def warm() -> None:

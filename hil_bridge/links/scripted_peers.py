@@ -33,7 +33,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from hil_bridge.links.mavlink_hil import altitude_from_air_hpa
 
-__all__ = ["ScriptedArduSub", "ScriptedPx4", "depth_from_hpa"]
+__all__ = ["ScriptedArduSub", "ScriptedPx4", "compiled_px4", "compiled_sitl", "depth_from_hpa"]
 
 
 def depth_from_hpa(p_hpa: float) -> float:
@@ -415,6 +415,47 @@ def compiled_sitl(port: int, frames: int, rate_hz: int, *, connect_timeout_s: fl
             "error": None}
 
 
+def compiled_px4(port: int, steps: int, *, connect_timeout_s: float = 60.0,
+                 answer_timeout_s: float = 2.0) -> dict[str, object]:
+    """A PX4 stand-in for the benchmarks, its loop compiled (:func:`~hil_bridge.links._px4_kernel.px4_client`):
+    it connects, sends one HEARTBEAT (the bridge's clock starts), then answers every HIL_SENSOR with
+    the same HIL_ACTUATOR_CONTROLS (armed, lockstep, pump half up), so that the bridge, not the peer,
+    sets the speed. Report: steps, wall seconds, steps per second, frames read."""
+    import numpy as np
+
+    from hil_bridge.links import _px4_kernel as pk
+
+    mav = mavlink2.MAVLink(None, 1, 1)
+    answer = np.frombuffer(bytes(mavlink2.MAVLink_hil_actuator_controls_message(
+        0, [0.5] + [0.0] * 15, 1 | 128, 1).pack(mav)), np.uint8).copy()
+    t_end = time.monotonic() + connect_timeout_s
+    while True:
+        try:
+            sock = socket.create_connection(("127.0.0.1", port), timeout=1.0)
+            break
+        except OSError:
+            if time.monotonic() > t_end:
+                return {"error": f"no simulator on 127.0.0.1:{port} in {connect_timeout_s:g} s"}
+            time.sleep(0.1)
+    try:
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sock.sendall(bytes(mavlink2.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(mav)))
+        sock.setblocking(True)
+        us = round(answer_timeout_s * 1e6)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", us // 1_000_000, us % 1_000_000))
+        buf = np.zeros(65536, np.uint8)
+        res = np.zeros(3, np.int64)
+        w0 = time.perf_counter()
+        ok = pk.px4_client(sock.fileno(), steps, answer, buf, res)
+        wall = time.perf_counter() - w0
+    finally:
+        sock.close()
+    n = int(res[0])
+    return {"steps": n, "wall_s": wall, "steps_per_s": n / wall if wall > 0 else 0.0, "frames": int(res[1]),
+            "skipped_bytes": int(res[2]), "ended": None if ok == 0 else f"the stream ended after {n} steps",
+            "error": None}
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m hil_bridge.links.scripted_peers {px4,ardusub} --port N ...``: one scripted autopilot in
     its own process against a running bridge (``hil-bridge run px4-sitl`` / ``ardusub-sitl``), a JSON
@@ -435,6 +476,8 @@ def main(argv: list[str] | None = None) -> int:
     px.add_argument("--nan-after", type=int, help="answer NaN controls after this many steps")
     px.add_argument("--silent-after", type=int, help="stop answering after this many steps")
     px.add_argument("--garbage-every", type=int, help="bad input (CRC error, garbage, unknown id) every N steps")
+    px.add_argument("--compiled", action="store_true",
+                    help="benchmark client: constant answers from a compiled loop (only --port/--steps)")
     js = sub.add_parser("ardusub", help="an ArduSub-SITL-like JSON client (servo packets on UDP)")
     js.add_argument("--port", type=int, default=9002)
     js.add_argument("--frames", type=int, default=2400)
@@ -455,7 +498,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--report", type=Path, help="write the JSON report here (default: stdout)")
     a = ap.parse_args(argv)
     report: dict[str, object]
-    if a.which == "px4":
+    if a.which == "px4" and a.compiled:
+        report = compiled_px4(a.port, a.steps or 10**9, connect_timeout_s=a.connect_timeout)
+    elif a.which == "px4":
         p4 = ScriptedPx4(a.port, boot_steps=a.boot_steps, target_depth_m=a.target_depth, armed=not a.disarmed,
                          gcs_port=a.gcs_port, max_steps=a.steps, nan_after=a.nan_after, silent_after=a.silent_after,
                          connect_timeout_s=a.connect_timeout, garbage_every=a.garbage_every)

@@ -378,3 +378,27 @@ def test_without_the_compiled_step_loop_the_link_plays_through_python(tmp_path: 
     assert px4.error is None and s["counts"]["steps"] == 250 and s["steps_compiled"] == 0
     assert "px4: compiled step path unavailable (OSError: undefined symbol: send); every step goes through Python" \
         in lines
+
+
+def test_the_benchmarks_compiled_px4_stand_in_answers_every_step(tmp_path: Path) -> None:
+    """The links benchmark's PX4 stand-in (a compiled loop: one prebuilt answer per HIL_SENSOR) against
+    the link: every step answered, its answer's pump output (0.5) through the profile's map."""
+    from hil_bridge.links.scripted_peers import compiled_px4
+
+    prof = profile("px4-hil")
+    port = free_port()
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
+    loop = PeerLoop(link, make_context(tmp_path, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    report: dict[str, object] = {}
+    peer = threading.Thread(target=lambda: report.update(compiled_px4(port, 500)), daemon=True)
+    peer.start()
+    loop.start()
+    loop.run(10)
+    peer.join(10)
+    s = loop.finish()["links"]["px4"]
+    assert report.get("error") is None and report["steps"] == 500 and report["ended"] is None
+    assert s["counts"]["steps"] == 500 and s["counts"]["commands"] == 500 and s["steps_compiled"] > 250
+    assert s["setpoints"]["pump_cc"] == 150.0 and s["armed"]
+    types = [m.get_type() for m in read_tlog(tmp_path / "px4.tlog")]
+    sent = sum(types.count(t) for t in ("HIL_SENSOR", "DISTANCE_SENSOR", "ODOMETRY", "HIL_GPS"))
+    assert types.count("HIL_SENSOR") == 500 and report["frames"] == sent  # it read every frame the link sent
