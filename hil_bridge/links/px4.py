@@ -25,7 +25,15 @@ The per-step work is small because the cycle's is done at once (:class:`_Steps`)
 ready, its steps' states are interpolated in one compiled call, the HIL_SENSOR and
 HIL_STATE_QUATERNION payloads built as numpy wire tables, and every step's frames, CRCs and tlog
 records written by one compiled framer (the bytes pymavlink writes for the same fields: see the
-tests). A step is then two slices, one write, and its answer read through a one-frame fast path.
+tests). A step is then two slices, one write, and its answer read through a one-frame fast path;
+in the unpaced modes on a bare TCP connection the steps up to the next one with GPS, rangefinder or
+DVL messages due are played by one compiled call (:mod:`~hil_bridge.links._px4_kernel`), which
+moves everything as this path does.
+
+Checked against a real PX4 SITL (main, 2026-06): HIL_SENSOR carries seeded white noise (PX4 flags a
+sensor whose value repeats 100 times STALE), the baro group is by default the standard-atmosphere
+pressure of altitude -depth (PX4 reads every barometer as air), and a disarmed PX4's zero outputs
+command nothing (``apply_disarmed``); see :class:`Px4Settings`.
 
 In the run loop: the clock starts at PX4's first HEARTBEAT (:meth:`Px4Link.ready`); while a step is
 out the link holds the loop (``lockstep``: an error after ``--lockstep-timeout``; ``flow`` while PX4
