@@ -42,14 +42,12 @@ undo ArduSub's motor mixer (``ardusub-json.toml`` demixes the vectored frame).
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import math
-import os
 import select
 import socket
 import struct
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -58,6 +56,7 @@ import numpy.typing as npt
 from hil_bridge.errors import ConfigError
 from hil_bridge.links import _json_kernel as jk
 from hil_bridge.links._json_kernel import format_frames
+from hil_bridge.links._recv_timeout import RecvTimeout
 from hil_bridge.links.autopilot import AutopilotLink, Settings
 from hil_bridge.links.frames import NS, FrameClock, Kinematics, KinematicsBatch
 from hil_bridge.links.frames import warm as warm_interpolation
@@ -159,40 +158,19 @@ class _Frames:
         return bytes(self.buf[self.offs[i]:self.offs[i + 1]])
 
 
-class _FastState:
+class _FastState(RecvTimeout):
     """The compiled path's buffers for one socket (:func:`~hil_bridge.links._json_kernel.serve_frames`)."""
 
-    __slots__ = ("addr", "alen", "fd", "last", "pkt", "raw", "res", "sock", "timeout_ms")
+    __slots__ = ("addr", "alen", "last", "pkt", "raw", "res")
 
     def __init__(self, sock: socket.socket) -> None:
-        self.sock = sock
-        self.fd = sock.fileno()
+        super().__init__(sock)
         self.pkt = np.zeros(2048, np.uint8)
         self.addr = np.zeros(128, np.uint8)  # struct sockaddr_storage
         self.alen = np.zeros(1, np.uint32)
         self.res = np.zeros(5, np.int64)
         self.raw: bytes | None = None
         self.last = np.zeros(0, np.uint8)
-        self.timeout_ms = -1
-
-    @contextlib.contextmanager
-    def waiting(self, timeout_ms: int) -> Iterator[None]:
-        """The socket blocking with a receive timeout of ``timeout_ms`` while the compiled loop runs (one
-        ``recvfrom`` per packet instead of ``poll`` and ``recvfrom``), non-blocking again after it, as the
-        transport keeps it. 0: left non-blocking (the loop reads only what is queued)."""
-        if timeout_ms <= 0:
-            yield
-            return
-        if timeout_ms != self.timeout_ms:
-            tv = struct.pack("@ll", timeout_ms // 1000, timeout_ms % 1000 * 1000)  # struct timeval
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, tv)
-            self.timeout_ms = timeout_ms
-        flags = fcntl.fcntl(self.fd, fcntl.F_GETFL)
-        fcntl.fcntl(self.fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
-        try:
-            yield
-        finally:
-            fcntl.fcntl(self.fd, fcntl.F_SETFL, flags)
 
 
 def _sockaddr(addr: npt.NDArray[np.uint8], n: int) -> tuple[str, int] | None:

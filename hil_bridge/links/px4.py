@@ -47,12 +47,9 @@ from __future__ import annotations
 
 import bisect
 import contextlib
-import fcntl
 import math
-import os
 import select
 import socket
-import struct
 from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
@@ -62,6 +59,7 @@ from urllib.parse import urlsplit, urlunsplit
 import numpy as np
 import numpy.typing as npt
 
+from hil_bridge.links._recv_timeout import RecvTimeout
 from hil_bridge.links.autopilot import AutopilotLink, Settings
 from hil_bridge.links.frames import FrameClock, KinematicsBatch
 from hil_bridge.links.mavlink_hil import (
@@ -767,40 +765,22 @@ class Px4Link(AutopilotLink):
             "tlog_records": self.tlog.records if self.tlog is not None else 0})
 
 
-class _FastSteps:
+class _FastSteps(RecvTimeout):
     """The compiled path's buffers for one connection (:func:`~hil_bridge.links._px4_kernel.serve_steps`)."""
 
-    __slots__ = ("buf", "capacity", "ctl", "fd", "res", "sock", "timeout_ms", "tlog_out")
+    __slots__ = ("buf", "capacity", "ctl", "res", "tlog_out")
 
     def __init__(self, sock: socket.socket, capacity: int) -> None:
-        self.sock = sock
-        self.fd = sock.fileno()
+        super().__init__(sock)
         self.capacity = capacity
         self.buf = np.zeros(65536, np.uint8)
         self.ctl = np.zeros((capacity, 64), np.uint8)
         self.tlog_out = np.zeros(capacity * (2 * 88 + 8 + 93), np.uint8)
         self.res = np.zeros(15, np.int64)
-        self.timeout_ms = -1
 
     @staticmethod
     def col(a: npt.NDArray[np.int64], k: int) -> npt.NDArray[np.int64]:
         return np.ascontiguousarray(a[:, k])
-
-    @contextlib.contextmanager
-    def waiting(self, timeout_ms: int) -> Iterator[None]:
-        """The socket blocking with a receive timeout of ``timeout_ms`` while the compiled loop runs (one
-        ``recv`` per answer instead of ``poll`` and ``recv``), non-blocking again after it, as the
-        transport keeps it."""
-        if timeout_ms != self.timeout_ms:
-            tv = struct.pack("@ll", timeout_ms // 1000, timeout_ms % 1000 * 1000)  # struct timeval
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, tv)
-            self.timeout_ms = timeout_ms
-        flags = fcntl.fcntl(self.fd, fcntl.F_GETFL)
-        fcntl.fcntl(self.fd, fcntl.F_SETFL, flags & ~os.O_NONBLOCK)
-        try:
-            yield
-        finally:
-            fcntl.fcntl(self.fd, fcntl.F_SETFL, flags)
 
 
 def _load_kernel(log: Any, name: str) -> Any:

@@ -24,11 +24,15 @@ from sim_core.vehicles.base import ActuatorSetpoints
 from tests.hil_bridge.links._helpers import free_port, profile
 
 
-def _run(tmp: Path, cycles: int, peer_kw: dict[str, object], **settings: object) -> tuple[PeerLoop, ScriptedPx4, dict]:
+def _run(tmp: Path, cycles: int, peer_kw: dict[str, object], *, initial: ActuatorSetpoints | None = None,
+         log: list[str] | None = None, **settings: object) -> tuple[PeerLoop, ScriptedPx4, dict]:
     prof = profile("px4-hil", **settings)
     port = free_port()
-    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
-    loop = PeerLoop(link, make_context(tmp, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
+    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen", initial=initial)
+    ctx = make_context(tmp, period_ns=prof.control_period_ns)
+    if log is not None:
+        ctx = dataclasses.replace(ctx, log=log.append)
+    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
     px4 = ScriptedPx4(port, **peer_kw)  # type: ignore[arg-type]
     px4.start()
     loop.start()
@@ -264,17 +268,10 @@ def test_a_disarmed_px4_commands_nothing_but_keeps_the_link_alive(tmp_path: Path
     for apply in (False, True):
         d = tmp_path / str(apply)
         d.mkdir()
-        prof = profile("px4-hil", apply_disarmed=apply)
-        port = free_port()
-        link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen", initial=start)
-        loop = PeerLoop(link, make_context(d, period_ns=prof.control_period_ns), HeaveModel(depth_m=10.0))
-        px4 = ScriptedPx4(port, armed=False)
-        px4.start()
-        loop.start()
-        loop.run(40)
-        px4.stop.set()
-        px4.join(5)
-        s = loop.finish()["links"]["px4"]
+        loop, px4, summary = _run(d, 40, {"armed": False}, initial=start, apply_disarmed=apply)
+        link = loop.peer
+        assert isinstance(link, Px4Link)
+        s = summary["links"]["px4"]
         assert px4.error is None and px4.answers > 1900
         assert loop.watchdog == []
         c = s["counts"]
@@ -361,20 +358,9 @@ def test_without_the_compiled_step_loop_the_link_plays_through_python(tmp_path: 
         raise OSError("undefined symbol: send")
 
     monkeypatch.setattr(pk, "warm", broken)
-    prof = profile("px4-hil")
-    port = free_port()
-    link = Px4Link("px4", prof, f"tcp://127.0.0.1:{port}?listen")
     lines: list[str] = []
-    ctx = make_context(tmp_path, period_ns=prof.control_period_ns)
-    ctx = dataclasses.replace(ctx, log=lines.append)
-    loop = PeerLoop(link, ctx, HeaveModel(depth_m=10.0))
-    px4 = ScriptedPx4(port, armed=True)
-    px4.start()
-    loop.start()
-    loop.run(5)
-    px4.stop.set()
-    px4.join(5)
-    s = loop.finish()["links"]["px4"]
+    _, px4, summary = _run(tmp_path, 5, {"armed": True}, log=lines)
+    s = summary["links"]["px4"]
     assert px4.error is None and s["counts"]["steps"] == 250 and s["steps_compiled"] == 0
     assert "px4: compiled step path unavailable (OSError: undefined symbol: send); every step goes through Python" \
         in lines

@@ -91,6 +91,24 @@ def _free_instance() -> int:
     raise RuntimeError("no free ArduPilot SITL instance ports")
 
 
+def _end(bridge: subprocess.Popen[bytes], autopilot: subprocess.Popen[bytes] | None) -> None:
+    """End a real-autopilot test's processes: the bridge with SIGTERM (its run ends with the summary),
+    the autopilot with SIGTERM, then SIGKILL after 10 s."""
+    if bridge.poll() is None:
+        bridge.send_signal(signal.SIGTERM)
+    with contextlib.suppress(subprocess.TimeoutExpired):
+        bridge.wait(60)
+    if autopilot is not None:
+        autopilot.terminate()
+        try:
+            autopilot.wait(10)
+        except subprocess.TimeoutExpired:
+            autopilot.kill()
+            autopilot.wait(10)
+    if bridge.poll() is None:
+        bridge.kill()
+
+
 def _csv(path: Path) -> dict[str, list[float]]:
     rows = path.read_text().splitlines()
     head = rows[0].split(",")
@@ -241,19 +259,7 @@ def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
         gcs.start()
         gcs.done.wait(900)
     finally:
-        if bridge.poll() is None:
-            bridge.send_signal(signal.SIGTERM)  # ends the run with its summary
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            bridge.wait(60)
-        if sitl is not None:  # ArduSub SITL 90700977 did not exit on SIGTERM within 10 s here: then SIGKILL
-            sitl.terminate()
-            try:
-                sitl.wait(10)
-            except subprocess.TimeoutExpired:
-                sitl.kill()
-                sitl.wait(10)
-        if bridge.poll() is None:
-            bridge.kill()
+        _end(bridge, sitl)  # (ArduSub SITL 90700977 did not exit on SIGTERM within 10 s here: then SIGKILL)
         blog.close()
         slog.close()
     seen = gcs.seen
@@ -463,19 +469,7 @@ def test_real_px4_through_hil_bridge_run(tmp_path: Path) -> None:
         gcs.start()
         gcs.done.wait(900)
     finally:
-        if px4 is not None:
-            px4.terminate()
-            try:
-                px4.wait(10)
-            except subprocess.TimeoutExpired:
-                px4.kill()
-                px4.wait(10)
-        if bridge.poll() is None:
-            bridge.send_signal(signal.SIGTERM)  # ends the run with its summary
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            bridge.wait(60)
-        if bridge.poll() is None:
-            bridge.kill()
+        _end(bridge, px4)
         blog.close()
         plog.close()
     seen = gcs.seen
