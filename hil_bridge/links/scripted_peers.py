@@ -428,6 +428,11 @@ def compiled_px4(port: int, steps: int, *, connect_timeout_s: float = 60.0,
     mav = mavlink2.MAVLink(None, 1, 1)
     answer = np.frombuffer(bytes(mavlink2.MAVLink_hil_actuator_controls_message(
         0, [0.5] + [0.0] * 15, 1 | 128, 1).pack(mav)), np.uint8).copy()
+    buf = np.zeros(65536, np.uint8)
+    res = np.zeros(3, np.int64)
+    # load the loop before connecting: compiled at its first step (after an install, seconds), it would
+    # leave the bridge's first steps unanswered past its lockstep timeout
+    pk.px4_client(-1, 0, answer, buf, res)
     t_end = time.monotonic() + connect_timeout_s
     while True:
         try:
@@ -443,8 +448,6 @@ def compiled_px4(port: int, steps: int, *, connect_timeout_s: float = 60.0,
         sock.setblocking(True)
         us = round(answer_timeout_s * 1e6)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", us // 1_000_000, us % 1_000_000))
-        buf = np.zeros(65536, np.uint8)
-        res = np.zeros(3, np.int64)
         w0 = time.perf_counter()
         ok = pk.px4_client(sock.fileno(), steps, answer, buf, res)
         wall = time.perf_counter() - w0
