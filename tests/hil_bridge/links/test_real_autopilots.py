@@ -91,6 +91,17 @@ def _free_instance() -> int:
     raise RuntimeError("no free ArduPilot SITL instance ports")
 
 
+def _rig_at_instance(tmp: Path, rig: str, profile: str, n: int) -> None:
+    """``tmp/rig.toml``: the shipped rig with its flight-computer profile copied to ``tmp`` at autopilot
+    instance ``n`` (the profile's ``instance = 0``), so that parallel runs do not share ports."""
+    prof = (PROFILES / "flight_computers" / f"{profile}.toml").read_text()
+    assert "instance = 0 " in prof
+    (tmp / f"{profile}.toml").write_text(prof.replace("instance = 0 ", f"instance = {n} "))
+    text = (PROFILES / "rigs" / f"{rig}.toml").read_text()
+    assert f'profile = "{profile}"' in text
+    (tmp / "rig.toml").write_text(text.replace(f'profile = "{profile}"', f'profile = "{tmp / f"{profile}.toml"}"'))
+
+
 def _end(bridge: subprocess.Popen[bytes], autopilot: subprocess.Popen[bytes] | None) -> None:
     """End a real-autopilot test's processes: the bridge with SIGTERM (its run ends with the summary),
     the autopilot with SIGTERM, then SIGKILL after 10 s."""
@@ -225,13 +236,7 @@ def test_real_ardusub_through_hil_bridge_run(tmp_path: Path) -> None:
     parm = Path(os.environ.get("HIL_ARDUSUB_PARM", REPO.parent / "shared" / "tools" / "ardupilot" / "sub.parm"))
     assert parm.is_file(), f"ArduSub defaults file {parm} (set HIL_ARDUSUB_PARM)"
     n = _free_instance()
-    prof = (PROFILES / "flight_computers" / "ardusub-json.toml").read_text()
-    assert "instance = 0 " in prof
-    (tmp_path / "ardusub-json.toml").write_text(prof.replace("instance = 0 ", f"instance = {n} "))
-    rig = (PROFILES / "rigs" / "ardusub-sitl.toml").read_text()
-    assert 'profile = "ardusub-json"' in rig
-    (tmp_path / "rig.toml").write_text(rig.replace('profile = "ardusub-json"',
-                                                   f'profile = "{tmp_path / "ardusub-json.toml"}"'))
+    _rig_at_instance(tmp_path, "ardusub-sitl", "ardusub-json", n)
     run_dir, cap, summary = tmp_path / "run", tmp_path / "cap", tmp_path / "summary.json"
     blog = (tmp_path / "bridge.log").open("w")
     bridge = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "run", str(tmp_path / "rig.toml"),
@@ -435,12 +440,7 @@ def test_real_px4_through_hil_bridge_run(tmp_path: Path) -> None:
     build = Path(str(PX4))
     assert (build / "bin" / "px4").is_file(), f"{build}/bin/px4 (HIL_PX4 is the PX4 build directory)"
     n = _free_px4_instance()
-    prof = (PROFILES / "flight_computers" / "px4-hil.toml").read_text()
-    assert "instance = 0 " in prof
-    (tmp_path / "px4-hil.toml").write_text(prof.replace("instance = 0 ", f"instance = {n} "))
-    rig = (PROFILES / "rigs" / "px4-sitl.toml").read_text()
-    assert 'profile = "px4-hil"' in rig
-    (tmp_path / "rig.toml").write_text(rig.replace('profile = "px4-hil"', f'profile = "{tmp_path / "px4-hil.toml"}"'))
+    _rig_at_instance(tmp_path, "px4-sitl", "px4-hil", n)
     run_dir, cap, summary = tmp_path / "run", tmp_path / "cap", tmp_path / "summary.json"
     blog = (tmp_path / "bridge.log").open("w")
     bridge = subprocess.Popen([sys.executable, "-m", "hil_bridge.cli", "run", str(tmp_path / "rig.toml"),
