@@ -213,9 +213,9 @@ class Px4Link(AutopilotLink):
         self.codec = MavlinkCodec(self.cfg.system_id, self.cfg.component_id)
         a, g, m, b = self.cfg.noise
         self._sigma = (a, a, a, g, g, g, m, m, m, b) if any(self.cfg.noise) else ()
+        """HIL_SENSOR's noise per field (accel xyz, gyro xyz, mag xyz, depth for the baro): PX4's simulator
+        adds none (Gazebo's sensor plugins do), and PX4 rejects a sensor whose value repeats exactly (STALE)."""
         self._baro_air = self.cfg.baro == "air"
-        """HIL_SENSOR's noise per field (accel xyz, gyro xyz, mag xyz, abs_pressure): PX4's simulator adds
-        none (Gazebo's sensor plugins do), and PX4 rejects a sensor whose value repeats exactly (STALE)."""
         self.port: Transport[Any] | None = None
         self.tlog: TlogWriter | None = None
         self.clock: FrameClock | None = None
@@ -655,9 +655,7 @@ class Px4Link(AutopilotLink):
             assert sp is not None
             self.command(tab.t_ns[i + last_cmd], sp)
         if last_dis > last_cmd:
-            self.heard(tab.t_ns[i + last_dis])
-            if self._setpoints.thruster != 0.0:
-                self._setpoints = replace(self._setpoints, thruster=0.0)
+            self._disarmed(tab.t_ns[i + last_dis])
         self.armed = bool(armed)
         self._lockstep_peer = bool(lockstep)
         self._acked_ns = tab.t_ns[i + n - 1]
@@ -687,9 +685,7 @@ class Px4Link(AutopilotLink):
             self.counts["commands_rejected"] += 1
         elif not self.armed and not self.cfg.apply_disarmed:
             self.counts["commands_disarmed"] += 1
-            self.heard(t)
-            if self._setpoints.thruster != 0.0:  # a disarmed ESC stops; the pump and battery hold
-                self._setpoints = replace(self._setpoints, thruster=0.0)  # (a failsafe stays active)
+            self._disarmed(t)
         else:
             if clamped:
                 self.counts["commands_clamped"] += 1
@@ -702,6 +698,14 @@ class Px4Link(AutopilotLink):
         if self._awaiting:
             self._awaiting = False
             self._acked_ns = t
+
+    def _disarmed(self, t_ns: int) -> None:
+        """A disarmed PX4's answer at ``t_ns``: the link is alive (the watchdog is fed), nothing is
+        commanded; the thruster stops, as a disarmed ESC does, while the pump, battery and rudder hold
+        (and an active failsafe's setpoints stay)."""
+        self.heard(t_ns)
+        if self._setpoints.thruster != 0.0:
+            self._setpoints = replace(self._setpoints, thruster=0.0)
 
     def _last_frame_ns(self) -> int:
         return self._frame_ns
